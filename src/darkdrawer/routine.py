@@ -1,0 +1,129 @@
+"""The predetermined exploration routine: an open-loop sequence of 16 actuator targets.
+
+The routine is a list of keyframes. Each keyframe is a full hand pose (the open pose with some
+actuators overridden) that the controls ramp to linearly over the first part of its phase and
+then hold. Slow ramps matter: the time a finger or the palm spends pressing then depends
+smoothly on where the object's surface is, so the episode-averaged touch encodes shape.
+
+Phases, in order (slides are relative to home, where the palm hovers above the object):
+
+1. ``home``: open hand above the object.
+2. ``palm_press``: the palm descends onto the top of the object and presses (height, top shape).
+3. ``press_radial`` / ``press_ulnar`` / ``press_back``: the palm presses again shifted along x
+   and y, so the two palm pads and the finger roots feel the object's extent.
+4. ``tap_index`` / ``tap_middle`` / ``tap_ring_pinky`` / ``tap_thumb``: from a hover, one digit
+   at a time curls down onto the object and releases (palpation).
+5. ``grasp``: the hand lowers and closes all fingers against the opposed thumb.
+6. ``grasp_pronate`` / ``grasp_supinate`` / ``grasp_flex``: the wrist turns and flexes while
+   grasping, so the fingers slide over and press on the sides.
+7. ``release``: the hand opens and lifts back home.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from darkdrawer import hand
+
+ROUTINE_NAME = "palpate-grasp"
+ROUTINE_VERSION = 1
+DEFAULT_STEPS = 500
+RAMP = 0.6  # fraction of each phase spent moving to its pose; the rest holds it
+
+OPEN = {  # the open hand at home (rad, m)
+    "thumb_ABD": 0.35, "thumb_MCP": 0.1, "thumb_PIP": 0.1, "thumb_DIP": 0.0,
+    "index_ABD": 0.1, "pinky_ABD": 0.1,
+    "index_MCP": 0.15, "middle_MCP": 0.15, "ring_MCP": 0.15, "pinky_MCP": 0.15,
+}
+Z_PRESS = -0.085  # m: palm target just below the object centre, below every object's top
+Z_HOVER = -0.02  # m: palm above the tallest objects
+Z_GRASP = -0.045  # m
+CLOSED = {"index_MCP": 1.45, "middle_MCP": 1.45, "ring_MCP": 1.45, "pinky_MCP": 1.45}
+OPPOSED = {"thumb_ABD": 1.45, "thumb_MCP": 0.75, "thumb_PIP": 0.75, "thumb_DIP": 0.5}
+TAP = 1.5  # rad, MCP target of a tapping finger
+Y_TAP = 0.045  # m: the hand draws back so that the fingers curl down onto the object
+
+
+@dataclass(frozen=True)
+class Keyframe:
+    """One phase: its name, its share of the episode, and the pose it moves to."""
+
+    name: str
+    duration: float  # relative; durations are normalised over the routine
+    pose: dict[str, float] = field(default_factory=dict)  # actuator targets beyond OPEN
+
+
+def _hover(**pose: float) -> dict[str, float]:
+    return {"slide_z": Z_HOVER, **pose}
+
+
+def _tap(**pose: float) -> dict[str, float]:
+    return {"slide_z": Z_HOVER, "slide_y": Y_TAP, **pose}
+
+
+ROUTINE = (
+    Keyframe("home", 2),
+    Keyframe("palm_press", 9, {"slide_z": Z_PRESS}),
+    Keyframe("lift", 3, _hover()),
+    Keyframe("press_radial", 7, {"slide_x": 0.03, "slide_z": Z_PRESS}),
+    Keyframe("press_ulnar", 7, {"slide_x": -0.03, "slide_z": Z_PRESS}),
+    Keyframe("press_back", 7, {"slide_y": 0.035, "slide_z": Z_PRESS}),
+    Keyframe("lift_2", 3, _tap()),
+    Keyframe("tap_index", 5, _tap(index_MCP=TAP)),
+    Keyframe("tap_middle", 5, _tap(middle_MCP=TAP)),
+    Keyframe("tap_ring_pinky", 5, _tap(ring_MCP=TAP, pinky_MCP=TAP)),
+    Keyframe("tap_thumb", 5, _hover(**OPPOSED)),
+    Keyframe("open", 3, _hover()),
+    Keyframe("grasp", 10, {"slide_z": Z_GRASP, **CLOSED, **OPPOSED}),
+    Keyframe("grasp_pronate", 6, {"slide_z": Z_GRASP, "wrist_PRO": 0.5, **CLOSED, **OPPOSED}),
+    Keyframe("grasp_supinate", 6, {"slide_z": Z_GRASP, "wrist_PRO": -0.5, **CLOSED, **OPPOSED}),
+    Keyframe("grasp_flex", 6, {"slide_z": Z_GRASP, "wrist_FLEX": 0.4, **CLOSED, **OPPOSED}),
+    Keyframe("release", 4, _hover()),
+    Keyframe("home_2", 2),
+)
+
+
+def _pose_vector(pose: dict[str, float]) -> np.ndarray:
+    """Actuator targets of a pose: (16,) in actuator order."""
+    names = [a.removeprefix("A_") for a in hand.ACTUATOR_NAMES]
+    full = {**OPEN, **pose}
+    unknown = set(full) - set(names)
+    if unknown:
+        raise ValueError(f"unknown actuators in routine pose: {sorted(unknown)}")
+    return np.array([full.get(n, 0.0) for n in names])
+
+
+def phase_bounds(steps: int = DEFAULT_STEPS,
+                 routine: tuple[Keyframe, ...] = ROUTINE) -> list[tuple[str, int, int]]:
+    """Each phase's name and [start, end) control steps for an episode of ``steps`` steps."""
+    durations = np.array([k.duration for k in routine], dtype=np.float64)
+    edges = np.rint(np.concatenate([[0.0], np.cumsum(durations)]) / durations.sum() * steps)
+    edges = edges.astype(int)
+    return [(k.name, int(a), int(b)) for k, a, b in zip(routine, edges[:-1], edges[1:],
+                                                          strict=True)]
+
+
+def controls(steps: int = DEFAULT_STEPS, routine: tuple[Keyframe, ...] = ROUTINE) -> np.ndarray:
+    """The routine's actuator targets for each control step: (steps, 16), rad and m."""
+    if steps < len(routine):
+        raise ValueError(f"an episode needs at least {len(routine)} steps, got {steps}")
+    lo, hi = _ctrl_limits()
+    out = np.empty((steps, len(hand.ACTUATOR_NAMES)))
+    previous = _pose_vector({})
+    for (_, start, end), key in zip(phase_bounds(steps, routine), routine, strict=True):
+        target = _pose_vector(key.pose)
+        n = end - start
+        ramp = max(1, int(round(RAMP * n)))
+        w = np.minimum(np.arange(1, n + 1) / ramp, 1.0)[:, None]
+        out[start:end] = previous + w * (target - previous)
+        previous = target
+    return np.clip(out, lo, hi)
+
+
+def _ctrl_limits() -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper control limits in actuator order: two (16,) arrays."""
+    ranges = [r for _, r in hand.JOINT_ACTUATORS] + [hand.SLIDE_RANGE] * len(hand.SLIDES)
+    arr = np.array(ranges, dtype=np.float64)
+    return arr[:, 0], arr[:, 1]

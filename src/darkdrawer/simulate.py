@@ -1,0 +1,83 @@
+"""Exploration episodes: batched physics through ``mujoco.rollout``, and a plain reference loop."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from darkdrawer import routine, scene
+from darkdrawer.objects import ObjectModel
+from darkdrawer.render import ObjectImager
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+@dataclass(frozen=True)
+class Episodes:
+    """A batch of exploration episodes of one object."""
+
+    touch: np.ndarray  # (B, T, 19) float32, N
+    image: np.ndarray  # (B, 64, 64) uint8
+    pose: np.ndarray  # (B, 4) quaternion (w, x, y, z)
+
+
+def default_threads() -> int:
+    """Threads for physics: every core this process may use."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+
+
+def initial_states(model: mujoco.MjModel, poses: np.ndarray) -> np.ndarray:
+    """Full physics states at the start of episodes in ``poses`` (B, 4): (B, nstate)."""
+    size = mujoco.mj_stateSize(model, STATE_SPEC)
+    states = np.empty((len(poses), size))
+    for i, pose in enumerate(poses):
+        data = scene.initial_state(model, pose)
+        mujoco.mj_getState(model, data, states[i], STATE_SPEC)
+    return states
+
+
+def touch_rollout(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray,
+                  nthread: int | None = None, pool: rollout.Rollout | None = None) -> np.ndarray:
+    """Touch forces of open-loop episodes run in C++ threads: poses (B, 4) -> (B, T, 19) N."""
+    nthread = nthread or default_threads()
+    states = initial_states(model, poses)
+    datas = [mujoco.MjData(model) for _ in range(nthread)]
+    ctrl = np.broadcast_to(controls, (len(poses), *controls.shape))
+    if pool is None:
+        with rollout.Rollout(nthread=nthread) as own:
+            _, sensordata = own.rollout(model, datas, states, ctrl)
+    else:
+        _, sensordata = pool.rollout(model, datas, states, ctrl)
+    return sensordata.astype(np.float32)
+
+
+def touch_loop(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray) -> np.ndarray:
+    """Reference: the same episodes stepped one by one from Python: (B, T, 19) N."""
+    out = np.empty((len(poses), len(controls), model.nsensordata), np.float32)
+    for b, pose in enumerate(poses):
+        data = scene.initial_state(model, pose)
+        for t, ctrl in enumerate(controls):
+            data.ctrl[:] = ctrl
+            mujoco.mj_step(model, data)
+            out[b, t] = data.sensordata
+    return out
+
+
+def object_images(model: mujoco.MjModel, poses: np.ndarray) -> np.ndarray:
+    """Grayscale images of the object alone in each pose (B, 4): (B, 64, 64) uint8."""
+    with ObjectImager(model) as imager:
+        return np.stack([imager.image(p) for p in poses]) if len(poses) else \
+            np.zeros((0, 64, 64), np.uint8)
+
+
+def run_episodes(obj: ObjectModel, poses: np.ndarray, steps: int = routine.DEFAULT_STEPS,
+                 nthread: int | None = None,
+                 cfg: scene.SceneConfig = scene.SceneConfig()) -> Episodes:
+    """Explore ``obj`` once per pose (B, 4) with the routine: touch, image and pose per episode."""
+    model = scene.build_model(obj, cfg)
+    touch = touch_rollout(model, poses, routine.controls(steps), nthread)
+    return Episodes(touch=touch, image=object_images(model, poses), pose=np.asarray(poses))
