@@ -44,7 +44,7 @@ def cross_validate(features: np.ndarray, labels: np.ndarray, seed: int = 0,
     for train, test in splitter.split(features, labels):
         clf = make_pipeline(
             StandardScaler(),
-            MLPClassifier(hidden_layer_sizes=HIDDEN, max_iter=2000, random_state=seed,
+            MLPClassifier(hidden_layer_sizes=HIDDEN, max_iter=500, random_state=seed,
                           learning_rate_init=1e-3, alpha=1e-4),
         )
         clf.fit(features[train], labels[train])

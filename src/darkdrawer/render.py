@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import mujoco
@@ -11,6 +12,15 @@ from darkdrawer import hand, scene
 
 IMAGE_SIZE = 64  # px, the dataset's grayscale object image
 LUMA = np.array([0.299, 0.587, 0.114])  # ITU-R 601 grayscale weights
+
+
+def _check_gl() -> None:
+    """Fail clearly when mujoco was imported before darkdrawer could choose a GL backend."""
+    if not os.environ.get("MUJOCO_GL"):
+        raise RuntimeError(
+            "no headless OpenGL backend: mujoco was imported before darkdrawer. "
+            "Import darkdrawer first, or set MUJOCO_GL=egl (or osmesa) in the environment."
+        )
 
 
 def object_only_option() -> mujoco.MjvOption:
@@ -43,6 +53,7 @@ class ObjectImager:
     """Renders the 64x64 grayscale image of the object alone from the fixed image camera."""
 
     def __init__(self, model: mujoco.MjModel, size: int = IMAGE_SIZE):
+        _check_gl()
         self._renderer = mujoco.Renderer(model, size, size)
         self._option = object_only_option()
         self._data = mujoco.MjData(model)
@@ -73,6 +84,7 @@ class FigureRenderer:
 
     def __init__(self, model: mujoco.MjModel, width: int = 640, height: int = 480,
                  camera: str = scene.SCENE_CAMERA, show_sites: bool = True):
+        _check_gl()
         self._renderer = mujoco.Renderer(model, height, width)
         self._option = figure_option(show_sites)
         self._camera = camera

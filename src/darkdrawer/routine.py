@@ -85,8 +85,8 @@ ROUTINE = (
 )
 
 
-def _pose_vector(pose: dict[str, float]) -> np.ndarray:
-    """Actuator targets of a pose: (16,) in actuator order."""
+def pose_vector(pose: dict[str, float]) -> np.ndarray:
+    """Actuator targets of the open pose with ``pose`` overrides: (16,) in actuator order."""
     names = [a.removeprefix("A_") for a in hand.ACTUATOR_NAMES]
     full = {**OPEN, **pose}
     unknown = set(full) - set(names)
@@ -111,9 +111,9 @@ def controls(steps: int = DEFAULT_STEPS, routine: tuple[Keyframe, ...] = ROUTINE
         raise ValueError(f"an episode needs at least {len(routine)} steps, got {steps}")
     lo, hi = _ctrl_limits()
     out = np.empty((steps, len(hand.ACTUATOR_NAMES)))
-    previous = _pose_vector({})
+    previous = pose_vector({})
     for (_, start, end), key in zip(phase_bounds(steps, routine), routine, strict=True):
-        target = _pose_vector(key.pose)
+        target = pose_vector(key.pose)
         n = end - start
         ramp = max(1, int(round(RAMP * n)))
         w = np.minimum(np.arange(1, n + 1) / ramp, 1.0)[:, None]

@@ -90,7 +90,7 @@ def add_object_geoms(spec: mujoco.MjSpec, body, obj: ObjectModel, prefix: str,
         )
 
 
-def _add_cameras_and_floor(spec: mujoco.MjSpec) -> None:
+def add_cameras_and_floor(spec: mujoco.MjSpec) -> None:
     """Add the object-image camera, the figure camera, a light and a floor far below."""
     el = np.deg2rad(IMAGE_CAMERA_ELEVATION)
     eye = np.array(OBJECT_POS) + IMAGE_CAMERA_DISTANCE * np.array(
@@ -121,7 +121,7 @@ def build_spec(obj: ObjectModel, cfg: SceneConfig = SceneConfig()) -> mujoco.MjS
         frictionloss=cfg.object_frictionloss, armature=OBJECT_ARMATURE,
     )
     add_object_geoms(spec, body, obj, prefix="object")
-    _add_cameras_and_floor(spec)
+    add_cameras_and_floor(spec)
     hand.add_hand(spec, hand_home())
     return spec
 

@@ -1,0 +1,140 @@
+"""The ``darkdrawer`` command line: each command parses its arguments and calls the library."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import darkdrawer  # noqa: F401  (chooses the GL backend before mujoco is imported)
+
+
+def _print_json(obj) -> None:
+    print(json.dumps(obj, indent=2))
+
+
+def _table(rows: list[list], header: list[str]) -> str:
+    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
+    lines = ["  ".join(str(h).ljust(w) for h, w in zip(header, widths, strict=True))]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    return "\n".join(lines)
+
+
+def cmd_hand(args) -> int:
+    from darkdrawer.hand import hand_facts
+
+    facts = hand_facts()
+    if args.json:
+        _print_json(facts)
+        return 0
+    print(f"MPL-like hand ({facts['version']}): {len(facts['joints'])} hinge joints, "
+          f"{len(facts['actuators'])} actuators, {len(facts['touch_sensors'])} touch sensors")
+    print(_table([[j["name"], f"{j['range'][0]:+.3f} .. {j['range'][1]:+.3f}"]
+                  for j in facts["joints"]], ["joint", "range (rad)"]))
+    print()
+    print(_table([[a["name"], f"{a['ctrlrange'][0]:+.3f} .. {a['ctrlrange'][1]:+.3f}"]
+                  for a in facts["actuators"]], ["actuator", "ctrlrange (rad | m)"]))
+    print()
+    print(_table([[c["meaning"]] for c in facts["couplings"]], ["coupling"]))
+    print()
+    print("touch sensors:", ", ".join(facts["touch_sensors"]))
+    return 0
+
+
+def cmd_objects(args) -> int:
+    from darkdrawer.objects import load_object_set
+
+    objects = load_object_set(args.set, on_error=args.on_error)
+    rows = objects.describe()
+    if args.json:
+        _print_json({"set": objects.name, "content_hash": objects.content_hash(),
+                     "objects": rows})
+        return 0
+    print(f"object set {objects.name!r}: {len(rows)} objects, hash {objects.content_hash()}")
+    print(_table([[r["name"], r["split"], f"{100 * r['size_m']:.1f}", r["parts"]] for r in rows],
+                 ["name", "split", "size (cm)", "parts"]))
+    return 0
+
+
+def cmd_show(args) -> int:
+    from darkdrawer.objects import load_object_set
+    from darkdrawer.show import show
+
+    obj = load_object_set(args.set)[args.object]
+    paths = show(obj, Path(args.out), pose_deg=args.pose, steps=args.steps)
+    for kind, path in paths.items():
+        print(f"{kind:10s} {path}")
+    return 0
+
+
+def cmd_probe(args) -> int:
+    from darkdrawer.objects import load_object_set
+    from darkdrawer.probe import probe
+
+    objects = load_object_set(args.set)
+    result = probe(objects, episodes=args.episodes, seed=args.seed, steps=args.steps,
+                   rotation=args.rotation, nthread=args.workers, progress=not args.json)
+    if args.json:
+        _print_json(result)
+        return 0
+    rows = [[name, f"{acc:.2f}", result["touched_sensors"][name]]
+            for name, acc in result["per_object"].items()]
+    print(_table(rows, ["object", "accuracy", "sensors touched"]))
+    print(f"\naccuracy on held-out poses: {result['accuracy']:.3f} "
+          f"({len(rows)} objects x {args.episodes} episodes, {result['steps']} steps, "
+          f"MLP 250-250 on averaged touch, {5}-fold CV; chance {result['chance']:.3f})")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every command."""
+    parser = argparse.ArgumentParser(prog="darkdrawer", description=darkdrawer.__doc__)
+    parser.add_argument("--version", action="version", version=darkdrawer.__version__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("hand", help="the hand's joints, actuators, couplings and sensors")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_hand)
+
+    p = sub.add_parser("objects", help="list an object set")
+    p.add_argument("--set", default="default", help="'default' or 'folder:PATH'")
+    p.add_argument("--on-error", choices=("raise", "skip"), default="raise",
+                   help="a bad mesh in a folder: fail, or report and skip it")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_objects)
+
+    p = sub.add_parser("show", help="pictures and a video of one exploration episode")
+    p.add_argument("--object", required=True)
+    p.add_argument("--set", default="default")
+    p.add_argument("--pose", type=float, default=30.0, help="z-rotation of the object (deg)")
+    p.add_argument("--steps", type=int, default=500)
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_show)
+
+    p = sub.add_parser("probe", help="how informative is touch: classify from averaged touch")
+    p.add_argument("--set", default="default")
+    p.add_argument("--episodes", type=int, default=50, help="episodes per object")
+    p.add_argument("--steps", type=int, default=500)
+    p.add_argument("--rotation", choices=("z", "full"), default="z")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=None, help="physics threads (all cores)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_probe)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``darkdrawer`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, KeyError, FileNotFoundError) as err:
+        message = err.args[0] if isinstance(err, KeyError) and err.args else err
+        print(f"darkdrawer {args.command}: error: {message}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

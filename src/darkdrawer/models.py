@@ -1,0 +1,344 @@
+"""Networks of the reference method: f1 (image -> touch), f2 (touch -> object), checkpoints.
+
+f1 and f2 carry their normalisation statistics as buffers, so that a model, once saved,
+takes raw inputs (image pixels 0-255, touch in newtons) and needs nothing else to run.
+
+f1 (image -> touch), as the paper: three convolutions of 32 filters with 5x5 kernels, then
+fully connected layers to 1024, 512 and 19 units. The paper gives no strides or pooling; we
+pad each convolution by 2 (size kept), follow it by ReLU and a 2x2 max-pool of stride 2, so
+64x64 -> 32 -> 16 -> 8 and the first fully connected layer sees 32*8*8 = 2048 features.
+Hidden layers use ReLU, the output tanh. Its targets are the episode-averaged touch,
+standardised per channel with the training set's mean and std and then multiplied by one
+scalar ``touch_scale`` (the paper's "scale term"), by default 0.9 / max|z| over the training
+targets, so that every training target lies inside (-0.9, 0.9), within tanh's range.
+
+f2 (touch -> object): fully connected 19 -> 250 -> 250 -> K with ReLU; its input is
+episode-averaged touch standardised per channel with the training set's mean and std. Its
+"embedded haptics" is the output of the last hidden layer, after its ReLU (250 values).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+from torch import nn
+
+N_TOUCH = 19  # touch sensors of the hand
+IMAGE_SIZE = 64  # pixels per side of the grayscale object image
+TARGET_RANGE = 0.9  # largest |normalised target| of f1 on its training set (tanh range is 1)
+STD_FLOOR = 1e-6  # N or pixel value; a std below this (a constant channel) is replaced by 1
+
+CHECKPOINT_FORMAT = "darkdrawer-checkpoint"
+CHECKPOINT_VERSION = 1
+F1_FILE, F2_FILE, CONFIG_FILE = "f1.safetensors", "f2.safetensors", "config.json"
+
+
+@dataclass(frozen=True)
+class F1Config:
+    """Architecture of f1: conv channels, kernel, pooling, hidden widths, outputs."""
+
+    image_size: int = IMAGE_SIZE
+    conv_channels: tuple[int, ...] = (32, 32, 32)
+    kernel_size: int = 5
+    pool: int = 2  # max-pool window and stride after every convolution (1: no pooling)
+    hidden: tuple[int, ...] = (1024, 512)
+    n_touch: int = N_TOUCH
+
+
+@dataclass(frozen=True)
+class F2Config:
+    """Architecture of f2: inputs, hidden widths, number of classes."""
+
+    n_touch: int = N_TOUCH
+    hidden: tuple[int, ...] = (250, 250)
+    n_classes: int = 11
+
+
+def _safe_std(std: np.ndarray) -> np.ndarray:
+    return np.where(std > STD_FLOOR, std, 1.0)
+
+
+class F1(nn.Module):
+    """Image to touch network: forward (B, 1, 64, 64) pixels 0-255 -> (B, 19) in (-1, 1)."""
+
+    def __init__(self, config: F1Config | None = None) -> None:
+        super().__init__()
+        self.config = config = config or F1Config()
+        layers: list[nn.Module] = []
+        channels, size = 1, config.image_size
+        for out in config.conv_channels:
+            pad = config.kernel_size // 2  # "same" size
+            layers += [nn.Conv2d(channels, out, config.kernel_size, padding=pad), nn.ReLU()]
+            if config.pool > 1:
+                layers.append(nn.MaxPool2d(config.pool))
+                size //= config.pool
+            channels = out
+        self.features = nn.Sequential(*layers)
+        widths = [channels * size * size, *config.hidden]
+        head: list[nn.Module] = [nn.Flatten()]
+        for a, b in zip(widths[:-1], widths[1:], strict=True):
+            head += [nn.Linear(a, b), nn.ReLU()]
+        head += [nn.Linear(widths[-1], config.n_touch), nn.Tanh()]
+        self.head = nn.Sequential(*head)
+        self.register_buffer("image_mean", torch.zeros(1))
+        self.register_buffer("image_std", torch.ones(1))
+        self.register_buffer("touch_mean", torch.zeros(config.n_touch))
+        self.register_buffer("touch_std", torch.ones(config.n_touch))
+        self.register_buffer("touch_scale", torch.ones(1))
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        """(B, 1, 64, 64) float pixels 0-255 -> (B, 19) normalised touch in (-1, 1)."""
+        x = (image - self.image_mean) / self.image_std
+        return self.head(self.features(x))
+
+    def fit_normalisation(self, images: np.ndarray, touch: np.ndarray,
+                          scale: float | None = None) -> None:
+        """Set statistics from training images (N, 64, 64) uint8 and touch (N, 19) N."""
+        pixels = images.astype(np.float64)
+        touch = touch.astype(np.float64)
+        mean, std = touch.mean(axis=0), _safe_std(touch.std(axis=0))
+        if scale is None:
+            largest = float(np.abs((touch - mean) / std).max()) if len(touch) else 0.0
+            scale = TARGET_RANGE / largest if largest > 0 else 1.0
+        self.image_mean.fill_(float(pixels.mean()))
+        self.image_std.fill_(float(_safe_std(np.asarray(pixels.std()))))
+        self.touch_mean.copy_(torch.from_numpy(mean))
+        self.touch_std.copy_(torch.from_numpy(std))
+        self.touch_scale.fill_(float(scale))
+
+    def touch_to_target(self, touch: torch.Tensor) -> torch.Tensor:
+        """(B, 19) touch in N -> (B, 19) normalised, scaled training target."""
+        return (touch - self.touch_mean) / self.touch_std * self.touch_scale
+
+    def target_to_touch(self, target: torch.Tensor) -> torch.Tensor:
+        """(B, 19) network output -> (B, 19) touch in N (inverse of touch_to_target)."""
+        return target / self.touch_scale * self.touch_std + self.touch_mean
+
+    @torch.no_grad()
+    def predict_touch(self, images: np.ndarray, batch_size: int = 512) -> np.ndarray:
+        """Episode-averaged touch predicted from images (N, 64, 64) uint8: (N, 19) float32 N."""
+        self.eval()
+        out = [self.target_to_touch(self(torch.from_numpy(images[i:i + batch_size])
+                                          .unsqueeze(1).float()))
+               for i in range(0, len(images), batch_size)]
+        return (torch.cat(out) if out else torch.zeros(0, self.config.n_touch)).numpy()
+
+
+class F2(nn.Module):
+    """Touch to object network: forward (B, 19) touch in N -> (B, K) logits."""
+
+    def __init__(self, config: F2Config | None = None) -> None:
+        super().__init__()
+        self.config = config = config or F2Config()
+        widths = [config.n_touch, *config.hidden]
+        body: list[nn.Module] = []
+        for a, b in zip(widths[:-1], widths[1:], strict=True):
+            body += [nn.Linear(a, b), nn.ReLU()]
+        self.body = nn.Sequential(*body)
+        self.classifier = nn.Linear(widths[-1], config.n_classes)
+        self.register_buffer("input_mean", torch.zeros(config.n_touch))
+        self.register_buffer("input_std", torch.ones(config.n_touch))
+
+    def fit_normalisation(self, touch: np.ndarray) -> None:
+        """Set the input statistics from training touch (N, 19) N."""
+        touch = touch.astype(np.float64)
+        self.input_mean.copy_(torch.from_numpy(touch.mean(axis=0)))
+        self.input_std.copy_(torch.from_numpy(_safe_std(touch.std(axis=0))))
+
+    def normalise(self, touch: torch.Tensor) -> torch.Tensor:
+        """(B, 19) touch in N -> (B, 19) standardised input of the network."""
+        return (touch - self.input_mean) / self.input_std
+
+    def embed(self, touch: torch.Tensor) -> torch.Tensor:
+        """(B, 19) touch in N -> (B, 250) embedded haptics (last hidden layer, after ReLU)."""
+        return self.body(self.normalise(touch))
+
+    def forward(self, touch: torch.Tensor) -> torch.Tensor:
+        """(B, 19) touch in N -> (B, K) class logits."""
+        return self.classifier(self.embed(touch))
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """The f1 and f2 classes and configs of one method."""
+
+    f1: type[nn.Module]
+    f2: type[nn.Module]
+    f1_config: type
+    f2_config: type
+
+
+# Methods by name; add an entry to offer another architecture under the same protocol.
+MODELS: dict[str, ModelSpec] = {"paper": ModelSpec(F1, F2, F1Config, F2Config)}
+
+
+def model_spec(method: str) -> ModelSpec:
+    """The registered f1/f2 classes of ``method`` (KeyError naming the known ones)."""
+    try:
+        return MODELS[method]
+    except KeyError:
+        raise KeyError(f"unknown method {method!r}; known: {sorted(MODELS)}") from None
+
+
+def config_from_dict(cls: type, values: dict[str, Any]) -> Any:
+    """Rebuild a config dataclass from its JSON dict (lists become tuples)."""
+    known = {f.name for f in fields(cls)}
+    unknown = set(values) - known
+    if unknown:
+        raise ValueError(f"{cls.__name__} has no fields {sorted(unknown)}")
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+
+
+# --------------------------------------------------------------------------- checkpoints
+
+
+class CheckpointError(ValueError):
+    """A checkpoint is missing, unreadable, or made for other sensors, hand or objects."""
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """A loaded checkpoint: both networks (eval mode) and the contents of config.json."""
+
+    f1: nn.Module
+    f2: nn.Module
+    config: dict[str, Any]
+
+
+REQUIRED_META = ("object_names", "object_set_hash", "sensor_names", "hand_hash")
+_RESERVED = ("format", "format_version", "package_version", "method", "f1", "f2",
+             "normalisation")
+
+
+def _normalisation(f1: nn.Module, f2: nn.Module) -> dict[str, Any]:
+    def listed(t: torch.Tensor) -> Any:
+        return t.detach().cpu().double().flatten().tolist()
+
+    return {"f1": {k: listed(v) for k, v in f1.named_buffers()},
+            "f2": {k: listed(v) for k, v in f2.named_buffers()}}
+
+
+def _method_of(f1: nn.Module, f2: nn.Module) -> str:
+    for name, spec in MODELS.items():
+        if type(f1) is spec.f1 and type(f2) is spec.f2:
+            return name
+    raise ValueError(f"no registered method has f1 {type(f1).__name__}, f2 {type(f2).__name__}")
+
+
+def save_checkpoint(directory: str | os.PathLike, f1: nn.Module, f2: nn.Module,
+                    meta: dict[str, Any]) -> Path:
+    """Write f1.safetensors, f2.safetensors and config.json (with ``meta``) into ``directory``."""
+    missing = [k for k in REQUIRED_META if k not in meta]
+    if missing:
+        raise ValueError(f"checkpoint meta lacks {missing}")
+    clash = [k for k in _RESERVED if k in meta]
+    if clash:
+        raise ValueError(f"checkpoint meta may not set {clash}")
+    from darkdrawer import __version__
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    config = {
+        "format": CHECKPOINT_FORMAT,
+        "format_version": CHECKPOINT_VERSION,
+        "package_version": __version__,
+        "method": _method_of(f1, f2),
+        "f1": {"class": type(f1).__name__, "config": asdict(f1.config)},
+        "f2": {"class": type(f2).__name__, "config": asdict(f2.config)},
+        "normalisation": _normalisation(f1, f2),
+        **meta,
+    }
+    text = json.dumps(config, indent=2, allow_nan=False, default=_json_default)
+    for name, model in ((F1_FILE, f1), (F2_FILE, f2)):
+        tensors = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
+        save_file(tensors, str(directory / name), metadata={"format": CHECKPOINT_FORMAT})
+    tmp = directory / (CONFIG_FILE + ".tmp")
+    tmp.write_text(text + "\n")
+    tmp.replace(directory / CONFIG_FILE)
+    return directory
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (tuple, set, frozenset)):
+        return list(value)
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"cannot write {type(value).__name__} to config.json")
+
+
+def _expect(config: dict[str, Any], field: str, expected: Any, directory: Path) -> None:
+    if expected is None:
+        return
+    found = config.get(field)
+    if isinstance(expected, (tuple, list)):
+        expected, found = list(expected), list(found) if isinstance(found, list) else found
+    if found == expected:
+        return
+    detail = ""
+    if isinstance(found, list) and isinstance(expected, list):
+        where = next((i for i, (a, b) in enumerate(zip(found, expected, strict=False)) if a != b),
+                     min(len(found), len(expected)))
+        detail = f" (first difference at position {where}; lengths {len(found)} vs {len(expected)})"
+    raise CheckpointError(f"checkpoint {directory} was made for {field}={found!r}, "
+                          f"but {expected!r} was expected{detail}")
+
+
+def load_checkpoint(directory: str | os.PathLike, *, expect_sensor_names=None,
+                    expect_hand_hash: str | None = None,
+                    expect_object_set_hash: str | None = None) -> Checkpoint:
+    """Load a checkpoint written by save_checkpoint; CheckpointError if missing or mismatched."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise CheckpointError(f"checkpoint directory {directory} does not exist")
+    for name in (CONFIG_FILE, F1_FILE, F2_FILE):
+        if not (directory / name).is_file():
+            raise CheckpointError(f"checkpoint {directory} lacks {name}")
+    try:
+        config = json.loads((directory / CONFIG_FILE).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise CheckpointError(f"checkpoint {directory}: unreadable {CONFIG_FILE}: {err}") from err
+    if not isinstance(config, dict) or config.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"checkpoint {directory}: {CONFIG_FILE} is not a darkdrawer "
+                              "checkpoint config")
+    if config.get("format_version") != CHECKPOINT_VERSION:
+        raise CheckpointError(f"checkpoint {directory}: format_version "
+                              f"{config.get('format_version')!r}, this code reads "
+                              f"{CHECKPOINT_VERSION}")
+    _expect(config, "sensor_names", expect_sensor_names, directory)
+    _expect(config, "hand_hash", expect_hand_hash, directory)
+    _expect(config, "object_set_hash", expect_object_set_hash, directory)
+    try:
+        spec = model_spec(config["method"])
+        f1 = spec.f1(config_from_dict(spec.f1_config, config["f1"]["config"]))
+        f2 = spec.f2(config_from_dict(spec.f2_config, config["f2"]["config"]))
+    except (KeyError, TypeError, ValueError) as err:
+        raise CheckpointError(f"checkpoint {directory}: bad model config: {err}") from err
+    for name, model in ((F1_FILE, f1), (F2_FILE, f2)):
+        try:
+            model.load_state_dict(load_file(str(directory / name)), strict=True)
+        except (SafetensorError, OSError, RuntimeError, ValueError) as err:
+            raise CheckpointError(f"checkpoint {directory}: cannot load {name}: {err}") from err
+        model.eval()
+    stored = config.get("normalisation", {})
+    for key, values in _normalisation(f1, f2).items():
+        for buf, vals in values.items():
+            kept = stored.get(key, {}).get(buf)
+            if kept is None or len(kept) != len(vals) or not all(
+                    math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-9) for a, b in zip(kept, vals,
+                                                                                   strict=True)):
+                raise CheckpointError(f"checkpoint {directory}: {key} buffer {buf} in the "
+                                      f"weights does not match {CONFIG_FILE}")
+    return Checkpoint(f1=f1, f2=f2, config=config)

@@ -1,0 +1,94 @@
+"""Pictures of one exploration episode: scene figure, object image, touch traces, video."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from PIL import Image  # noqa: E402
+
+from darkdrawer import hand, routine, scene  # noqa: E402
+from darkdrawer.objects import ObjectModel  # noqa: E402
+from darkdrawer.render import FigureRenderer, ObjectImager, write_video  # noqa: E402
+
+VIDEO_STRIDE = 4  # control steps per video frame
+VIDEO_FPS = 25  # frames / s: with 0.01 s steps, 4 steps a frame plays in real time
+FIGURE_SIZE = (960, 720)  # px
+INSET = 128  # px, the object image drawn into the video's corner
+
+
+def _inset(frame: np.ndarray, image: np.ndarray) -> np.ndarray:
+    """Draw the 64x64 grayscale object image, enlarged and framed, into the top-right corner."""
+    big = np.asarray(Image.fromarray(image).resize((INSET, INSET), Image.NEAREST))
+    out = frame.copy()
+    out[6:INSET + 14, -INSET - 14:-6] = 255
+    out[10:INSET + 10, -INSET - 10:-10] = big[..., None]
+    return out
+
+
+def plot_touch(touch: np.ndarray, path: Path, title: str = "") -> Path:
+    """Plot the 19 touch traces (T, 19) N over the episode with the routine's phases shaded."""
+    steps = len(touch)
+    fig, axes = plt.subplots(5, 1, figsize=(11, 9), sharex=True)
+    groups = (("palm", slice(0, 4)), ("thumb", slice(4, 7)), ("index", slice(7, 10)),
+              ("middle", slice(10, 13)), ("ring & pinky", slice(13, 19)))
+    t = np.arange(steps)
+    for ax, (label, cols) in zip(axes, groups, strict=True):
+        for i in range(*cols.indices(len(hand.TOUCH_SENSORS))):
+            ax.plot(t, touch[:, i], lw=1.2, label=hand.TOUCH_SENSORS[i].removeprefix("S_"))
+        for k, (_, start, end) in enumerate(routine.phase_bounds(steps)):
+            if k % 2:
+                ax.axvspan(start, end, color="0.93", lw=0)
+        ax.set_ylabel(f"{label}\n(N)")
+        ax.legend(loc="upper right", fontsize=7, ncol=3, frameon=False)
+    for name, start, end in routine.phase_bounds(steps):
+        axes[0].text((start + end) / 2, 1.02, name, rotation=60, fontsize=6, ha="left",
+                     va="bottom", transform=axes[0].get_xaxis_transform())
+    axes[-1].set_xlabel("control step (0.01 s)")
+    fig.suptitle(title, y=0.995)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def show(obj: ObjectModel, out: Path, pose_deg: float = 30.0,
+         steps: int = routine.DEFAULT_STEPS) -> dict[str, Path]:
+    """Run one episode of ``obj`` at a z-rotation of ``pose_deg`` and write its pictures."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    model = scene.build_model(obj)
+    pose = scene.z_rotation(np.deg2rad(pose_deg))
+    data = scene.initial_state(model, pose)
+    with ObjectImager(model) as imager:
+        image = imager.image(pose)
+    controls = routine.controls(steps)
+    grasp_step = next(e for n, _, e in routine.phase_bounds(steps) if n == "grasp") - 1
+    touch = np.empty((steps, model.nsensordata), np.float32)
+    frames, figure = [], None
+    with FigureRenderer(model, *FIGURE_SIZE) as fig_r, FigureRenderer(model, 640, 480) as vid_r:
+        for t, ctrl in enumerate(controls):
+            data.ctrl[:] = ctrl
+            mujoco.mj_step(model, data)
+            touch[t] = data.sensordata
+            if t % VIDEO_STRIDE == 0:
+                frames.append(_inset(vid_r.frame(data), image))
+            if t == grasp_step:
+                figure = fig_r.frame(data)
+    paths = {
+        "scene": out / "scene.png",
+        "image": out / "image.png",
+        "touch_plot": out / "touch.png",
+    }
+    Image.fromarray(figure).save(paths["scene"])
+    Image.fromarray(image).save(paths["image"])
+    plot_touch(touch, paths["touch_plot"], f"{obj.name}, z-rotation {pose_deg:g} deg")
+    paths["video"] = write_video(frames, out / "routine.mp4", VIDEO_FPS)
+    np.save(out / "touch.npy", touch)
+    paths["touch"] = out / "touch.npy"
+    return paths
