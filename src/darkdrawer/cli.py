@@ -88,6 +88,49 @@ def cmd_probe(args) -> int:
     return 0
 
 
+def cmd_generate(args) -> int:
+    from darkdrawer.dataset import GenerateConfig, generate
+
+    cfg = GenerateConfig(object_set=args.set, episodes_per_object=args.episodes_per_object,
+                         steps=args.steps, seed=args.seed, rotation=args.rotation,
+                         unit_size=args.unit_size)
+    out = generate(cfg, Path(args.out), workers=args.workers, overwrite=args.overwrite)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_inspect(args) -> int:
+    from darkdrawer.validate import image_grid, inspect_store
+
+    report = inspect_store(Path(args.store))
+    if report["ok"] and args.grid:
+        report["image_grid"] = str(image_grid(Path(args.store), Path(args.grid)))
+    if args.json:
+        _print_json(report)
+    else:
+        print(f"{report['path']}: {'OK' if report['ok'] else 'PROBLEMS FOUND'}")
+        for key in ("complete", "episodes", "objects", "resimulated_episodes", "image_grid"):
+            if key in report:
+                print(f"  {key}: {report[key]}")
+        for name, profile in report.get("mean_touch_profile", {}).items():
+            print(f"  {name:16s} " + " ".join(f"{v:5.2f}" for v in profile))
+        for problem in report["problems"]:
+            print(f"  problem: {problem}")
+    return 0 if report["ok"] else 1
+
+
+def cmd_bench(args) -> int:
+    from darkdrawer.bench import bench
+
+    result = bench(args.set, episodes=args.episodes, steps=args.steps, workers=args.workers)
+    if args.json:
+        _print_json(result)
+    else:
+        for key, value in result.items():
+            print(f"{key:26s} {value}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     parser = argparse.ArgumentParser(prog="darkdrawer", description=darkdrawer.__doc__)
@@ -122,6 +165,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, help="physics threads (all cores)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_probe)
+
+    p = sub.add_parser("generate", help="generate an episode dataset into a Zarr store")
+    p.add_argument("--set", default="default")
+    p.add_argument("--episodes-per-object", type=int, default=500)
+    p.add_argument("--steps", type=int, default=500)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--rotation", choices=("z", "full"), default="z")
+    p.add_argument("--out", required=True, help="the store, e.g. data/default.zarr")
+    p.add_argument("--workers", type=int, default=None, help="physics threads (all cores)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing store")
+    p.add_argument("--unit-size", type=int, default=50,
+                   help="episodes per chunk and per unit of resumable work")
+    p.set_defaults(func=cmd_generate)
+
+    p = sub.add_parser("inspect", help="validate and summarise a dataset store")
+    p.add_argument("store")
+    p.add_argument("--grid", default=None, help="write a PNG grid of example images here")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_inspect)
+
+    p = sub.add_parser("bench", help="generation speed against mujoco.rollout, in one run")
+    p.add_argument("--set", default="default")
+    p.add_argument("--episodes", type=int, default=20, help="episodes per object")
+    p.add_argument("--steps", type=int, default=500)
+    p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_bench)
     return parser
 
 
@@ -130,7 +200,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, KeyError, FileNotFoundError) as err:
+    except BrokenPipeError:  # output piped into e.g. `head`
+        return 0
+    except (ValueError, KeyError, FileNotFoundError, RuntimeError) as err:
         message = err.args[0] if isinstance(err, KeyError) and err.args else err
         print(f"darkdrawer {args.command}: error: {message}", file=sys.stderr)
         return 2

@@ -1,10 +1,49 @@
-"""Episode datasets: the arrays of an exploration dataset and their Zarr store."""
+"""Episode datasets: parallel, resumable, deterministic generation into an open Zarr v3 store.
+
+Layout (plain Zarr; read it with ``zarr`` and numpy alone):
+
+- ``touch`` (N, T, 19) float32, newtons; ``image`` (N, 64, 64) uint8; ``object`` (N,) int32;
+  ``pose`` (N, 4) float64 quaternion (w, x, y, z); ``seed`` (N,) uint64, the seed of the pose;
+  ``attempts`` (N,) uint8, simulations it took (> 1: re-simulated after an unstable run);
+  ``done`` (U,) bool, one flag per unit of ``unit_size`` episodes (generation progress).
+- Attributes: schema and version, object set (names, splits, families, content hash), sensor
+  names, hand layout hash, routine name and version, the generation config, the package
+  version, ``complete`` and, once complete, per-sensor statistics.
+
+Episode ``i`` is object ``i // E``'s episode ``i % E``; its pose comes from a seed derived from
+(seed, object, episode, attempt) alone, so the arrays do not depend on the number of workers or
+on interruptions. Units are chunk-aligned and every chunk is written atomically, then its unit
+is marked done: after a crash, rerunning the same command redoes only unfinished units.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import fcntl
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
 
+import mujoco
 import numpy as np
+import zarr
+from zarr.codecs import BloscCodec
+
+import darkdrawer
+from darkdrawer import hand, routine, scene, simulate
+from darkdrawer.objects import ObjectSet, load_object_set
+from darkdrawer.progress import progress
+from darkdrawer.render import ObjectImager
+
+SCHEMA = "darkdrawer-episodes"
+SCHEMA_VERSION = 1
+FORCE_LIMIT = 1000.0  # N: a touch force beyond this is a simulation blow-up, not contact
+MAX_ATTEMPTS = 8  # simulations of one episode before generation gives up
+ARRAYS = ("touch", "image", "object", "pose", "seed", "attempts")
+LOCK_SUFFIX = ".lock"  # the lock file sits beside the store: .<name>.lock
+
+
+class StoreError(RuntimeError):
+    """A dataset store that cannot be used as asked: locked, complete, mismatched or damaged."""
 
 
 @dataclass(frozen=True)
@@ -28,3 +67,269 @@ class EpisodeData:
         """Touch averaged over the first ``steps`` steps (all when None): (N, 19) N."""
         touch = self.touch if steps is None else self.touch[:, :steps]
         return touch.mean(axis=1, dtype=np.float64).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    """What a dataset is: together with the package version it fixes every stored byte."""
+
+    object_set: str = "default"
+    episodes_per_object: int = 500
+    steps: int = routine.DEFAULT_STEPS
+    seed: int = 0
+    rotation: str = "z"  # "z" (the paper) or "full"
+    unit_size: int = 50  # episodes per unit of work and per chunk
+    max_force: float = FORCE_LIMIT  # N
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field."""
+        if self.episodes_per_object < 1:
+            raise ValueError(f"episodes_per_object must be >= 1, got {self.episodes_per_object}")
+        if self.steps < len(routine.ROUTINE):
+            raise ValueError(f"steps must be >= {len(routine.ROUTINE)}, got {self.steps}")
+        if self.rotation not in ("z", "full"):
+            raise ValueError(f"rotation must be 'z' or 'full', got {self.rotation!r}")
+        if self.unit_size < 1:
+            raise ValueError(f"unit_size must be >= 1, got {self.unit_size}")
+        if not self.max_force > 0:
+            raise ValueError(f"max_force must be > 0, got {self.max_force}")
+
+
+def episode_seed(seed: int, obj: int, episode: int, attempt: int = 0) -> int:
+    """The seed of one episode's pose, derived from its coordinates alone: a uint64."""
+    sequence = np.random.SeedSequence([seed, obj, episode, attempt])
+    return int(sequence.generate_state(1, np.uint64)[0])
+
+
+def episode_problems(touch: np.ndarray, state: np.ndarray, timestep: float,
+                     max_force: float = FORCE_LIMIT) -> list[str]:
+    """Why each episode is unusable ('' if fine): touch (B, T, 19), states (B, T, nstate)."""
+    problems = []
+    for b in range(len(touch)):
+        if not (np.isfinite(touch[b]).all() and np.isfinite(state[b]).all()):
+            problems.append("non-finite values")
+        elif touch[b].max(initial=0.0) > max_force:
+            problems.append(f"touch force {touch[b].max():.0f} N beyond {max_force:.0f} N")
+        elif not np.allclose(np.diff(state[b, :, 0]), timestep, rtol=1e-6, atol=1e-9):
+            problems.append("MuJoCo reset the simulation (instability warning)")
+        else:
+            problems.append("")
+    return problems
+
+
+def _store_attrs(cfg: GenerateConfig, objects: ObjectSet) -> dict:
+    return {
+        "schema": SCHEMA,
+        "schema_version": SCHEMA_VERSION,
+        "package_version": darkdrawer.__version__,
+        "mujoco_version": mujoco.__version__,
+        "config": asdict(cfg),
+        "object_set": {
+            "name": objects.name,
+            "names": objects.names,
+            "splits": [o.split for o in objects.objects],
+            "families": [o.family for o in objects.objects],
+            "content_hash": objects.content_hash(),
+        },
+        "sensor_names": list(hand.TOUCH_SENSORS),
+        "hand_hash": hand.hand_hash(),
+        "hand_version": hand.HAND_VERSION,
+        "routine": {"name": routine.ROUTINE_NAME, "version": routine.ROUTINE_VERSION,
+                    "phases": routine.phase_bounds(cfg.steps)},
+        "timestep_s": scene.TIMESTEP,
+        "complete": False,
+    }
+
+
+def _identity(attrs: dict) -> dict:
+    """The parts of the attributes that must match for a store to be resumed."""
+    keys = ("schema_version", "package_version", "config", "object_set", "hand_hash", "routine")
+    return json.loads(json.dumps({k: attrs.get(k) for k in keys}))
+
+
+def _create(path: Path, cfg: GenerateConfig, objects: ObjectSet) -> zarr.Group:
+    n = len(objects.objects) * cfg.episodes_per_object
+    units = -(-n // cfg.unit_size)
+    root = zarr.open_group(str(path), mode="w", zarr_format=3)
+    blosc = (BloscCodec(cname="zstd", clevel=3, shuffle="bitshuffle"),)
+    c = cfg.unit_size
+    specs = {
+        "touch": ((n, cfg.steps, len(hand.TOUCH_SENSORS)), "float32", (c, cfg.steps, 19)),
+        "image": ((n, 64, 64), "uint8", (c, 64, 64)),
+        "object": ((n,), "int32", (c,)),
+        "pose": ((n, 4), "float64", (c, 4)),
+        "seed": ((n,), "uint64", (c,)),
+        "attempts": ((n,), "uint8", (c,)),
+    }
+    for name, (shape, dtype, chunks) in specs.items():
+        root.create_array(name, shape=shape, dtype=dtype, chunks=chunks, compressors=blosc,
+                          fill_value=0)
+    root.create_array("done", shape=(units,), dtype="bool", chunks=(1,), fill_value=False)
+    root.attrs.update(_store_attrs(cfg, objects))
+    return root
+
+
+def _lock(path: Path):
+    """Hold an exclusive lock on the store for this process (released on exit, even kill -9)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle = open(path.parent / f".{path.name}{LOCK_SUFFIX}", "a+")  # noqa: SIM115 - held
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.close()
+        raise StoreError(f"{path}: another darkdrawer process is writing this store") from None
+    return handle
+
+
+def _open_for_writing(path: Path, cfg: GenerateConfig, objects: ObjectSet,
+                      overwrite: bool) -> zarr.Group:
+    if not (path / "zarr.json").exists():
+        return _create(path, cfg, objects)
+    try:
+        root = zarr.open_group(str(path), mode="r+")
+        attrs = dict(root.attrs)
+    except Exception as err:  # noqa: BLE001 - any unreadable store: report, never guess
+        if overwrite:
+            return _create(path, cfg, objects)
+        raise StoreError(f"{path}: exists but is not a readable store ({err}); "
+                         "pass --overwrite to replace it") from err
+    if overwrite:
+        return _create(path, cfg, objects)
+    if attrs.get("complete"):
+        raise StoreError(f"{path}: a complete dataset is already there; pass --overwrite to "
+                         "replace it")
+    if _identity(attrs) != _identity(_store_attrs(cfg, objects)):
+        raise StoreError(f"{path}: an unfinished dataset with another config is there "
+                         f"({attrs.get('config')}); pass --overwrite to replace it")
+    return root
+
+
+def _simulate_object(obj_index: int, episodes: range, model, controls, cfg: GenerateConfig,
+                     nthread: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Simulate some episodes of one object, re-simulating unstable ones with derived seeds."""
+    count = len(episodes)
+    attempts = np.zeros(count, np.uint8)
+    seeds = np.zeros(count, np.uint64)
+    poses = np.zeros((count, 4))
+    touch = np.zeros((count, cfg.steps, len(hand.TOUCH_SENSORS)), np.float32)
+    todo = np.arange(count)
+    while len(todo):
+        if attempts[todo].max() >= MAX_ATTEMPTS:
+            raise StoreError(f"object {obj_index}: episodes {[episodes[i] for i in todo]} stayed "
+                             f"unstable after {MAX_ATTEMPTS} attempts")
+        for i in todo:
+            seeds[i] = episode_seed(cfg.seed, obj_index, episodes[i], int(attempts[i]))
+            poses[i] = scene.random_poses(np.random.default_rng(seeds[i]), 1, cfg.rotation)[0]
+        state, sensor = simulate.rollout_episodes(model, poses[todo], controls, nthread)
+        problems = episode_problems(sensor, state, model.opt.timestep, cfg.max_force)
+        ok = np.array([p == "" for p in problems], bool)
+        touch[todo[ok]] = sensor[ok]
+        attempts[todo] += 1
+        todo = todo[~ok]
+    return touch, poses, seeds, attempts
+
+
+def generate(cfg: GenerateConfig, out: Path, workers: int | None = None, overwrite: bool = False,
+             show_progress: bool = True) -> Path:
+    """Generate (or resume) the dataset ``cfg`` into the Zarr store ``out``; return its path."""
+    cfg.validate()
+    objects = load_object_set(cfg.object_set)
+    out = Path(out)
+    nthread = workers or simulate.default_threads()
+    lock = _lock(out)
+    try:
+        root = _open_for_writing(out, cfg, objects, overwrite)
+        done = root["done"][:]
+        e, c = cfg.episodes_per_object, cfg.unit_size
+        n = len(objects.objects) * e
+        controls = routine.controls(cfg.steps)
+        imager, imager_obj = None, None
+        with progress(n, "generate", "episode", initial=int(min(done.sum() * c, n)),
+                      enabled=show_progress) as bar:
+            for unit in np.flatnonzero(~done):
+                start, stop = unit * c, min((unit + 1) * c, n)
+                parts = {k: [] for k in ARRAYS}
+                for obj_index in range(start // e, (stop - 1) // e + 1):
+                    lo, hi = max(start, obj_index * e), min(stop, (obj_index + 1) * e)
+                    obj = objects.objects[obj_index]
+                    model = scene.build_model(obj)
+                    touch, poses, seeds, attempts = _simulate_object(
+                        obj_index, range(lo - obj_index * e, hi - obj_index * e), model,
+                        controls, cfg, nthread)
+                    if imager_obj != obj_index:
+                        if imager is not None:
+                            imager.close()
+                        imager, imager_obj = ObjectImager(model), obj_index
+                    parts["image"].append(np.stack([imager.image(p) for p in poses]))
+                    parts["touch"].append(touch)
+                    parts["pose"].append(poses)
+                    parts["seed"].append(seeds)
+                    parts["attempts"].append(attempts)
+                    parts["object"].append(np.full(hi - lo, obj_index, np.int32))
+                for name, chunks in parts.items():
+                    root[name][start:stop] = np.concatenate(chunks)
+                root["done"][unit] = True
+                bar.update(stop - start)
+        if imager is not None:
+            imager.close()
+        _finalize(root)
+    finally:
+        lock.close()
+    return out
+
+
+def _finalize(root: zarr.Group) -> None:
+    """Mark the store complete and record per-sensor statistics of episode-averaged touch."""
+    mean = _mean_touch(root)
+    attempts = root["attempts"][:]
+    root.attrs.update({
+        "complete": True,
+        "resimulated_episodes": int((attempts > 1).sum()),
+        "stats": {
+            "mean_touch_mean": mean.mean(0).tolist(),
+            "mean_touch_std": mean.std(0).tolist(),
+            "mean_touch_max": mean.max(0).tolist(),
+            "touched_fraction": (mean > 1e-6).mean(0).tolist(),
+        },
+    })
+
+
+def _mean_touch(root: zarr.Group) -> np.ndarray:
+    """Episode-averaged touch of every episode, read chunk by chunk: (N, 19) N."""
+    touch = root["touch"]
+    step = touch.chunks[0]
+    return np.concatenate([
+        touch[i:i + step].mean(axis=1, dtype=np.float64) for i in range(0, touch.shape[0], step)
+    ]) if touch.shape[0] else np.zeros((0, touch.shape[2]))
+
+
+def open_store(path: Path) -> zarr.Group:
+    """Open a complete dataset store for reading; clear StoreError when it is not one."""
+    path = Path(path)
+    if not (path / "zarr.json").exists():
+        raise StoreError(f"{path}: no dataset store here (run `darkdrawer generate` first)")
+    root = zarr.open_group(str(path), mode="r")
+    if root.attrs.get("schema") != SCHEMA:
+        raise StoreError(f"{path}: not a darkdrawer dataset (schema {root.attrs.get('schema')!r})")
+    if not root.attrs.get("complete"):
+        raise StoreError(f"{path}: generation has not finished; rerun the same `darkdrawer "
+                         "generate` command to resume it")
+    return root
+
+
+def load_episodes(path: Path) -> EpisodeData:
+    """Read a complete store into memory (touch (N, T, 19), images (N, 64, 64), labels)."""
+    root = open_store(path)
+    attrs = root.attrs
+    objset = attrs["object_set"]
+    return EpisodeData(
+        touch=root["touch"][:],
+        image=root["image"][:],
+        object=root["object"][:].astype(np.int64),
+        object_names=tuple(objset["names"]),
+        object_splits=tuple(objset["splits"]),
+        sensor_names=tuple(attrs["sensor_names"]),
+        object_set_hash=objset["content_hash"],
+        hand_hash=attrs["hand_hash"],
+        pose=root["pose"][:],
+    )

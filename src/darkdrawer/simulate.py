@@ -40,19 +40,23 @@ def initial_states(model: mujoco.MjModel, poses: np.ndarray) -> np.ndarray:
     return states
 
 
-def touch_rollout(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray,
-                  nthread: int | None = None, pool: rollout.Rollout | None = None) -> np.ndarray:
-    """Touch forces of open-loop episodes run in C++ threads: poses (B, 4) -> (B, T, 19) N."""
-    nthread = nthread or default_threads()
+def rollout_episodes(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray,
+                     nthread: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Open-loop episodes in C++ threads: poses (B, 4) -> states (B, T, nstate), touch (B, T, 19).
+    """
+    nthread = max(1, min(nthread or default_threads(), len(poses)))
     states = initial_states(model, poses)
     datas = [mujoco.MjData(model) for _ in range(nthread)]
     ctrl = np.broadcast_to(controls, (len(poses), *controls.shape))
-    if pool is None:
-        with rollout.Rollout(nthread=nthread) as own:
-            _, sensordata = own.rollout(model, datas, states, ctrl)
-    else:
-        _, sensordata = pool.rollout(model, datas, states, ctrl)
-    return sensordata.astype(np.float32)
+    with rollout.Rollout(nthread=nthread) as pool:
+        state, sensordata = pool.rollout(model, datas, states, ctrl)
+    return state, sensordata
+
+
+def touch_rollout(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray,
+                  nthread: int | None = None) -> np.ndarray:
+    """Touch forces of open-loop episodes run in C++ threads: poses (B, 4) -> (B, T, 19) N."""
+    return rollout_episodes(model, poses, controls, nthread)[1].astype(np.float32)
 
 
 def touch_loop(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray) -> np.ndarray:

@@ -1,0 +1,71 @@
+"""``darkdrawer bench``: generation speed against MuJoCo's own limit, measured in one run."""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from darkdrawer import routine, scene, simulate
+from darkdrawer.dataset import GenerateConfig, generate
+from darkdrawer.objects import load_object_set
+
+
+def _rollout_rate(objects, episodes: int, steps: int, workers: int, seed: int) -> float:
+    """Steps/s of ``mujoco.rollout`` alone over every object's episodes."""
+    controls = routine.controls(steps)
+    rng = np.random.default_rng(seed)
+    models = [scene.build_model(o) for o in objects.objects]
+    poses = [scene.random_poses(rng, episodes) for _ in models]
+    start = time.perf_counter()
+    for model, p in zip(models, poses, strict=True):
+        simulate.rollout_episodes(model, p, controls, workers)
+    return len(models) * episodes * steps / (time.perf_counter() - start)
+
+
+def _python_loop_rate(objects, episodes: int, steps: int) -> float:
+    """Steps/s of a Gymnasium-style loop: set the action, step, read the sensors, each step."""
+    controls = routine.controls(steps)
+    models = [scene.build_model(o) for o in objects.objects]
+    datas = [scene.initial_state(m, scene.z_rotation(0.0)) for m in models]
+    start = time.perf_counter()
+    for model, data in zip(models, datas, strict=True):
+        for _ in range(episodes):
+            mujoco.mj_resetData(model, data)
+            for ctrl in controls:
+                data.ctrl[:] = ctrl
+                mujoco.mj_step(model, data)
+                _ = data.sensordata.copy()
+    return len(models) * episodes * steps / (time.perf_counter() - start)
+
+
+def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.DEFAULT_STEPS,
+          workers: int | None = None, loop_episodes: int = 1, seed: int = 0) -> dict:
+    """Steps/s of rollout alone, of end-to-end generation and of a Python loop, and ratios."""
+    workers = workers or simulate.default_threads()
+    objects = load_object_set(object_set)
+    for obj in objects.objects:  # compile (and cache) the models outside the timings
+        scene.build_model(obj)
+    rollout_rate = _rollout_rate(objects, episodes, steps, workers, seed)
+    cfg = GenerateConfig(object_set=object_set, episodes_per_object=episodes, steps=steps,
+                         seed=seed, unit_size=episodes)
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        generate(cfg, Path(tmp) / "bench.zarr", workers=workers, show_progress=False)
+        generate_rate = len(objects.objects) * episodes * steps / (time.perf_counter() - start)
+    loop_rate = _python_loop_rate(objects, loop_episodes, steps)
+    return {
+        "object_set": object_set,
+        "objects": len(objects.objects),
+        "episodes_per_object": episodes,
+        "steps": steps,
+        "workers": workers,
+        "rollout_steps_per_s": round(rollout_rate),
+        "generate_steps_per_s": round(generate_rate),
+        "python_loop_steps_per_s": round(loop_rate),
+        "generate_over_rollout": round(generate_rate / rollout_rate, 3),
+        "python_loop_over_rollout": round(loop_rate / rollout_rate, 3),
+    }

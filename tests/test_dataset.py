@@ -1,0 +1,165 @@
+"""Dataset generation: deterministic, worker-invariant, resumable after kill -9, never NaN."""
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zarr
+
+from darkdrawer import dataset
+from darkdrawer.dataset import GenerateConfig, StoreError, generate, load_episodes
+from darkdrawer.validate import inspect_store
+
+SMALL = GenerateConfig(episodes_per_object=4, steps=40, seed=3, unit_size=2)
+
+
+def _arrays(path):
+    root = zarr.open_group(str(path), mode="r")
+    return {name: root[name][:] for name in dataset.ARRAYS}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """An uninterrupted small run with 2 workers."""
+    path = tmp_path_factory.mktemp("ref") / "ref.zarr"
+    generate(SMALL, path, workers=2, show_progress=False)
+    return path
+
+
+def test_store_is_plain_zarr_with_schema(reference):
+    root = zarr.open_group(str(reference), mode="r")
+    assert root["touch"].shape == (100, 40, 19) and root["touch"].dtype == np.float32
+    assert root["image"].shape == (100, 64, 64) and root["image"].dtype == np.uint8
+    assert root["pose"].shape == (100, 4)
+    attrs = root.attrs
+    assert attrs["complete"] and attrs["schema_version"] == dataset.SCHEMA_VERSION
+    assert len(attrs["sensor_names"]) == 19 and len(attrs["object_set"]["names"]) == 25
+    assert attrs["config"]["seed"] == 3 and "stats" in attrs
+    data = load_episodes(reference)
+    assert np.bincount(data.object).tolist() == [4] * 25
+    assert np.isfinite(data.touch).all() and data.touch.any()
+
+
+def test_worker_count_invariance(reference, tmp_path):
+    other = tmp_path / "one.zarr"
+    generate(SMALL, other, workers=1, show_progress=False)
+    a, b = _arrays(reference), _arrays(other)
+    for name in dataset.ARRAYS:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+def test_complete_store_is_not_overwritten_silently(reference, tmp_path):
+    with pytest.raises(StoreError, match="--overwrite"):
+        generate(SMALL, reference, workers=2, show_progress=False)
+    other = tmp_path / "o.zarr"
+    generate(GenerateConfig(episodes_per_object=2, steps=40, unit_size=2), other,
+             show_progress=False)
+    generate(SMALL, other, overwrite=True, show_progress=False)
+    np.testing.assert_array_equal(_arrays(other)["touch"], _arrays(reference)["touch"])
+
+
+def test_killed_run_resumes_to_the_same_store(reference, tmp_path):
+    path = tmp_path / "killed.zarr"
+    cmd = [sys.executable, "-m", "darkdrawer.cli", "generate", "--episodes-per-object", "4",
+           "--steps", "40", "--seed", "3", "--out", str(path), "--workers", "2",
+           "--unit-size", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    done_dir = path / "done" / "c"
+    while time.time() < deadline and proc.poll() is None:
+        if done_dir.exists() and len(list(done_dir.iterdir())) >= 10:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "generation finished before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    report = inspect_store(path)
+    assert not report["ok"] and any("incomplete" in p for p in report["problems"])
+    with pytest.raises(StoreError, match="not finished"):
+        load_episodes(path)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    a, b = _arrays(reference), _arrays(path)
+    for name in dataset.ARRAYS:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert inspect_store(path)["ok"]
+
+
+def test_second_writer_is_refused(tmp_path):
+    path = tmp_path / "locked.zarr"
+    holder = dataset._lock(path)
+    try:
+        with pytest.raises(StoreError, match="another darkdrawer process"):
+            generate(SMALL, path, show_progress=False)
+    finally:
+        holder.close()
+
+
+def test_unstable_episodes_are_detected():
+    touch = np.zeros((3, 5, 19), np.float32)
+    state = np.zeros((3, 5, 4))
+    state[:, :, 0] = np.arange(1, 6) * 0.01
+    touch[1, 2, 3] = np.nan
+    touch[2, 1, 0] = 5000.0
+    problems = dataset.episode_problems(touch, state, 0.01, max_force=1000.0)
+    assert problems[0] == "" and "non-finite" in problems[1] and "beyond" in problems[2]
+    state[0, 3, 0] = 0.0  # MuJoCo reset the data mid-episode
+    assert "reset" in dataset.episode_problems(touch, state, 0.01)[0]
+
+
+def test_unstable_episodes_are_resimulated_and_recorded(tmp_path):
+    """A force bound that some real episodes break: they are re-simulated with new seeds."""
+    import trimesh
+
+    folder = tmp_path / "meshes"
+    folder.mkdir()
+    trimesh.creation.box((0.07, 0.04, 0.05)).export(folder / "block.stl")
+    base = GenerateConfig(object_set=f"folder:{folder}", episodes_per_object=8, steps=40,
+                          unit_size=4)
+    generate(base, tmp_path / "free.zarr", show_progress=False)
+    peaks = _arrays(tmp_path / "free.zarr")["touch"].max(axis=(1, 2))
+    bound = float(np.quantile(peaks, 0.75))
+    cfg = GenerateConfig(**{**base.__dict__, "max_force": bound})
+    generate(cfg, tmp_path / "bounded.zarr", show_progress=False)
+    data = _arrays(tmp_path / "bounded.zarr")
+    redone = data["attempts"] > 1
+    assert redone.any() and not redone.all()
+    assert data["touch"].max() <= bound and np.isfinite(data["touch"]).all()
+    np.testing.assert_array_equal(data["touch"][~redone],
+                                  _arrays(tmp_path / "free.zarr")["touch"][~redone])
+    attrs = zarr.open_group(str(tmp_path / "bounded.zarr")).attrs
+    assert attrs["resimulated_episodes"] == int(redone.sum())
+
+
+def test_episodes_that_stay_unstable_fail_clearly(tmp_path):
+    cfg = GenerateConfig(episodes_per_object=2, steps=40, unit_size=2, max_force=1e-9)
+    with pytest.raises(StoreError, match="unstable after"):
+        generate(cfg, tmp_path / "never.zarr", show_progress=False)
+
+
+def test_damaged_store_is_reported(reference, tmp_path):
+    import shutil
+
+    damaged = tmp_path / "damaged.zarr"
+    shutil.copytree(reference, damaged)
+    chunk = next(p for p in sorted((damaged / "touch" / "c").rglob("*")) if p.is_file())
+    chunk.write_bytes(chunk.read_bytes()[:20])
+    report = inspect_store(damaged)
+    assert not report["ok"] and any("unreadable chunk" in p for p in report["problems"])
+    truncated = tmp_path / "truncated.zarr"
+    shutil.copytree(reference, truncated)
+    shutil.rmtree(truncated / "image")
+    report = inspect_store(truncated)
+    assert not report["ok"] and any("image" in p for p in report["problems"])
+    assert not inspect_store(tmp_path / "nothing")["ok"]
+
+
+def test_bad_config_is_refused(tmp_path):
+    for bad in (GenerateConfig(episodes_per_object=0), GenerateConfig(rotation="y"),
+                GenerateConfig(steps=3)):
+        with pytest.raises(ValueError):
+            generate(bad, tmp_path / "bad.zarr", show_progress=False)
+    assert not Path(tmp_path / "bad.zarr").exists()
