@@ -1,0 +1,62 @@
+"""The command line, as a user runs it: JSON schemas, files written, clear errors."""
+
+import json
+
+import numpy as np
+import pytest
+
+from darkdrawer import hand
+from darkdrawer.cli import main
+
+
+def _json(capsys, argv):
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_hand_json(capsys):
+    facts = _json(capsys, ["hand", "--json"])
+    assert set(facts) >= {"joints", "actuators", "couplings", "touch_sensors"}
+    assert len(facts["joints"]) == 22 and len(facts["actuators"]) == 16
+    assert facts["touch_sensors"] == list(hand.TOUCH_SENSORS)
+    assert all(set(j) >= {"name", "range"} for j in facts["joints"])
+    assert all(set(a) >= {"name", "ctrlrange"} for a in facts["actuators"])
+
+
+def test_objects_json(capsys):
+    listing = _json(capsys, ["objects", "--json"])
+    rows = listing["objects"]
+    assert len(rows) == 25
+    assert sum(r["split"] == "train" for r in rows) == 11
+    assert all(set(r) >= {"name", "split", "size_m", "parts"} for r in rows)
+
+
+def test_show_writes_pictures_and_video(tmp_path, capsys):
+    assert main(["show", "--object", "cone", "--steps", "60", "--out", str(tmp_path)]) == 0
+    for name in ("scene.png", "image.png", "touch.png"):
+        assert (tmp_path / name).stat().st_size > 500
+    assert any((tmp_path / f"routine.{ext}").exists() for ext in ("mp4", "gif"))
+    touch = np.load(tmp_path / "touch.npy")
+    assert touch.shape == (60, 19)
+
+
+def test_probe_json(capsys):
+    result = _json(capsys, ["probe", "--episodes", "3", "--steps", "80", "--json"])
+    assert 0.0 <= result["accuracy"] <= 1.0
+    assert len(result["per_object"]) == 25
+
+
+def test_unknown_object_is_a_clear_error(tmp_path, capsys):
+    assert main(["show", "--object", "spaceship", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "spaceship" in err and "mug" in err
+
+
+@pytest.mark.parametrize("argv", [
+    ["probe", "--episodes", "1"],
+    ["objects", "--set", "nosuchset"],
+    ["generate", "--episodes-per-object", "0", "--out", "x.zarr"],
+])
+def test_bad_values_are_clear_errors(argv, capsys):
+    assert main(argv) == 2
+    assert "error:" in capsys.readouterr().err
