@@ -70,7 +70,7 @@ def test_splits_refuse_objects_with_too_few_episodes():
 def test_knn_on_hand_made_embeddings():
     templates = np.array([[0, 0], [0, 1], [1, 0], [10, 10], [10, 11], [11, 10]], float)
     labels = np.array([0, 0, 0, 1, 1, 1])
-    queries = np.array([[0.2, 0.2], [9, 9], [5.4, 5.4], [4.6, 4.6]])
+    queries = np.array([[0.2, 0.2], [9, 9], [6, 6], [4, 4]])
     assert knn_predict(templates, labels, queries, k=3).tolist() == [0, 1, 1, 0]
     # majority beats nearest: the nearest template is class 2, the next two are class 0
     templates = np.array([[0.0], [1.0], [1.1], [5.0]])

@@ -179,3 +179,12 @@ def test_no_pickle_in_the_model_code():
     for name in ("models.py", "train.py", "evaluate.py", "report.py"):
         text = (src / name).read_text()
         assert "torch.load" not in text and "import pickle" not in text, name
+
+
+def test_progress_is_plain_lines_off_a_terminal_and_silent_when_off(data, split, capsys):
+    train_f2(data, split["train"], split["val"], FAST, progress=True)
+    err = capsys.readouterr().err
+    assert "\r" not in err and err.splitlines() and all(
+        line.startswith("f2") for line in err.splitlines())
+    train_f2(data, split["train"], split["val"], FAST, progress=False)
+    assert capsys.readouterr().err == ""

@@ -10,6 +10,23 @@ from pathlib import Path
 import darkdrawer  # noqa: F401  (chooses the GL backend before mujoco is imported)
 
 
+def _set_name(args) -> str:
+    """The object set a command names: ``--set``, with ``--count N`` for procedural sets."""
+    if getattr(args, "count", None) is None:
+        return args.set
+    if not args.set.startswith("procedural"):
+        raise ValueError("--count applies to the procedural set only (--set procedural)")
+    return f"procedural:{args.count}" + (":all" if args.set.endswith(":all") else "")
+
+
+def _add_set(p) -> None:
+    """The --set and --count options."""
+    p.add_argument("--set", default="default",
+                   help="'default', 'procedural[:N][:all]' or 'folder:PATH'")
+    p.add_argument("--count", type=int, default=None,
+                   help="number of procedural train objects (with --set procedural)")
+
+
 def _print_json(obj) -> None:
     print(json.dumps(obj, indent=2))
 
@@ -46,7 +63,7 @@ def cmd_hand(args) -> int:
 def cmd_objects(args) -> int:
     from darkdrawer.objects import load_object_set
 
-    objects = load_object_set(args.set, on_error=args.on_error)
+    objects = load_object_set(_set_name(args), on_error=args.on_error)
     rows = objects.describe()
     if args.json:
         _print_json({"set": objects.name, "content_hash": objects.content_hash(),
@@ -62,7 +79,7 @@ def cmd_show(args) -> int:
     from darkdrawer.objects import load_object_set
     from darkdrawer.show import show
 
-    obj = load_object_set(args.set)[args.object]
+    obj = load_object_set(_set_name(args))[args.object]
     paths = show(obj, Path(args.out), pose_deg=args.pose, steps=args.steps)
     for kind, path in paths.items():
         print(f"{kind:10s} {path}")
@@ -73,7 +90,7 @@ def cmd_probe(args) -> int:
     from darkdrawer.objects import load_object_set
     from darkdrawer.probe import probe
 
-    objects = load_object_set(args.set)
+    objects = load_object_set(_set_name(args))
     result = probe(objects, episodes=args.episodes, seed=args.seed, steps=args.steps,
                    rotation=args.rotation, nthread=args.workers, progress=not args.json)
     if args.json:
@@ -91,7 +108,7 @@ def cmd_probe(args) -> int:
 def cmd_generate(args) -> int:
     from darkdrawer.dataset import GenerateConfig, generate
 
-    cfg = GenerateConfig(object_set=args.set, episodes_per_object=args.episodes_per_object,
+    cfg = GenerateConfig(object_set=_set_name(args), episodes_per_object=args.episodes_per_object,
                          steps=args.steps, seed=args.seed, rotation=args.rotation,
                          unit_size=args.unit_size)
     out = generate(cfg, Path(args.out), workers=args.workers, overwrite=args.overwrite)
@@ -122,12 +139,44 @@ def cmd_inspect(args) -> int:
 def cmd_bench(args) -> int:
     from darkdrawer.bench import bench
 
-    result = bench(args.set, episodes=args.episodes, steps=args.steps, workers=args.workers)
+    result = bench(_set_name(args), episodes=args.episodes, steps=args.steps, workers=args.workers)
     if args.json:
         _print_json(result)
     else:
         for key, value in result.items():
             print(f"{key:26s} {value}")
+    return 0
+
+
+def cmd_reproduce(args) -> int:
+    from darkdrawer.report import format_tables
+    from darkdrawer.reproduce import reproduce
+
+    results = reproduce(Path(args.out), object_set=_set_name(args), quick=args.quick,
+                        method=args.method, data_path=args.data, workers=args.workers,
+                        seed=args.seed)
+    print(format_tables(results))
+    print(f"\nreport: {Path(args.out) / 'report.md'}")
+    return 0
+
+
+def cmd_train(args) -> int:
+    from darkdrawer.reproduce import train
+
+    path = train(Path(args.data), Path(args.out), quick=args.quick, seed=args.seed)
+    print(f"checkpoint: {path}")
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    from darkdrawer.models import dumps_json
+    from darkdrawer.reproduce import evaluate
+
+    results = evaluate(Path(args.data), Path(args.checkpoint), quick=args.quick, seed=args.seed)
+    text = dumps_json(results)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+    print(text)
     return 0
 
 
@@ -142,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_hand)
 
     p = sub.add_parser("objects", help="list an object set")
-    p.add_argument("--set", default="default", help="'default' or 'folder:PATH'")
+    _add_set(p)
     p.add_argument("--on-error", choices=("raise", "skip"), default="raise",
                    help="a bad mesh in a folder: fail, or report and skip it")
     p.add_argument("--json", action="store_true")
@@ -150,14 +199,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("show", help="pictures and a video of one exploration episode")
     p.add_argument("--object", required=True)
-    p.add_argument("--set", default="default")
+    _add_set(p)
     p.add_argument("--pose", type=float, default=30.0, help="z-rotation of the object (deg)")
     p.add_argument("--steps", type=int, default=500)
     p.add_argument("--out", required=True)
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("probe", help="how informative is touch: classify from averaged touch")
-    p.add_argument("--set", default="default")
+    _add_set(p)
     p.add_argument("--episodes", type=int, default=50, help="episodes per object")
     p.add_argument("--steps", type=int, default=500)
     p.add_argument("--rotation", choices=("z", "full"), default="z")
@@ -167,7 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_probe)
 
     p = sub.add_parser("generate", help="generate an episode dataset into a Zarr store")
-    p.add_argument("--set", default="default")
+    _add_set(p)
     p.add_argument("--episodes-per-object", type=int, default=500)
     p.add_argument("--steps", type=int, default=500)
     p.add_argument("--seed", type=int, default=0)
@@ -186,12 +235,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_inspect)
 
     p = sub.add_parser("bench", help="generation speed against mujoco.rollout, in one run")
-    p.add_argument("--set", default="default")
+    _add_set(p)
     p.add_argument("--episodes", type=int, default=20, help="episodes per object")
     p.add_argument("--steps", type=int, default=500)
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("reproduce", help="the paper's three experiments, end to end")
+    p.add_argument("--out", required=True)
+    _add_set(p)
+    p.add_argument("--quick", action="store_true", help="small profile of a few minutes")
+    p.add_argument("--method", default="paper")
+    p.add_argument("--data", default=None, help="dataset store (default data/<set>.zarr)")
+    p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("train", help="train f1 and f2 on a dataset store")
+    p.add_argument("--data", required=True)
+    p.add_argument("--out", required=True, help="checkpoint directory")
+    p.add_argument("--quick", action="store_true")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("evaluate", help="Tables 1 and 3 of a checkpoint on a dataset store")
+    p.add_argument("--data", required=True)
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--out", default=None, help="write the results JSON here")
+    p.add_argument("--quick", action="store_true")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_evaluate)
     return parser
 
 

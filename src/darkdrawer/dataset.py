@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import fcntl
 import json
+import queue
+import threading
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -229,6 +231,51 @@ def _simulate_object(obj_index: int, episodes: range, model, controls, cfg: Gene
     return touch, poses, seeds, attempts
 
 
+class _Writer(threading.Thread):
+    """Renders the images of simulated units and writes them to the store, beside the physics.
+
+    The EGL contexts live in this thread; the main thread keeps ``mujoco.rollout`` busy.
+    """
+
+    def __init__(self, root: zarr.Group, bar):
+        super().__init__(daemon=True)
+        self.root, self.bar = root, bar
+        self.queue: queue.Queue = queue.Queue(maxsize=2)
+        self.error: BaseException | None = None
+
+    def run(self) -> None:
+        imager, imager_model = None, None
+        try:
+            while (item := self.queue.get()) is not None:
+                unit, start, stop, blocks = item
+                images = []
+                for model, poses in ((b["model"], b["pose"]) for b in blocks):
+                    if model is not imager_model:
+                        if imager is not None:
+                            imager.close()
+                        imager, imager_model = ObjectImager(model), model
+                    images.append(np.stack([imager.image(p) for p in poses]))
+                arrays = {k: np.concatenate([b[k] for b in blocks]) for k in ARRAYS if k != "image"}
+                arrays["image"] = np.concatenate(images)
+                for name, values in arrays.items():
+                    self.root[name][start:stop] = values
+                self.root["done"][unit] = True  # only after every array of the unit is written
+                self.bar.update(stop - start)
+        except BaseException as err:  # noqa: BLE001 - handed to the main thread
+            self.error = err
+            while self.queue.get() is not None:  # drain so the producer never blocks
+                pass
+        finally:
+            if imager is not None:
+                imager.close()
+
+    def put(self, item) -> None:
+        """Queue one simulated unit (or None to finish); re-raise a writer failure."""
+        if self.error is not None:
+            raise self.error
+        self.queue.put(item)
+
+
 def generate(cfg: GenerateConfig, out: Path, workers: int | None = None, overwrite: bool = False,
              show_progress: bool = True) -> Path:
     """Generate (or resume) the dataset ``cfg`` into the Zarr store ``out``; return its path."""
@@ -243,35 +290,29 @@ def generate(cfg: GenerateConfig, out: Path, workers: int | None = None, overwri
         e, c = cfg.episodes_per_object, cfg.unit_size
         n = len(objects.objects) * e
         controls = routine.controls(cfg.steps)
-        imager, imager_obj = None, None
         with progress(n, "generate", "episode", initial=int(min(done.sum() * c, n)),
                       enabled=show_progress) as bar:
-            for unit in np.flatnonzero(~done):
-                start, stop = unit * c, min((unit + 1) * c, n)
-                parts = {k: [] for k in ARRAYS}
-                for obj_index in range(start // e, (stop - 1) // e + 1):
-                    lo, hi = max(start, obj_index * e), min(stop, (obj_index + 1) * e)
-                    obj = objects.objects[obj_index]
-                    model = scene.build_model(obj)
-                    touch, poses, seeds, attempts = _simulate_object(
-                        obj_index, range(lo - obj_index * e, hi - obj_index * e), model,
-                        controls, cfg, nthread)
-                    if imager_obj != obj_index:
-                        if imager is not None:
-                            imager.close()
-                        imager, imager_obj = ObjectImager(model), obj_index
-                    parts["image"].append(np.stack([imager.image(p) for p in poses]))
-                    parts["touch"].append(touch)
-                    parts["pose"].append(poses)
-                    parts["seed"].append(seeds)
-                    parts["attempts"].append(attempts)
-                    parts["object"].append(np.full(hi - lo, obj_index, np.int32))
-                for name, chunks in parts.items():
-                    root[name][start:stop] = np.concatenate(chunks)
-                root["done"][unit] = True
-                bar.update(stop - start)
-        if imager is not None:
-            imager.close()
+            writer = _Writer(root, bar)
+            writer.start()
+            try:
+                for unit in np.flatnonzero(~done):
+                    start, stop = unit * c, min((unit + 1) * c, n)
+                    blocks = []
+                    for obj_index in range(start // e, (stop - 1) // e + 1):
+                        lo, hi = max(start, obj_index * e), min(stop, (obj_index + 1) * e)
+                        model = scene.build_model(objects.objects[obj_index])
+                        episodes = range(lo - obj_index * e, hi - obj_index * e)
+                        touch, poses, seeds, attempts = _simulate_object(
+                            obj_index, episodes, model, controls, cfg, nthread)
+                        blocks.append({"model": model, "touch": touch, "pose": poses,
+                                       "seed": seeds, "attempts": attempts,
+                                       "object": np.full(hi - lo, obj_index, np.int32)})
+                    writer.put((unit, start, stop, blocks))
+            finally:
+                writer.queue.put(None)
+                writer.join()
+            if writer.error is not None:
+                raise writer.error
         _finalize(root)
     finally:
         lock.close()

@@ -32,7 +32,7 @@ import torch
 from torch import nn
 
 from darkdrawer.dataset import EpisodeData
-from darkdrawer.models import save_checkpoint
+from darkdrawer.models import dumps_json, save_checkpoint
 from darkdrawer.train import (
     TrainConfig,
     checkpoint_meta,
@@ -219,7 +219,11 @@ def identify_novel(f1: nn.Module, f2: nn.Module, data: EpisodeData, *,
                    ps: tuple[int, ...] = PAPER_P, n_trials: int = 20, n_queries: int = 5000,
                    n_templates: int = 3, k: int = 3, seed: int = 0, draw: str = "query",
                    progress: bool = True, chunk: int = 1000) -> dict[str, dict]:
-    """Table 3: k-NN accuracy of novel objects from images, raw and embedded; by str(p)."""
+    """Table 3: k-NN accuracy of novel objects from images, raw and embedded; by str(p).
+
+    Each entry: "raw" and "embedded" as [mean, std (ddof 0)] over trials, "chance" 1/p, and
+    the per-trial accuracies. The draws follow ``seed`` (and, for draw="query", ``chunk``).
+    """
     if draw not in ("query", "trial"):
         raise ValueError(f"draw must be 'query' or 'trial', not {draw!r}")
     novel = [i for i, s in enumerate(data.object_splits) if s == "novel"]
@@ -357,7 +361,9 @@ def run_paper(data: EpisodeData, cfg: TrainConfig | None, out_dir: str | os.Path
     }
     timing["total"] = time.perf_counter() - clock
     results["timing_seconds"] = timing
-    (out_dir / "results.json").write_text(json.dumps(results, indent=2, allow_nan=False) + "\n")
+    text = dumps_json(results)
+    results = json.loads(text)  # JSON types only (lists, not tuples): equal to the file
+    (out_dir / "results.json").write_text(text + "\n")
     write_report(results, out_dir, histories, **artifacts)
     return results
 

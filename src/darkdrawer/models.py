@@ -257,7 +257,7 @@ def save_checkpoint(directory: str | os.PathLike, f1: nn.Module, f2: nn.Module,
         "normalisation": _normalisation(f1, f2),
         **meta,
     }
-    text = json.dumps(config, indent=2, allow_nan=False, default=_json_default)
+    text = dumps_json(config)
     for name, model in ((F1_FILE, f1), (F2_FILE, f2)):
         tensors = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
         save_file(tensors, str(directory / name), metadata={"format": CHECKPOINT_FORMAT})
@@ -265,6 +265,26 @@ def save_checkpoint(directory: str | os.PathLike, f1: nn.Module, f2: nn.Module,
     tmp.write_text(text + "\n")
     tmp.replace(directory / CONFIG_FILE)
     return directory
+
+
+def dumps_json(value: Any, indent: int = 2, _level: int = 0) -> str:
+    """JSON text, indented, with lists of numbers or strings kept on one line."""
+    value = _plain_json(value)
+    pad, inner = " " * indent * _level, " " * indent * (_level + 1)
+    if isinstance(value, dict) and value:
+        items = [f"{inner}{json.dumps(str(k))}: {dumps_json(v, indent, _level + 1)}"
+                 for k, v in value.items()]
+        return "{\n" + ",\n".join(items) + "\n" + pad + "}"
+    if isinstance(value, list) and any(isinstance(v, (dict, list)) for v in value):
+        items = [inner + dumps_json(v, indent, _level + 1) for v in value]
+        return "[\n" + ",\n".join(items) + "\n" + pad + "]"
+    return json.dumps(value, allow_nan=False, default=_json_default)
+
+
+def _plain_json(value: Any) -> Any:
+    if isinstance(value, (np.ndarray, np.generic, tuple, set, frozenset, Path)):
+        return _json_default(value)
+    return value
 
 
 def _json_default(value: Any) -> Any:

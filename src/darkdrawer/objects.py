@@ -295,8 +295,17 @@ def default_object_set() -> ObjectSet:
     return ObjectSet("default", objects)
 
 
-# Builtin sets by name; a factory takes no arguments. "folder:PATH" is handled separately.
-OBJECT_SETS: dict[str, Callable[..., ObjectSet]] = {"default": default_object_set}
+def _procedural_set(name: str = "procedural") -> ObjectSet:
+    """The set "procedural[:N][:all]"; imported late, as darkdrawer.procedural imports this."""
+    from darkdrawer.procedural import load_procedural
+
+    return load_procedural(name)
+
+
+# Builtin sets by name; a factory takes no arguments. "folder:PATH" and "procedural:N[:all]"
+# are handled separately.
+OBJECT_SETS: dict[str, Callable[..., ObjectSet]] = {"default": default_object_set,
+                                                    "procedural": _procedural_set}
 
 
 # --- user meshes ---------------------------------------------------------------------------
@@ -471,7 +480,7 @@ def _folder_entries(root: Path) -> list[tuple[str, list[Path]]]:
 def load_object_set(name: str = "default", *, on_error: str = "raise", decompose: str = "auto",
                     cache_dir: Path | None = None, target_size: float = TARGET_SIZE,
                     split: str = "novel", up: str = "auto") -> ObjectSet:
-    """Object set by name: a builtin ("default") or "folder:PATH" (user meshes, target_size m)."""
+    """Object set by name: "default", "procedural[:N][:all]" or "folder:PATH" (target_size m)."""
     for arg, value, allowed in (("on_error", on_error, ("raise", "skip")),
                                 ("decompose", decompose, ("auto", "coacd", "none")),
                                 ("split", split, ("train", "novel")),
@@ -480,9 +489,12 @@ def load_object_set(name: str = "default", *, on_error: str = "raise", decompose
             raise ValueError(f"{arg} must be one of {allowed}, not {value!r}")
     if name in OBJECT_SETS:
         return OBJECT_SETS[name]()
+    if name.startswith("procedural:"):
+        return _procedural_set(name)
     if not name.startswith("folder:"):
         raise ValueError(f"unknown object set {name!r}; valid: "
-                         f"{', '.join(map(repr, OBJECT_SETS))}, 'folder:PATH'")
+                         f"{', '.join(map(repr, OBJECT_SETS))}, 'procedural:N[:all]', "
+                         "'folder:PATH'")
     root = Path(name[len("folder:"):]).expanduser()
     if not root.is_dir():
         raise MeshError(f"{root}: folder not found")

@@ -275,14 +275,15 @@ def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
         "",
         _markdown(tables["table2"]),
         "",
-        "Lengths beyond the episode are clipped to it (column 'steps used'). The paper calls "
-        "its 1-step result \"just over chance (0.04%)\"; chance with 11 objects is 1/11 = 9.1%.",
+        "Lengths beyond the episode are clipped to it (column 'steps used'); the f2 of the "
+        "full length is the f2 of Table 1. The paper calls its 1-step result \"just over "
+        "chance (0.04%)\"; chance with 11 objects is 1/11 = 9.1%.",
         "",
         f"## {TITLES['table3']}",
         "",
         _markdown(tables["table3"]),
         "",
-        f"Mean ± std over {protocol.get('n_trials', '?')} trials of "
+        f"Mean ± std (ddof 0) over {protocol.get('n_trials', '?')} trials of "
         f"{protocol.get('n_queries', '?')} queries; draw = `{protocol.get('draw', '?')}` "
         "(`query`: new objects and templates for every query, the paper's wording; `trial`: one "
         "draw per trial). Templates are true episode-averaged touch, queries f1's touch "

@@ -32,11 +32,12 @@ def default_threads() -> int:
 
 def initial_states(model: mujoco.MjModel, poses: np.ndarray) -> np.ndarray:
     """Full physics states at the start of episodes in ``poses`` (B, 4): (B, nstate)."""
-    size = mujoco.mj_stateSize(model, STATE_SPEC)
-    states = np.empty((len(poses), size))
-    for i, pose in enumerate(poses):
-        data = scene.initial_state(model, pose)
-        mujoco.mj_getState(model, data, states[i], STATE_SPEC)
+    template = np.empty(mujoco.mj_stateSize(model, STATE_SPEC))
+    data = scene.initial_state(model, np.array([1.0, 0.0, 0.0, 0.0]))
+    mujoco.mj_getState(model, data, template, STATE_SPEC)
+    adr = 1 + model.jnt_qposadr[model.joint("object_ball").id]  # state = [time, qpos, ...]
+    states = np.tile(template, (len(poses), 1))
+    states[:, adr:adr + 4] = poses
     return states
 
 

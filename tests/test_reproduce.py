@@ -1,0 +1,59 @@
+"""reproduce / train / evaluate end to end on a tiny real dataset."""
+
+import json
+
+import pytest
+import trimesh
+
+from darkdrawer.cli import main
+from darkdrawer.dataset import GenerateConfig, generate
+from darkdrawer.models import CheckpointError
+
+TINY = GenerateConfig(episodes_per_object=6, steps=100, seed=1, unit_size=6)
+
+
+@pytest.fixture(scope="module")
+def tiny_store(tmp_path_factory):
+    path = tmp_path_factory.mktemp("data") / "tiny.zarr"
+    generate(TINY, path, show_progress=False)
+    return path
+
+
+def test_reproduce_quick_writes_results_report_and_plots(tiny_store, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["reproduce", "--quick", "--data", str(tiny_store), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "Table 1" in printed and "Table 3" in printed
+    results = json.loads((out / "results.json").read_text())
+    assert set(results) >= {"table1", "table2", "table3", "config", "dataset"}
+    assert set(results["table1"]) == {"ground_truth_haptics", "predicted_haptics"}
+    assert set(results["table2"]) == {"1", "10", "100", "500"}
+    for p in ("2", "3", "5"):
+        row = results["table3"][p]
+        assert 0 <= row["raw"][0] <= 1 and 0 <= row["embedded"][0] <= 1
+        assert row["chance"] == pytest.approx(1 / int(p))
+    assert (out / "report.md").exists()
+    assert len(list(out.glob("*.png"))) >= 4
+
+
+def test_train_then_evaluate_and_a_mismatched_checkpoint_is_refused(tiny_store, tmp_path,
+                                                                      capsys):
+    ckpt = tmp_path / "ckpt"
+    assert main(["train", "--quick", "--data", str(tiny_store), "--out", str(ckpt)]) == 0
+    assert (ckpt / "f1.safetensors").exists() and (ckpt / "config.json").exists()
+    capsys.readouterr()
+    assert main(["evaluate", "--quick", "--data", str(tiny_store), "--checkpoint", str(ckpt),
+                 "--out", str(tmp_path / "eval.json")]) == 0
+    assert "table3" in json.loads((tmp_path / "eval.json").read_text())
+    # a store of another object set: the checkpoint is refused with a clear error
+    folder = tmp_path / "meshes"
+    folder.mkdir()
+    for i, size in enumerate((0.05, 0.07, 0.09)):
+        trimesh.creation.box((size, 0.04, 0.05)).export(folder / f"block{i}.stl")
+    other = tmp_path / "other.zarr"
+    generate(GenerateConfig(object_set=f"folder:{folder}", episodes_per_object=3, steps=30),
+             other, show_progress=False)
+    from darkdrawer.reproduce import evaluate
+
+    with pytest.raises(CheckpointError, match="object"):
+        evaluate(other, ckpt, quick=True, progress=False)
