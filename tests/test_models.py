@@ -71,10 +71,13 @@ def test_f1_normalisation_puts_targets_inside_tanh_and_inverts(data, split):
     f1 = F1()
     touch = data.mean_touch()[split["train"]]
     f1.fit_normalisation(data.image[split["train"]], touch)
-    target = f1.touch_to_target(torch.from_numpy(touch))
-    assert float(target.abs().max()) == pytest.approx(models.TARGET_RANGE, rel=1e-5)
-    back = f1.target_to_touch(target).numpy()
-    np.testing.assert_allclose(back, touch, rtol=1e-5, atol=1e-5)
+    target = f1.touch_to_target(torch.from_numpy(touch)).numpy()
+    assert np.abs(target).max() <= models.TARGET_CLIP
+    assert np.quantile(np.abs(target), models.TARGET_QUANTILE) == pytest.approx(
+        models.TARGET_RANGE, rel=1e-3)
+    inside = np.abs(target).max(axis=1) < models.TARGET_CLIP  # not clipped: exact inverse
+    back = f1.target_to_touch(torch.from_numpy(target)).numpy()
+    np.testing.assert_allclose(back[inside], touch[inside], rtol=1e-5, atol=1e-5)
 
 
 def test_same_seed_gives_identical_f1_weights(data, split):

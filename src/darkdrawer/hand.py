@@ -131,7 +131,7 @@ HAND_GEOM_GROUP = 1
 SITE_GROUP = 4
 HAND_RGBA = (0.78, 0.80, 0.84, 1.0)
 JOINT_RGBA = (0.25, 0.27, 0.30, 1.0)
-SITE_RGBA = (0.1, 0.85, 0.3, 0.45)
+SITE_RGBA = (0.1, 0.85, 0.3, 0.3)
 
 
 def _capsule(body, length, radius, rgba=HAND_RGBA, name=None, collide=True):

@@ -9,8 +9,10 @@ pad each convolution by 2 (size kept), follow it by ReLU and a 2x2 max-pool of s
 64x64 -> 32 -> 16 -> 8 and the first fully connected layer sees 32*8*8 = 2048 features.
 Hidden layers use ReLU, the output tanh. Its targets are the episode-averaged touch,
 standardised per channel with the training set's mean and std and then multiplied by one
-scalar ``touch_scale`` (the paper's "scale term"), by default 0.9 / max|z| over the training
-targets, so that every training target lies inside (-0.9, 0.9), within tanh's range.
+scalar ``touch_scale`` (the paper's "scale term"), by default 0.9 / q, q the 99.5th percentile
+of |z| over all training targets, so that typical targets fill tanh's range; the rarest spikes
+(some sensors are touched in a few episodes only, |z| up to 70) are clipped at +-0.99. Scaling
+by max|z| instead would squeeze typical targets to about 0.01.
 
 f2 (touch -> object): fully connected 19 -> 250 -> 250 -> K with ReLU; its input is
 episode-averaged touch standardised per channel with the training set's mean and std. Its
@@ -34,7 +36,9 @@ from torch import nn
 
 N_TOUCH = 19  # touch sensors of the hand
 IMAGE_SIZE = 64  # pixels per side of the grayscale object image
-TARGET_RANGE = 0.9  # largest |normalised target| of f1 on its training set (tanh range is 1)
+TARGET_RANGE = 0.9  # |normalised target| of f1 at the TARGET_QUANTILE (tanh range is 1)
+TARGET_QUANTILE = 0.995  # of |z| over all training targets: rare spikes do not set the scale
+TARGET_CLIP = 0.99  # targets beyond this (the rarest spikes) are clipped inside tanh's range
 STD_FLOOR = 1e-6  # N or pixel value; a std below this (a constant channel) is replaced by 1
 
 CHECKPOINT_FORMAT = "darkdrawer-checkpoint"
@@ -107,8 +111,9 @@ class F1(nn.Module):
         touch = touch.astype(np.float64)
         mean, std = touch.mean(axis=0), _safe_std(touch.std(axis=0))
         if scale is None:
-            largest = float(np.abs((touch - mean) / std).max()) if len(touch) else 0.0
-            scale = TARGET_RANGE / largest if largest > 0 else 1.0
+            z = np.abs((touch - mean) / std)
+            typical = float(np.quantile(z, TARGET_QUANTILE)) if len(touch) else 0.0
+            scale = TARGET_RANGE / typical if typical > 0 else 1.0
         self.image_mean.fill_(float(pixels.mean()))
         self.image_std.fill_(float(_safe_std(np.asarray(pixels.std()))))
         self.touch_mean.copy_(torch.from_numpy(mean))
@@ -116,8 +121,9 @@ class F1(nn.Module):
         self.touch_scale.fill_(float(scale))
 
     def touch_to_target(self, touch: torch.Tensor) -> torch.Tensor:
-        """(B, 19) touch in N -> (B, 19) normalised, scaled training target."""
-        return (touch - self.touch_mean) / self.touch_std * self.touch_scale
+        """(B, 19) touch in N -> (B, 19) normalised, scaled training target, inside (-1, 1)."""
+        target = (touch - self.touch_mean) / self.touch_std * self.touch_scale
+        return target.clamp(-TARGET_CLIP, TARGET_CLIP)
 
     def target_to_touch(self, target: torch.Tensor) -> torch.Tensor:
         """(B, 19) network output -> (B, 19) touch in N (inverse of touch_to_target)."""

@@ -101,7 +101,7 @@ def add_cameras_and_floor(spec: mujoco.MjSpec) -> None:
         fovy=IMAGE_FOVY,
     )
     spec.worldbody.add_camera(
-        name=SCENE_CAMERA, pos=[0.34, -0.30, 0.20], fovy=45.0,
+        name=SCENE_CAMERA, pos=[0.27, -0.25, 0.17], fovy=45.0,
         mode=mujoco.mjtCamLight.mjCAMLIGHT_TARGETBODY, targetbody="object",
     )
     spec.worldbody.add_light(pos=[0.3, -0.3, 0.8], dir=[-0.3, 0.3, -0.8], diffuse=[0.5] * 3)

@@ -36,7 +36,7 @@ class TrainConfig:
     f2_batch_size: int = 64
     f1_patience: int = 8  # epochs without a better validation loss before stopping; 0: never
     f2_patience: int = 40
-    touch_scale: float | None = None  # f1 target scale; None: 0.9 / max|z| of training targets
+    touch_scale: float | None = None  # f1 target scale; None: 0.9 / q99.5 |z| of targets
     eval_batch_size: int = 512
 
     def quick(self) -> TrainConfig:
