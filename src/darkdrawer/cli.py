@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 import darkdrawer  # noqa: F401  (chooses the GL backend before mujoco is imported)
 
 
@@ -154,7 +156,7 @@ def cmd_reproduce(args) -> int:
 
     results = reproduce(Path(args.out), object_set=_set_name(args), quick=args.quick,
                         method=args.method, data_path=args.data, workers=args.workers,
-                        seed=args.seed)
+                        seed=args.seed, novel_set=args.novel_set, novel_data=args.novel_data)
     print(format_tables(results))
     print(f"\nreport: {Path(args.out) / 'report.md'}")
     return 0
@@ -163,7 +165,8 @@ def cmd_reproduce(args) -> int:
 def cmd_train(args) -> int:
     from darkdrawer.reproduce import train
 
-    path = train(Path(args.data), Path(args.out), quick=args.quick, seed=args.seed)
+    path = train(Path(args.data), Path(args.out), quick=args.quick, seed=args.seed,
+                 method=args.method)
     print(f"checkpoint: {path}")
     return 0
 
@@ -172,11 +175,57 @@ def cmd_evaluate(args) -> int:
     from darkdrawer.models import dumps_json
     from darkdrawer.reproduce import evaluate
 
-    results = evaluate(Path(args.data), Path(args.checkpoint), quick=args.quick, seed=args.seed)
+    results = evaluate(Path(args.data), Path(args.checkpoint), quick=args.quick, seed=args.seed,
+                       method=args.method, novel_set=args.novel_set, novel_data=args.novel_data)
     text = dumps_json(results)
     if args.out:
         Path(args.out).write_text(text + "\n")
     print(text)
+    return 0
+
+
+def _novel_arguments(p: argparse.ArgumentParser) -> None:
+    """--novel-set / --novel-data: Table 3's novel pool from another object set or store."""
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--novel-set", default=None,
+                       help="novel pool from an object set, e.g. folder:PATH (its store is "
+                            "generated when missing, every object novel)")
+    group.add_argument("--novel-data", default=None,
+                       help="novel pool from a dataset store, e.g. data/default.zarr")
+
+
+def cmd_retrieve(args) -> int:
+    from darkdrawer.drawer import CheckpointIdentifier, retrieve
+    from darkdrawer.objects import load_object_set
+
+    objects = load_object_set(_set_name(args))
+    identifier = CheckpointIdentifier(args.checkpoint, objects) if args.checkpoint else None
+    query = None
+    if args.query:
+        from PIL import Image
+
+        query = np.asarray(Image.open(args.query).convert("L"))
+    result = retrieve(objects, identifier, p=args.p, split=args.split, target=args.target,
+                      query=query, trials=args.trials, seed=args.seed, video=args.video,
+                      progress=not args.json)
+    if args.json:
+        _print_json(result)
+        return 0
+    rows = [[k, " ".join(d["objects"]), d["target"] or "?", d["chosen"], d["identified"],
+             d["grasped"]] for k, d in enumerate(result["decisions"][:args.show])]
+    print(_table(rows, ["trial", "drawer", "target", "chosen", "identified", "grasped"]))
+    who = f"checkpoint {args.checkpoint}" if args.checkpoint else "oracle identifier"
+    print(f"\n{args.trials} trials, p={args.p}, {args.split} objects of {objects.name!r} "
+          f"({who}; chance {1 / args.p:.3f}):")
+    for key, label in (("identification_accuracy", "identification accuracy"),
+                       ("grasp_success_given_identified",
+                        "grasp success given correct identification"),
+                       ("overall_success", "overall success")):
+        value = result[key]
+        print(f"  {label:44s} {'n/a' if value is None else f'{value:.3f}'}")
+    print(f"  {result['seconds_per_trial']:.2f} s per trial")
+    if result["video"]:
+        print(f"video: {result['video']}")
     return 0
 
 
@@ -246,8 +295,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     _add_set(p)
     p.add_argument("--quick", action="store_true", help="small profile of a few minutes")
-    p.add_argument("--method", default="paper")
+    p.add_argument("--method", default="paper",
+                   help="paper, joint, contrastive, joint-sequence, contrastive-sequence; "
+                        "a comma-separated list or 'all' compares them (one folder each)")
     p.add_argument("--data", default=None, help="dataset store (default data/<set>.zarr)")
+    _novel_arguments(p)
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_reproduce)
@@ -255,6 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("train", help="train f1 and f2 on a dataset store")
     p.add_argument("--data", required=True)
     p.add_argument("--out", required=True, help="checkpoint directory")
+    p.add_argument("--method", default="paper", help="the method to train (see reproduce)")
     p.add_argument("--quick", action="store_true")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_train)
@@ -263,9 +316,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", required=True)
     p.add_argument("--checkpoint", required=True)
     p.add_argument("--out", default=None, help="write the results JSON here")
+    p.add_argument("--method", default=None, help="refuse a checkpoint of another method")
+    _novel_arguments(p)
     p.add_argument("--quick", action="store_true")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("retrieve", help="retrieve an object from the dark drawer by touch")
+    p.add_argument("--checkpoint", default=None,
+                   help="trained models (default: the oracle identifier, an upper bound)")
+    _add_set(p)
+    p.add_argument("--split", choices=("train", "novel", "all"), default="novel")
+    p.add_argument("--p", type=int, default=3, help="objects in the drawer (2 to 6)")
+    p.add_argument("--target", default=None, help="the wanted object in every trial")
+    p.add_argument("--query", default=None, help="a 64x64 grayscale query image file")
+    p.add_argument("--trials", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--video", default=None, help="MP4 of the first trial")
+    p.add_argument("--show", type=int, default=10, help="trials listed in the table")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_retrieve)
     return parser
 
 

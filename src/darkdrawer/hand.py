@@ -262,13 +262,18 @@ def _add_palm(parent):
     return palm
 
 
-def add_hand(spec: mujoco.MjSpec, home: tuple[float, float, float]) -> None:
-    """Add the hand to ``spec`` with its wrist mount at ``home`` (m, world frame)."""
+def add_hand(spec: mujoco.MjSpec, home: tuple[float, float, float],
+             slide_range: dict[str, tuple[float, float]] | None = None) -> None:
+    """Add the hand to ``spec`` with its wrist mount at ``home`` (m, world frame).
+
+    ``slide_range`` overrides SLIDE_RANGE per slide (m about home), e.g. for the drawer.
+    """
+    ranges = {name: SLIDE_RANGE for name, _ in SLIDES} | (slide_range or {})
     mount = spec.worldbody.add_body(name="hand_mount", pos=list(home))
     mount.gravcomp = 1.0
     for name, axis in SLIDES:
         mount.add_joint(
-            name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=list(axis), range=list(SLIDE_RANGE),
+            name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=list(axis), range=list(ranges[name]),
             limited=mujoco.mjtLimited.mjLIMITED_TRUE, damping=DAMPING_SLIDE,
             armature=ARMATURE_SLIDE,
         )
@@ -303,7 +308,7 @@ def add_hand(spec: mujoco.MjSpec, home: tuple[float, float, float]) -> None:
         kp = KP_WRIST if joint.startswith("wrist") else KP_FINGER
         _position_actuator(spec, joint, ctrlrange, kp)
     for name, _ in SLIDES:
-        _position_actuator(spec, name, SLIDE_RANGE, KP_SLIDE)
+        _position_actuator(spec, name, ranges[name], KP_SLIDE)
     for sensor in TOUCH_SENSORS:
         spec.add_sensor(name=sensor, type=mujoco.mjtSensor.mjSENS_TOUCH,
                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname=sensor)

@@ -22,6 +22,8 @@ from tqdm import tqdm
 from darkdrawer.dataset import EpisodeData
 from darkdrawer.models import model_spec
 
+F2_THREADS = 1  # f2 is tiny: one thread is faster, and immune to oversubscribed cores
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -203,7 +205,7 @@ def train_f2(data: EpisodeData, idx_train: np.ndarray, idx_val: np.ndarray, cfg:
     y_train = torch.from_numpy(class_labels(data, idx_train))
     y_val = torch.from_numpy(class_labels(data, idx_val))
     spec = model_spec(method)
-    with torch_settings(cfg.threads):
+    with torch_settings(F2_THREADS):
         torch.manual_seed(cfg.seed)
         model = spec.f2(spec.f2_config(n_touch=touch.shape[1],
                                        n_classes=len(train_object_ids(data))))

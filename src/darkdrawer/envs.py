@@ -1,0 +1,278 @@
+"""Gymnasium environments: retrieval from the drawer, and free exploration of one object.
+
+``darkdrawer/DrawerRetrieval-v0`` (DrawerRetrievalEnv) is the whole task: the drawer of
+drawer.py with p objects, the query image of one of them, touch and proprioception only.
+``darkdrawer/Explore-v0`` (ExploreEnv) is the dataset's exploration scene, one object on its
+ball joint, for research on learned exploration.
+
+Keyword arguments choose the object set, the split, p and a seed (which seeds the first
+reset; ``reset(seed=...)`` as usual otherwise). Both act by the 16 actuator targets (rad, m;
+within their ctrlrange) at 0.01 s a step and observe the 19 touch forces (N) and ``qpos``:
+the hand's 22 joint angles then its 3 slides (m, relative to home), clipped to the joint
+ranges padded by QPOS_MARGIN. Both are deterministic: the same seed gives the same episode.
+
+Retrieval semantics (see drawer.py for the clamp rule that holds an object for exploration):
+the agent declares its choice by lifting an object out. The episode terminates with reward 1
+as soon as the target is held by the hand, unclamped, its lowest point above
+drawer.OUT_HEIGHT, while every other object is still in the drawer; it terminates with reward
+0 if another object is lifted out or any object leaves the drawer. It truncates at
+``max_steps`` or if the physics becomes unstable (``info["unstable"]``). ``shaping`` > 0 adds
+a potential-based term, shaping * (phi(s') - phi(s)), phi = -(distance of the mount to the
+target's dock, m) + (the target's lowest point, m, up to OUT_HEIGHT). The agent knows the
+compartments' docks as fixture geometry: ``info["docks"]`` (p, 3) slide targets. The rest of
+``info`` (the objects, where they are, the target) is ground truth for evaluation: an agent
+that identifies by touch must not read it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from darkdrawer import drawer, hand, render, routine, scene
+from darkdrawer.objects import load_object_set
+
+QPOS_MARGIN = 0.3  # rad or m beyond a joint's range that a qpos observation may reach
+RENDER_SIZE = (640, 480)  # px
+
+
+def _qpos_space(slide_range) -> spaces.Box:
+    """Box of the hand's 22 joint angles (rad) then its 3 slides (m)."""
+    ranges = [hand.JOINT_RANGES[j] for j in hand.JOINT_NAMES] + [slide_range[s] for s, _ in
+                                                                hand.SLIDES]
+    r = np.array(ranges, np.float64)
+    return spaces.Box((r[:, 0] - QPOS_MARGIN).astype(np.float32),
+                      (r[:, 1] + QPOS_MARGIN).astype(np.float32), dtype=np.float32)
+
+
+def _action_space(model: mujoco.MjModel) -> spaces.Box:
+    """Box of the 16 actuator targets, the actuators' ctrlrange."""
+    r = model.actuator_ctrlrange
+    return spaces.Box(r[:, 0].astype(np.float32), r[:, 1].astype(np.float32), dtype=np.float32)
+
+
+def _touch_space() -> spaces.Box:
+    return spaces.Box(0.0, np.inf, (len(hand.TOUCH_SENSORS),), np.float32)
+
+
+def _unstable(data: mujoco.MjData) -> bool:
+    return data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+
+
+class DrawerRetrievalEnv(gym.Env):
+    """Retrieve the object shown in the query image from a dark drawer of ``p`` objects."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": drawer.VIDEO_FPS}
+
+    def __init__(self, object_set: str = "default", split: str = "novel", p: int = 3,
+                 seed: int | None = None, max_steps: int | None = None, shaping: float = 0.0,
+                 render_mode: str | None = None, cfg: drawer.DrawerConfig | None = None):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.objects = load_object_set(object_set)
+        self.pool = self.objects.split(split)
+        drawer.check_p(p, len(self.pool))
+        self.p, self.split, self.shaping = p, split, float(shaping)
+        self.cfg = cfg or drawer.DrawerConfig()
+        self.max_steps = max_steps or 1000 * p + 1000
+        self.render_mode = render_mode
+        self.observation_space = spaces.Dict({
+            "query": spaces.Box(0, 255, (render.IMAGE_SIZE,) * 2, np.uint8),
+            "touch": _touch_space(),
+            "qpos": _qpos_space(drawer.DRAWER_SLIDE_RANGE),
+        })
+        lo, hi = zip(*(r for _, r in hand.JOINT_ACTUATORS), strict=True)
+        slides = [drawer.DRAWER_SLIDE_RANGE[s] for s, _ in hand.SLIDES]
+        self.action_space = spaces.Box(
+            np.array([*lo, *(s[0] for s in slides)], np.float32),
+            np.array([*hi, *(s[1] for s in slides)], np.float32), dtype=np.float32)
+        self.drawer: drawer.Drawer | None = None
+        self.data: mujoco.MjData | None = None
+        self.trial: drawer.Trial | None = None
+        self._renderer: render.FigureRenderer | None = None
+        self._query = np.zeros((render.IMAGE_SIZE,) * 2, np.uint8)
+        self._steps, self._phi, self._seed = 0, 0.0, seed
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Draw a drawer (options: ``target`` name), settle it, render the query image."""
+        super().reset(seed=seed if seed is not None else self._seed)
+        self._seed = None  # the constructor's seed seeds the first reset only
+        options = options or {}
+        target = options.get("target")
+        drawer.split_objects(self.objects, self.split, target)
+        self.trial = drawer.sample_trial(self.pool.names, self.p, self.np_random, target)
+        self.drawer = drawer.Drawer([self.pool[n] for n in self.trial.objects],
+                                    list(self.trial.compartments), self.trial.poses, self.cfg)
+        self.data = mujoco.MjData(self.drawer.model)
+        self.drawer.reset(self.data)
+        self._query = drawer.query_image(self.pool[self.trial.objects[self.trial.target]],
+                                         self.trial.query_pose)
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self._steps, self._phi = 0, self._potential()
+        return self._obs(), self._info()
+
+    def step(self, action):
+        """Apply the 16 actuator targets for one control step (0.01 s)."""
+        if self.drawer is None:
+            raise RuntimeError("call reset() before step()")
+        action = np.clip(np.asarray(action, np.float64), self.action_space.low,
+                         self.action_space.high)
+        self.drawer.step(self.data, action)
+        self._steps += 1
+        d, data, target = self.drawer, self.data, self.trial.target
+        unstable = _unstable(data)
+        others = [j for j in range(self.p) if j != target]
+        success = (not unstable and d.lifted(data, target)
+                   and all(d.in_drawer(data, j) for j in others))
+        failed = not unstable and not success and any(
+            d.lifted(data, j) or not (d.in_drawer(data, j) or d.touches_hand(data, j))
+            for j in others)
+        reward = float(success)
+        if self.shaping:
+            phi = self._potential()
+            reward += self.shaping * (phi - self._phi)
+            self._phi = phi
+        terminated = bool(success or failed)
+        truncated = bool(unstable or (not terminated and self._steps >= self.max_steps))
+        info = self._info()
+        info.update(success=bool(success), unstable=bool(unstable))
+        return self._obs(), reward, terminated, truncated, info
+
+    def _potential(self) -> float:
+        d, i = self.drawer, self.trial.target
+        dist = float(np.linalg.norm(d.mount(self.data) - (d.dock(i) + d.home)))
+        return -dist + min(d.lowest_point(self.data, i), drawer.OUT_HEIGHT)
+
+    def _obs(self) -> dict:
+        d, data = self.drawer, self.data
+        qpos = np.concatenate([data.qpos[d.hand_qpos], data.qpos[d.slide_qpos]])
+        space = self.observation_space["qpos"]
+        return {"query": self._query.copy(),
+                "touch": data.sensordata.astype(np.float32),
+                "qpos": np.clip(qpos, space.low, space.high).astype(np.float32)}
+
+    def _info(self) -> dict:
+        return {"objects": list(self.trial.objects), "compartments": list(self.trial.compartments),
+                "target": self.trial.objects[self.trial.target],
+                "docks": np.stack([self.drawer.dock(i) for i in range(self.p)]),
+                "clamps": self.drawer.state.copy(), "steps": self._steps}
+
+    def render(self):
+        """RGB frame (480, 640, 3) uint8 of the drawer with the query image inset."""
+        if self.render_mode != "rgb_array" or self.drawer is None:
+            return None
+        if self._renderer is None:
+            self._renderer = render.FigureRenderer(self.drawer.model, *RENDER_SIZE,
+                                                   camera=drawer.DRAWER_CAMERA, show_sites=False)
+        return drawer.inset_query(self._renderer.frame(self.data), self._query)
+
+    def close(self):
+        """Release the renderer."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+class ExploreEnv(gym.Env):
+    """Explore one object held as in the dataset (the exploration scene) for ``steps`` steps.
+
+    ``reward_fn(obs, info) -> float`` is an optional reward hook (information gain, say); the
+    reward is 0 without it. ``info["object"]`` names the object, ``info["label"]`` indexes it
+    in the split; with ``image=True``, ``info["image"]`` is its 64x64 image in the episode's
+    pose.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+
+    def __init__(self, object_set: str = "default", split: str = "all", obj: str | None = None,
+                 seed: int | None = None, steps: int = routine.DEFAULT_STEPS, rotation: str = "z",
+                 reward_fn: Callable[[dict, dict], float] | None = None, image: bool = False,
+                 render_mode: str | None = None):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.objects = load_object_set(object_set)
+        self.pool = self.objects.split(split)
+        if obj is not None:
+            self.pool[obj]  # noqa: B018 - a KeyError that lists the names
+        scene.random_poses(np.random.default_rng(0), 0, rotation)  # checks ``rotation``
+        self.obj_name, self.steps, self.rotation = obj, int(steps), rotation
+        self.reward_fn, self.image, self.render_mode = reward_fn, image, render_mode
+        slide = dict.fromkeys((s for s, _ in hand.SLIDES), hand.SLIDE_RANGE)
+        self.observation_space = spaces.Dict({"touch": _touch_space(),
+                                              "qpos": _qpos_space(slide)})
+        self.model = scene.build_model(self.pool[obj or self.pool.names[0]])
+        self.action_space = _action_space(self.model)
+        self.data: mujoco.MjData | None = None
+        self._renderer = None
+        self._info_now: dict = {}
+        self._seed = seed
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Pick the object (unless fixed) and a random pose; the hand at home at rest."""
+        super().reset(seed=seed if seed is not None else self._seed)
+        self._seed = None  # the constructor's seed seeds the first reset only
+        label = (self.pool.names.index(self.obj_name) if self.obj_name is not None
+                 else int(self.np_random.integers(len(self.pool))))
+        obj = self.pool.objects[label]
+        self.model = scene.build_model(obj)
+        pose = scene.random_poses(self.np_random, 1, self.rotation)[0]
+        self.data = scene.initial_state(self.model, pose)
+        self._t = 0
+        self._info_now = {"object": obj.name, "label": label, "pose": pose}
+        if self.image:
+            self._info_now["image"] = simulate_image(self.model, pose)
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        return self._obs(), self._info(0)
+
+    def step(self, action):
+        """Apply the 16 actuator targets for one control step (0.01 s)."""
+        if self.data is None:
+            raise RuntimeError("call reset() before step()")
+        self.data.ctrl[:] = np.clip(np.asarray(action, np.float64), self.action_space.low,
+                                    self.action_space.high)
+        mujoco.mj_step(self.model, self.data)
+        self._t += 1
+        obs = self._obs()
+        info = self._info(self._t)
+        reward = float(self.reward_fn(obs, info)) if self.reward_fn is not None else 0.0
+        return obs, reward, False, bool(self._t >= self.steps or info["unstable"]), info
+
+    def _info(self, steps: int) -> dict:
+        info = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in self._info_now.items()}
+        return {**info, "steps": steps, "unstable": _unstable(self.data)}
+
+    def _obs(self) -> dict:
+        m, data = self.model, self.data
+        adr = [m.jnt_qposadr[m.joint(j).id] for j in hand.JOINT_NAMES + tuple(
+            s for s, _ in hand.SLIDES)]
+        space = self.observation_space["qpos"]
+        return {"touch": data.sensordata.astype(np.float32),
+                "qpos": np.clip(data.qpos[adr], space.low, space.high).astype(np.float32)}
+
+    def render(self):
+        """RGB frame (480, 640, 3) uint8 of the hand and the object."""
+        if self.render_mode != "rgb_array" or self.data is None:
+            return None
+        if self._renderer is None:
+            self._renderer = render.FigureRenderer(self.model, *RENDER_SIZE, show_sites=False)
+        return self._renderer.frame(self.data)
+
+    def close(self):
+        """Release the renderer."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def simulate_image(model: mujoco.MjModel, pose: np.ndarray) -> np.ndarray:
+    """The dataset's 64x64 grayscale image of the scene's object in ``pose`` (4,)."""
+    with render.ObjectImager(model) as imager:
+        return imager.image(pose)
