@@ -156,7 +156,8 @@ def cmd_reproduce(args) -> int:
 
     results = reproduce(Path(args.out), object_set=_set_name(args), quick=args.quick,
                         method=args.method, data_path=args.data, workers=args.workers,
-                        seed=args.seed, novel_set=args.novel_set, novel_data=args.novel_data)
+                        seed=args.seed, novel_set=args.novel_set, novel_data=args.novel_data,
+                        threads=args.threads)
     print(format_tables(results))
     print(f"\nreport: {Path(args.out) / 'report.md'}")
     return 0
@@ -166,7 +167,7 @@ def cmd_train(args) -> int:
     from darkdrawer.reproduce import train
 
     path = train(Path(args.data), Path(args.out), quick=args.quick, seed=args.seed,
-                 method=args.method)
+                 method=args.method, threads=args.threads)
     print(f"checkpoint: {path}")
     return 0
 
@@ -227,6 +228,12 @@ def cmd_retrieve(args) -> int:
     if result["video"]:
         print(f"video: {result['video']}")
     return 0
+
+
+def _threads_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch threads for training (default 2; 1 is faster on a busy machine; "
+                        "weights are deterministic for a given seed and thread count)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -300,6 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "a comma-separated list or 'all' compares them (one folder each)")
     p.add_argument("--data", default=None, help="dataset store (default data/<set>.zarr)")
     _novel_arguments(p)
+    _threads_argument(p)
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_reproduce)
@@ -308,6 +316,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", required=True)
     p.add_argument("--out", required=True, help="checkpoint directory")
     p.add_argument("--method", default="paper", help="the method to train (see reproduce)")
+    _threads_argument(p)
     p.add_argument("--quick", action="store_true")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_train)

@@ -32,7 +32,7 @@ import torch
 from torch import nn
 
 from darkdrawer.dataset import EpisodeData
-from darkdrawer.models import dumps_json, save_checkpoint
+from darkdrawer.models import MODELS, dumps_json, save_checkpoint
 from darkdrawer.train import (
     TrainConfig,
     checkpoint_meta,
@@ -215,6 +215,17 @@ def _draw(rng: np.random.Generator, counts: np.ndarray, p: int, n_templates: int
     return objects, templates, target, query
 
 
+def novel_episodes(data: EpisodeData, n_templates: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Episodes of the novel objects with more than n_templates episodes, object by object
+    (flat (M,) int64), and their count per object (n_objects,)."""
+    novel = [i for i, s in enumerate(data.object_splits) if s == "novel"]
+    episodes = [np.flatnonzero(data.object == o) for o in novel]
+    episodes = [e for e in episodes if len(e) > n_templates]
+    if not episodes:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(episodes).astype(np.int64), np.array([len(e) for e in episodes])
+
+
 def identify_novel(f1: nn.Module, f2: nn.Module, data: EpisodeData, *,
                    ps: tuple[int, ...] = PAPER_P, n_trials: int = 20, n_queries: int = 5000,
                    n_templates: int = 3, k: int = 3, seed: int = 0, draw: str = "query",
@@ -224,25 +235,36 @@ def identify_novel(f1: nn.Module, f2: nn.Module, data: EpisodeData, *,
     Each entry: "raw" and "embedded" as [mean, std (ddof 0)] over trials, "chance" 1/p, and
     the per-trial accuracies. The draws follow ``seed`` (and, for draw="query", ``chunk``).
     """
-    if draw not in ("query", "trial"):
-        raise ValueError(f"draw must be 'query' or 'trial', not {draw!r}")
-    novel = [i for i, s in enumerate(data.object_splits) if s == "novel"]
-    episodes = [np.flatnonzero(data.object == o) for o in novel]
-    episodes = [e for e in episodes if len(e) > n_templates]
-    if len(episodes) < max(ps):
+    flat, counts = novel_episodes(data, n_templates)
+    if len(counts) < max(ps):
         raise ValueError(f"Table 3 needs {max(ps)} novel objects with more than {n_templates} "
-                         f"episodes; the dataset has {len(episodes)}")
-    counts = np.array([len(e) for e in episodes])
-    offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    flat = np.concatenate(episodes)  # novel episodes, object by object
+                         f"episodes; the dataset has {len(counts)}")
     truth = data.mean_touch()[flat]
     predicted = f1.predict_touch(data.image[flat])
     spaces = {"raw": (normalised_touch(f2, truth), normalised_touch(f2, predicted)),
               "embedded": (embed(f2, truth), embed(f2, predicted))}
+    return table3(spaces, counts, ps=ps, n_trials=n_trials, n_queries=n_queries,
+                  n_templates=n_templates, k=k, seed=seed, draw=draw, progress=progress,
+                  chunk=chunk)
+
+
+def table3(spaces: dict[str, tuple[np.ndarray, np.ndarray]], counts: np.ndarray, *,
+           ps: tuple[int, ...] = PAPER_P, n_trials: int = 20, n_queries: int = 5000,
+           n_templates: int = 3, k: int = 3, seed: int = 0, draw: str = "query",
+           progress: bool = True, chunk: int = 1000) -> dict[str, dict]:
+    """Table 3 in each space: name -> (template features, query features), both (M, D) over
+    the novel episodes object by object (``counts`` per object); results by str(p)."""
+    if draw not in ("query", "trial"):
+        raise ValueError(f"draw must be 'query' or 'trial', not {draw!r}")
+    counts = np.asarray(counts, dtype=np.int64)
+    if len(counts) < max(ps) or (counts <= n_templates).any():
+        raise ValueError(f"Table 3 needs {max(ps)} novel objects with more than {n_templates} "
+                         f"episodes; the dataset has {int((counts > n_templates).sum())}")
+    offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
     results: dict[str, dict] = {}
     for p in ps:
         rng = np.random.default_rng([seed, p])
-        scores: dict[str, list[float]] = {"raw": [], "embedded": []}
+        scores: dict[str, list[float]] = {name: [] for name in spaces}
         for _ in progress_bar(range(n_trials), desc=f"table 3, p={p}", enabled=progress,
                               unit="trial"):
             correct = dict.fromkeys(scores, 0)
@@ -302,8 +324,13 @@ def dataset_summary(data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[st
 
 def run_paper(data: EpisodeData, cfg: TrainConfig | None, out_dir: str | os.PathLike,
               quick: bool = False, progress: bool = True, *,
-              protocol: ProtocolConfig | None = None) -> dict[str, Any]:
-    """Train f1 and f2, run Tables 1-3, write checkpoint/, results.json, report.md; results."""
+              protocol: ProtocolConfig | None = None, novel: EpisodeData | None = None,
+              train_set: str | None = None, novel_set: str | None = None) -> dict[str, Any]:
+    """Train f1 and f2, run Tables 1-3, write checkpoint/, results.json, report.md; results.
+
+    Table 3 uses the novel objects of ``novel`` (another store: the novel pool) when given,
+    else those of ``data``; ``train_set`` and ``novel_set`` name the two in the results.
+    """
     from darkdrawer import __version__
     from darkdrawer.report import write_report
 
@@ -316,6 +343,8 @@ def run_paper(data: EpisodeData, cfg: TrainConfig | None, out_dir: str | os.Path
     clock = time.perf_counter()
     timing: dict[str, float] = {}
 
+    pool = check_pool(data, novel)
+    ps = pool_ps(pool, protocol)
     splits = paper_splits(data, protocol.seed, protocol.n_train, protocol.n_val, protocol.n_test)
     f1, h1 = train_f1(data, splits["train"], splits["val"], cfg, progress)
     timing["f1"] = time.perf_counter() - clock
@@ -332,7 +361,7 @@ def run_paper(data: EpisodeData, cfg: TrainConfig | None, out_dir: str | os.Path
         histories.update(extra)
         timing["table1_2"] = time.perf_counter() - mark
         mark = time.perf_counter()
-        t3 = identify_novel(f1, f2, data, ps=protocol.ps, n_trials=protocol.n_trials,
+        t3 = identify_novel(f1, f2, pool, ps=ps, n_trials=protocol.n_trials,
                             n_queries=protocol.n_queries, n_templates=protocol.n_templates,
                             k=protocol.k, seed=protocol.seed, draw=protocol.draw,
                             progress=progress)
@@ -356,11 +385,13 @@ def run_paper(data: EpisodeData, cfg: TrainConfig | None, out_dir: str | os.Path
         "training": {name: _summary(h) for name, h in histories.items()},
         "config": {"method": "paper", "quick": quick, "train": cfg.to_dict(),
                    "protocol": asdict(protocol), "package_version": __version__},
-        "dataset": dataset_summary(data, splits),
+        "dataset": {**dataset_summary(data, splits), "object_set": train_set},
+        "novel_pool": pool_summary(pool, protocol.n_templates, novel_set, novel is not None),
         "checkpoint": str(ckpt_dir),
     }
     timing["total"] = time.perf_counter() - clock
     results["timing_seconds"] = timing
+    results["methods"] = {"paper": method_row(results)}
     text = dumps_json(results)
     results = json.loads(text)  # JSON types only (lists, not tuples): equal to the file
     (out_dir / "results.json").write_text(text + "\n")
@@ -402,8 +433,71 @@ def _report_artifacts(f1: nn.Module, f2: nn.Module, data: EpisodeData,
     return {"embedding": embedding, "examples": examples}
 
 
-# Methods by name: each takes (data, cfg, out_dir, quick, progress) and returns the results dict.
-METHODS: dict[str, Callable[..., dict[str, Any]]] = {"paper": run_paper}
+def check_pool(data: EpisodeData, novel: EpisodeData | None) -> EpisodeData:
+    """The novel pool of Table 3: ``novel`` (checked to share sensors and hand) or ``data``."""
+    if novel is None:
+        return data
+    if tuple(novel.sensor_names) != tuple(data.sensor_names) or novel.hand_hash != data.hand_hash:
+        raise ValueError("the novel pool was recorded with other touch sensors or another hand "
+                         f"(hand {novel.hand_hash!r}, training data {data.hand_hash!r})")
+    if not any(s == "novel" for s in novel.object_splits):
+        raise ValueError("the novel pool has no 'novel' objects")
+    return novel
+
+
+def pool_ps(pool: EpisodeData, protocol: ProtocolConfig) -> tuple[int, ...]:
+    """Table 3's drawer sizes that the pool can fill (p <= its usable novel objects)."""
+    n = len(novel_episodes(pool, protocol.n_templates)[1])
+    ps = tuple(p for p in protocol.ps if p <= n)
+    if not ps:
+        raise ValueError(f"Table 3 needs at least {min(protocol.ps)} novel objects with more "
+                         f"than {protocol.n_templates} episodes; the pool has {n}")
+    return ps
+
+
+def pool_summary(pool: EpisodeData, n_templates: int, name: str | None,
+                 separate: bool) -> dict[str, Any]:
+    """Which novel objects and how many episodes of each Table 3 drew from (JSON-ready)."""
+    flat, counts = novel_episodes(pool, n_templates)
+    firsts = flat[np.cumsum(counts) - counts] if len(flat) else flat  # first episode of each
+    objects = [pool.object_names[int(pool.object[i])] for i in firsts]
+    return {"name": name, "separate_store": separate, "objects": objects,
+            "episodes_per_object": counts.tolist(), "object_set_hash": pool.object_set_hash}
+
+
+def method_row(results: dict[str, Any]) -> dict[str, Any]:
+    """One row of the "methods" table of results: Tables 1 and 3 and what the run trained on."""
+    ds = results.get("dataset", {})
+    return {
+        "table1": results["table1"],
+        "table3": {p: {k: v for k, v in row.items() if k != "trials"}
+                   for p, row in results["table3"].items()},
+        "train_set": ds.get("object_set"),
+        "n_train_objects": len(ds.get("train_objects", [])),
+        "n_train_episodes": ds.get("split_sizes", {}).get("train"),
+        "novel_pool": results.get("novel_pool", {}).get("name"),
+        "seconds": results.get("timing_seconds", {}).get("total"),
+    }
+
+
+def _embedding_method(name: str) -> Callable[..., dict[str, Any]]:
+    def run_method(data: EpisodeData, cfg: TrainConfig | None, out_dir: str | os.PathLike,
+                   **kwargs: Any) -> dict[str, Any]:
+        from darkdrawer.methods import run_method as run_embedding
+
+        return run_embedding(name, data, cfg, out_dir, **kwargs)
+
+    run_method.__name__ = run_method.__qualname__ = f"run_{name.replace('-', '_')}"
+    run_method.__doc__ = f"Train and evaluate the embedding method {name!r} (darkdrawer.methods)."
+    return run_method
+
+
+# Methods by name: each takes (data, cfg, out_dir, quick, progress, **options) and returns the
+# results dict; the embedding methods are defined in darkdrawer.methods.
+METHODS: dict[str, Callable[..., dict[str, Any]]] = {
+    "paper": run_paper,
+    **{name: _embedding_method(name) for name in MODELS if name != "paper"},
+}
 
 
 def run(data: EpisodeData, cfg: TrainConfig | None, out_dir: str | os.PathLike, *,

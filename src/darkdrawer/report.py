@@ -31,6 +31,13 @@ FIGURES = {
 }
 
 
+EMBEDDING_FIGURES = {  # the captions that differ for the embedding methods
+    "training_curves.png": "Training and validation loss of the embedding method",
+    "embedded_pca.png": "Touch embeddings of novel objects (shared space), first two principal "
+                        "components",
+}
+
+
 @dataclass(frozen=True)
 class Embedding:
     """Embedded haptics (N, 250) of episodes with object ids (N,) into names."""
@@ -61,7 +68,8 @@ def _pm(pair: Any) -> str:
 
 def _rows(results: dict[str, Any]) -> dict[str, list[list[str]]]:
     """Each table as rows of strings, header first."""
-    k = len(results.get("confusion", {}).get("classes", [])) or PAPER["n_train_objects"]
+    k = (len(results.get("confusion", {}).get("classes", []))
+         or len(results.get("dataset", {}).get("train_objects", [])) or PAPER["n_train_objects"])
     t1 = results["table1"]
     paper_chance = 1 / PAPER["n_train_objects"]
     tables = {
@@ -76,11 +84,15 @@ def _rows(results: dict[str, Any]) -> dict[str, list[list[str]]]:
                     "embedded (paper)", "chance"]],
     }
     steps = results.get("table2_steps", {})
-    for length, acc in results["table2"].items():
+    if "table2" not in results:  # an embedding method: no Table 2
+        del tables["table2"]
+    for length, acc in results.get("table2", {}).items():
         paper = PAPER["table2"].get(length)
         tables["table2"].append([length, str(steps.get(length, length)), _pct(acc),
                                  _pct(paper) if paper is not None else "-"])
-    tables["table2"].append([f"chance (1/K, K={k} / 11)", "", _pct(1 / k), _pct(paper_chance)])
+    if "table2" in tables:
+        tables["table2"].append([f"chance (1/K, K={k} / 11)", "", _pct(1 / k),
+                                 _pct(paper_chance)])
     for p, row in results["table3"].items():
         paper = PAPER["table3"].get(p, {})
         tables["table3"].append([p, _pm(row["raw"]), _pm(paper["raw"]) if paper else "-",
@@ -109,9 +121,51 @@ TITLES = {
 }
 
 
+def methods_rows(methods: dict[str, dict[str, Any]], ps: tuple[str, ...] = ("2", "3", "5")
+                 ) -> list[list[str]]:
+    """The methods table: one row per method (and training set), the paper and chance."""
+    header = ["method", "train set", "K", "T1 touch", "T1 image"]
+    for p in ps:
+        header += [f"p={p} raw", f"p={p} embedded"]
+    rows = [header + ["time"]]
+    for name, row in methods.items():
+        t1, t3 = row.get("table1", {}), row.get("table3", {})
+        line = [name, str(row.get("train_set") or "-"), str(row.get("n_train_objects", "-")),
+                f"{t1.get('ground_truth_haptics', float('nan')):.2f}",
+                f"{t1.get('predicted_haptics', float('nan')):.2f}"]
+        for p in ps:
+            cell = t3.get(p, {})
+            line += [_pm(cell["raw"]) if "raw" in cell else "-",
+                     _pm(cell["embedded"]) if "embedded" in cell else "-"]
+        seconds = row.get("seconds")
+        rows.append(line + [f"{seconds / 60:.1f} min" if seconds is not None else "-"])
+    paper = ["paper (published)", "11 ShapeNet", str(PAPER["n_train_objects"]),
+             f"{PAPER['table1']['ground_truth_haptics']:.2f}",
+             f"{PAPER['table1']['predicted_haptics']:.2f}"]
+    chance = ["chance", "", "", "1/K", "1/K"]
+    for p in ps:
+        cell = PAPER["table3"].get(p, {})
+        paper += [_pm(cell["raw"]) if cell else "-", _pm(cell["embedded"]) if cell else "-"]
+        chance += [_pct(1 / int(p))] * 2
+    return rows + [paper + ["-"], chance + [""]]
+
+
+METHODS_NOTE = (
+    "T1: Table 1 (test poses of the train objects; for the embedding methods the nearest class "
+    "centroid of training touch embeddings, from true touch and from the image). p=N: Table 3 "
+    "on the novel objects, mean ± std over trials; raw: touch space (the paper's f1 output, or "
+    "the embedding methods' raw head on standardised log-touch), embedded: the paper's f2 "
+    "embedding, or the shared image-touch embedding.")
+
+
 def format_tables(results: dict[str, Any]) -> str:
-    """The three tables, this run beside the paper, as plain text for a terminal."""
-    return "\n\n".join(f"{TITLES[name]}\n{_plain(rows)}" for name, rows in _rows(results).items())
+    """The tables of a run, beside the paper, as plain text for a terminal."""
+    parts = []
+    if "table1" in results:
+        parts += [f"{TITLES[name]}\n{_plain(rows)}" for name, rows in _rows(results).items()]
+    if len(results.get("methods", {})) > 1 or "table1" not in results:
+        parts.append(f"Methods\n{_plain(methods_rows(results.get('methods', {})))}")
+    return "\n\n".join(parts)
 
 
 # --------------------------------------------------------------------------- figures
@@ -142,6 +196,17 @@ def _training_curves(histories: dict[str, dict], path: Path) -> None:
     ax3.set(title="f2: validation accuracy", xlabel="epoch", ylim=(0, 1.02))
     if ax3.lines:
         ax3.legend(fontsize=7)
+    fig.savefig(path, dpi=110)
+
+
+def _embedding_curves(hist: dict[str, Any], path: Path) -> None:
+    fig = Figure(figsize=(6, 3.8), layout="constrained")
+    ax = fig.subplots()
+    epochs = np.arange(1, len(hist["train_loss"]) + 1)
+    ax.plot(epochs, hist["train_loss"], "o-", label="train")
+    ax.plot(epochs, hist["val_loss"], "s-", label="validation (train objects, held-out poses)")
+    ax.set(title="Embedding method: loss", xlabel="epoch", ylabel="loss")
+    ax.legend()
     fig.savefig(path, dpi=110)
 
 
@@ -237,11 +302,15 @@ def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     made = []
-    if histories:
+    if histories and "embedding" in histories:
+        _embedding_curves(histories["embedding"], out_dir / "training_curves.png")
+        made.append("training_curves.png")
+    elif histories:
         _training_curves(histories, out_dir / "training_curves.png")
         made.append("training_curves.png")
-    _accuracy_vs_length(results, out_dir / "accuracy_vs_length.png")
-    made.append("accuracy_vs_length.png")
+    if "table2" in results:
+        _accuracy_vs_length(results, out_dir / "accuracy_vs_length.png")
+        made.append("accuracy_vs_length.png")
     if results.get("confusion"):
         _confusion(results, out_dir / "confusion_matrix.png")
         made.append("confusion_matrix.png")
@@ -255,14 +324,23 @@ def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
     ds, cfg = results.get("dataset", {}), results.get("config", {})
     protocol = cfg.get("protocol", {})
     tables = _rows(results)
+    method = results.get("method", "paper")
+    pool = results.get("novel_pool", {})
     lines = [
-        f"# darkdrawer: `{results.get('method', 'paper')}` baseline",
+        f"# darkdrawer: `{method}`" + (" baseline" if method == "paper" else " method"),
         "",
         f"Dataset: {ds.get('n_episodes', '?')} episodes of {ds.get('n_steps', '?')} steps, "
-        f"{len(ds.get('train_objects', []))} train objects, "
+        f"{len(ds.get('train_objects', []))} train objects"
+        + (f" (set `{ds['object_set']}`)" if ds.get("object_set") else "") + ", "
         f"{len(ds.get('novel_objects', []))} novel objects; splits "
         f"{ds.get('split_sizes', {})}; object set `{ds.get('object_set_hash', '')}`, "
         f"hand `{ds.get('hand_hash', '')}`.",
+    ]
+    if pool.get("separate_store"):
+        lines.append(f"Novel pool of Table 3: `{pool.get('name') or pool.get('object_set_hash')}`"
+                     f", {len(pool.get('objects', []))} objects "
+                     f"({', '.join(pool.get('objects', []))}).")
+    lines += [
         f"Profile: {'quick' if cfg.get('quick') else 'full'}; package "
         f"{cfg.get('package_version', '?')}; total time "
         f"{results.get('timing_seconds', {}).get('total', float('nan')):.0f} s.",
@@ -271,14 +349,29 @@ def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
         "",
         _markdown(tables["table1"]),
         "",
-        f"## {TITLES['table2']}",
-        "",
-        _markdown(tables["table2"]),
-        "",
-        "Lengths beyond the episode are clipped to it (column 'steps used'); the f2 of the "
-        "full length is the f2 of Table 1. The paper calls its 1-step result \"just over "
-        "chance (0.04%)\"; chance with 11 objects is 1/11 = 9.1%.",
-        "",
+    ]
+    if method != "paper":
+        lines += ["Nearest class centroid of the training episodes' touch embeddings (labels "
+                  "used for this evaluation only), from true touch and from the image.", ""]
+    if "table2" in tables:
+        lines += [
+            f"## {TITLES['table2']}",
+            "",
+            _markdown(tables["table2"]),
+            "",
+            "Lengths beyond the episode are clipped to it (column 'steps used'); the f2 of the "
+            "full length is the f2 of Table 1. The paper calls its 1-step result \"just over "
+            "chance (0.04%)\"; chance with 11 objects is 1/11 = 9.1%.",
+            "",
+        ]
+    space_note = (
+        "Templates are true episode-averaged touch, queries f1's touch predicted from the "
+        "image. Raw space: touch standardised per sensor by f2's input statistics; embedded "
+        "space: f2's last hidden layer." if method == "paper" else
+        "Templates are the touch of three episodes per object, queries images of other "
+        "episodes. Raw space: standardised log-touch, true against the image encoder's raw "
+        "head; embedded space: touch embeddings against image embeddings (L2-normalised).")
+    lines += [
         f"## {TITLES['table3']}",
         "",
         _markdown(tables["table3"]),
@@ -286,10 +379,19 @@ def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
         f"Mean ± std (ddof 0) over {protocol.get('n_trials', '?')} trials of "
         f"{protocol.get('n_queries', '?')} queries; draw = `{protocol.get('draw', '?')}` "
         "(`query`: new objects and templates for every query, the paper's wording; `trial`: one "
-        "draw per trial). Templates are true episode-averaged touch, queries f1's touch "
-        "predicted from the image. Raw space: touch standardised per sensor by f2's input "
-        "statistics; embedded space: f2's last hidden layer.",
+        f"draw per trial). {space_note}",
         "",
+    ]
+    ceiling = {p: row["touch_to_touch"] for p, row in results["table3"].items()
+               if "touch_to_touch" in row}
+    if ceiling:
+        lines += ["Touch queries instead of images (the same draws; what a perfect image "
+                  "encoder would reach): " + ", ".join(f"p={p}: {_pm(v)}"
+                                                       for p, v in ceiling.items()) + ".", ""]
+    if results.get("methods"):
+        lines += ["## Methods", "", _markdown(methods_rows(results["methods"])), "",
+                  METHODS_NOTE, ""]
+    lines += [
         "## Training",
         "",
         _markdown(_training_rows(results)),
@@ -297,7 +399,78 @@ def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
         "## Figures",
         "",
     ]
-    lines += [f"![{FIGURES[name]}]({name})\n\n{FIGURES[name]}.\n" for name in made]
+    captions = FIGURES if method == "paper" else {**FIGURES, **EMBEDDING_FIGURES}
+    lines += [f"![{captions[name]}]({name})\n\n{captions[name]}.\n" for name in made]
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def write_summary(runs: dict[str, dict[str, Any]], out_dir: str | os.PathLike) -> dict[str, Any]:
+    """Compare runs (label -> results of one run, each in out_dir/<label>/ or elsewhere):
+    out_dir/results.json with "methods" (one row per run) and out_dir/report.md; the summary."""
+    import json
+
+    from darkdrawer.models import dumps_json
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows: dict[str, Any] = {}
+    for label, results in runs.items():
+        for name, row in results.get("methods", {}).items():
+            rows[label if len(results["methods"]) == 1 else f"{label}/{name}"] = {
+                "method": name, **row}
+    first = next(iter(runs.values()), {})
+    summary = {
+        "methods": rows,
+        "runs": {label: os.path.relpath(_run_dir(r, label), out_dir) for label, r in runs.items()},
+        "novel_pool": first.get("novel_pool"),
+        "config": {"protocol": first.get("config", {}).get("protocol"),
+                   "quick": first.get("config", {}).get("quick"),
+                   "package_version": first.get("config", {}).get("package_version")},
+        "paper": {"table1": PAPER["table1"], "table3": PAPER["table3"],
+                  "n_train_objects": PAPER["n_train_objects"]},
+    }
+    text = dumps_json(summary)
+    (out_dir / "results.json").write_text(text + "\n")
+    protocol = summary["config"]["protocol"] or {}
+    pool = summary["novel_pool"] or {}
+    lines = [
+        "# darkdrawer: methods compared",
+        "",
+        f"Table 3 on {len(pool.get('objects', []))} novel objects "
+        f"({', '.join(pool.get('objects', []))})"
+        + (f" from `{pool['name']}`" if pool.get("name") else "") + "; "
+        f"{protocol.get('n_trials', '?')} trials of {protocol.get('n_queries', '?')} queries, "
+        f"k={protocol.get('k', '?')}, {protocol.get('n_templates', '?')} templates per object, "
+        f"draw = `{protocol.get('draw', '?')}`.",
+        "",
+        _markdown(methods_rows(rows)),
+        "",
+        METHODS_NOTE,
+        "",
+        "Each run's own report: " + ", ".join(
+            f"[{label}]({Path(rel) / 'report.md'})" for label, rel in summary["runs"].items())
+        + ".",
+    ]
+    (out_dir / "report.md").write_text("\n".join(lines) + "\n")
+    return json.loads(text)
+
+
+def collect_runs(run_dirs: list[str | os.PathLike]) -> dict[str, dict[str, Any]]:
+    """Results of finished runs by label "<method> @ <train set>" (for write_summary)."""
+    import json
+
+    runs = {}
+    for d in run_dirs:
+        results = json.loads((Path(d) / "results.json").read_text())
+        for name, row in results.get("methods", {}).items():
+            label = f"{name} @ {row.get('train_set') or Path(d).name}"
+            runs[label] = {**results, "methods": {name: row}, "run_dir": str(d)}
+    return runs
+
+
+def _run_dir(results: dict[str, Any], label: str) -> Path:
+    if "run_dir" in results:
+        return Path(results["run_dir"])
+    return Path(results["checkpoint"]).parent if "checkpoint" in results else Path(label)
