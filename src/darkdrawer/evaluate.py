@@ -33,11 +33,11 @@ from torch import nn
 
 from darkdrawer.dataset import EpisodeData
 from darkdrawer.models import MODELS, dumps_json, save_checkpoint
+from darkdrawer.progress import progress_bar
 from darkdrawer.train import (
     TrainConfig,
     checkpoint_meta,
     class_labels,
-    progress_bar,
     torch_settings,
     train_f1,
     train_f2,

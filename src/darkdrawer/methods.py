@@ -58,12 +58,12 @@ from darkdrawer.models import (
     model_spec,
     save_checkpoint,
 )
+from darkdrawer.progress import progress_bar
 from darkdrawer.report import Embedding, write_report
 from darkdrawer.train import (
     TrainConfig,
     checkpoint_meta,
     class_labels,
-    progress_bar,
     torch_settings,
     train_object_ids,
 )

@@ -8,19 +8,18 @@ threads, same data: identical weights.
 from __future__ import annotations
 
 import contextlib
-import sys
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
 import torch
 from torch import nn
-from tqdm import tqdm
 
 from darkdrawer.dataset import EpisodeData
 from darkdrawer.models import model_spec
+from darkdrawer.progress import progress_bar
 
 F2_THREADS = 1  # f2 is tiny: one thread is faster, and immune to oversubscribed cores
 
@@ -63,32 +62,6 @@ def torch_settings(threads: int) -> Iterator[None]:
     finally:
         torch.set_num_threads(old_threads)
         torch.use_deterministic_algorithms(old_det)
-
-
-class _LineStream:
-    """File-like object turning tqdm's carriage-return refreshes into whole lines (for logs)."""
-
-    def __init__(self, stream: Any) -> None:
-        self.stream = stream
-
-    def write(self, text: str) -> int:
-        for piece in text.replace("\r", "\n").split("\n"):
-            if piece.strip():
-                self.stream.write(piece.rstrip() + "\n")
-        return len(text)
-
-    def flush(self) -> None:
-        self.stream.flush()
-
-
-def progress_bar(iterable: Iterable, *, desc: str, total: int | None = None,
-                 enabled: bool = True, unit: str = "it") -> tqdm:
-    """A tqdm bar on stderr; on a non-terminal, one plain line every 10 s instead of redraws."""
-    stream = sys.stderr
-    tty = bool(getattr(stream, "isatty", lambda: False)())
-    return tqdm(iterable, desc=desc, total=total, disable=not enabled, unit=unit,
-                file=stream if tty else _LineStream(stream), mininterval=0.2 if tty else 10.0,
-                ncols=None if tty else 100, dynamic_ncols=tty)
 
 
 def train_object_ids(data: EpisodeData) -> np.ndarray:
