@@ -7,10 +7,10 @@ from sklearn.model_selection import StratifiedKFold
 from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
-from tqdm import tqdm
 
 from darkdrawer import routine, scene, simulate
 from darkdrawer.objects import ObjectSet
+from darkdrawer.progress import progress_bar
 
 HIDDEN = (250, 250)  # f2's hidden layers
 FOLDS = 5
@@ -24,8 +24,8 @@ def collect_mean_touch(objects: ObjectSet, episodes: int, seed: int = 0,
     rng = np.random.default_rng(seed)
     controls = routine.controls(steps)
     features, labels = [], []
-    for label, obj in enumerate(tqdm(objects.objects, desc="probe", unit="object",
-                                     disable=not progress)):
+    for label, obj in enumerate(progress_bar(objects.objects, desc="probe", unit="object",
+                                             enabled=progress)):
         poses = scene.random_poses(rng, episodes, rotation)
         touch = simulate.touch_rollout(scene.build_model(obj), poses, controls, nthread)
         features.append(touch.mean(axis=1))
