@@ -124,13 +124,14 @@ TITLES = {
 def methods_rows(methods: dict[str, dict[str, Any]], ps: tuple[str, ...] = ("2", "3", "5")
                  ) -> list[list[str]]:
     """The methods table: one row per method (and training set), the paper and chance."""
-    header = ["method", "train set", "K", "T1 touch", "T1 image"]
+    header = ["method", "train set", "K", "novel pool", "T1 touch", "T1 image"]
     for p in ps:
         header += [f"p={p} raw", f"p={p} embedded"]
     rows = [header + ["time"]]
     for name, row in methods.items():
         t1, t3 = row.get("table1", {}), row.get("table3", {})
         line = [name, str(row.get("train_set") or "-"), str(row.get("n_train_objects", "-")),
+                str(row.get("novel_pool") or "own"),
                 f"{t1.get('ground_truth_haptics', float('nan')):.2f}",
                 f"{t1.get('predicted_haptics', float('nan')):.2f}"]
         for p in ps:
@@ -139,10 +140,10 @@ def methods_rows(methods: dict[str, dict[str, Any]], ps: tuple[str, ...] = ("2",
                      _pm(cell["embedded"]) if "embedded" in cell else "-"]
         seconds = row.get("seconds")
         rows.append(line + [f"{seconds / 60:.1f} min" if seconds is not None else "-"])
-    paper = ["paper (published)", "11 ShapeNet", str(PAPER["n_train_objects"]),
+    paper = ["paper (published)", "11 ShapeNet", str(PAPER["n_train_objects"]), "14 ShapeNet",
              f"{PAPER['table1']['ground_truth_haptics']:.2f}",
              f"{PAPER['table1']['predicted_haptics']:.2f}"]
-    chance = ["chance", "", "", "1/K", "1/K"]
+    chance = ["chance", "", "", "", "1/K", "1/K"]
     for p in ps:
         cell = PAPER["table3"].get(p, {})
         paper += [_pm(cell["raw"]) if cell else "-", _pm(cell["embedded"]) if cell else "-"]
@@ -151,6 +152,7 @@ def methods_rows(methods: dict[str, dict[str, Any]], ps: tuple[str, ...] = ("2",
 
 
 METHODS_NOTE = (
+    "Novel pool: the store Table 3 drew its novel objects from (own: the training store's). "
     "T1: Table 1 (test poses of the train objects; for the embedding methods the nearest class "
     "centroid of training touch embeddings, from true touch and from the image). p=N: Table 3 "
     "on the novel objects, mean ± std over trials; raw: touch space (the paper's f1 output, or "
