@@ -389,14 +389,20 @@ def run_paper(data: EpisodeData, cfg: TrainConfig | None, out_dir: str | os.Path
         "novel_pool": pool_summary(pool, protocol.n_templates, novel_set, novel is not None),
         "checkpoint": str(ckpt_dir),
     }
-    timing["total"] = time.perf_counter() - clock
-    results["timing_seconds"] = timing
-    results["methods"] = {"paper": method_row(results)}
-    text = dumps_json(results)
-    results = json.loads(text)  # JSON types only (lists, not tuples): equal to the file
-    (out_dir / "results.json").write_text(text + "\n")
+    results = finish_results(results, timing, clock, out_dir)
     write_report(results, out_dir, histories, **artifacts)
     return results
+
+
+def finish_results(results: dict[str, Any], timing: dict[str, float], clock: float,
+                   out_dir: Path) -> dict[str, Any]:
+    """Add timings (s since ``clock``) and the methods row, write results.json; JSON-typed copy."""
+    timing["total"] = time.perf_counter() - clock
+    results["timing_seconds"] = timing
+    results["methods"] = {results["method"]: method_row(results)}
+    text = dumps_json(results)
+    (Path(out_dir) / "results.json").write_text(text + "\n")
+    return json.loads(text)  # JSON types only (lists, not tuples): equal to the file
 
 
 def _summary(hist: dict[str, Any]) -> dict[str, Any]:

@@ -24,7 +24,6 @@ seed, threads and data give identical weights.
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from collections.abc import Callable
@@ -43,7 +42,7 @@ from darkdrawer.evaluate import (
     ProtocolConfig,
     check_pool,
     dataset_summary,
-    method_row,
+    finish_results,
     novel_episodes,
     paper_splits,
     pool_ps,
@@ -54,7 +53,6 @@ from darkdrawer.models import (
     MODELS,
     ImageEncoder,
     TouchEncoder,
-    dumps_json,
     model_spec,
     save_checkpoint,
 )
@@ -432,12 +430,7 @@ def run_method(name: str, data: EpisodeData, cfg: TrainConfig | None,
         "novel_pool": pool_summary(pool, protocol.n_templates, novel_set, novel is not None),
         "checkpoint": str(ckpt_dir),
     }
-    timing["total"] = time.perf_counter() - clock
-    results["timing_seconds"] = timing
-    results["methods"] = {name: method_row(results)}
-    text = dumps_json(results)
-    results = json.loads(text)
-    (out_dir / "results.json").write_text(text + "\n")
+    results = finish_results(results, timing, clock, out_dir)
     write_report(results, out_dir, {"embedding": hist}, embedding=embedding)
     return results
 
