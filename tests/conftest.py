@@ -1,3 +1,69 @@
-"""Shared test set-up: darkdrawer is imported first, so it picks the headless GL backend."""
+import numpy as np
+import pytest
+import zarr
 
 import darkdrawer  # noqa: F401  (must precede any mujoco import)
+from darkdrawer.dataset import store
+from darkdrawer.dataset.store import EpisodeData
+from darkdrawer.sim import hand
+
+
+def synthetic_episodes(n_objects: int = 12, n_train: int = 6, episodes: int = 16,
+                       steps: int = 30, seed: int = 0, **fields) -> EpisodeData:
+    """A dataset small enough to train on in seconds, and learnable.
+
+    Each object is an ellipse of its own axes and brightness, in random rotations and small
+    shifts; its touch is a per-object profile that rises from zero (no contact in the first
+    steps, as the routine's descent) plus noise. Sensor names and hand hash are the package's,
+    so that checkpoints trained on it serve the drawer; ``fields`` override any EpisodeData
+    field (hashes, names).
+    """
+    rng = np.random.default_rng(seed)
+    protos = rng.gamma(2.0, 1.0, (n_objects, 19))
+    axes = rng.uniform(8, 28, (n_objects, 2))
+    obj = np.repeat(np.arange(n_objects), episodes)
+    angle = rng.uniform(0, np.pi, len(obj))
+    shift = rng.normal(0, 2, (len(obj), 2))
+    yy, xx = np.mgrid[:64, :64] - 31.5
+    image = np.zeros((len(obj), 64, 64), np.uint8)
+    for i, (o, a) in enumerate(zip(obj, angle, strict=True)):
+        x, y = xx - shift[i, 0], yy - shift[i, 1]
+        u, v = x * np.cos(a) + y * np.sin(a), y * np.cos(a) - x * np.sin(a)
+        image[i][(u / axes[o, 0]) ** 2 + (v / axes[o, 1]) ** 2 <= 1] = 80 + 150 * o // n_objects
+    ramp = np.clip(np.arange(steps) / (0.3 * steps) - 0.2, 0, 1)
+    touch = protos[obj][:, None, :] * ramp[None, :, None]
+    touch = touch + rng.normal(0, 0.2, touch.shape)
+    values = dict(
+        touch=np.maximum(touch, 0).astype(np.float32), image=image, object=obj,
+        object_names=tuple(f"obj{i:02d}" for i in range(n_objects)),
+        object_splits=tuple("train" if i < n_train else "novel" for i in range(n_objects)),
+        sensor_names=tuple(hand.TOUCH_SENSORS), object_set_hash="set-a",
+        hand_hash=hand.hand_hash())
+    return EpisodeData(**{**values, **fields})
+
+
+def write_episodes(path, data: EpisodeData):
+    """A complete dataset store at ``path`` holding ``data`` (the schema load_episodes reads)."""
+    root = zarr.open_group(str(path), mode="w", zarr_format=3)
+    for name, array in (("touch", data.touch), ("image", data.image),
+                        ("object", data.object.astype(np.int32)),
+                        ("pose", np.tile([1.0, 0, 0, 0], (len(data), 1)))):
+        root.create_array(name, shape=array.shape, dtype=array.dtype)[...] = array
+    root.attrs.update({"schema": store.SCHEMA, "complete": True, "sensor_names":
+                       list(data.sensor_names), "hand_hash": data.hand_hash,
+                       "object_set": {"name": path.stem, "names": list(data.object_names),
+                                      "splits": list(data.object_splits),
+                                      "content_hash": data.object_set_hash}})
+    return path
+
+
+@pytest.fixture(scope="session")
+def make_data():
+    """The synthetic dataset maker (``synthetic_episodes``)."""
+    return synthetic_episodes
+
+
+@pytest.fixture(scope="session")
+def write_store():
+    """Writes an EpisodeData into a complete store (``write_episodes``)."""
+    return write_episodes

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from darkdrawer import hand
 from darkdrawer.cli import main
+from darkdrawer.sim import hand
 
 
 def _json(capsys, argv):

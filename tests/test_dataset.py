@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import zarr
 
-from darkdrawer import dataset
-from darkdrawer.dataset import GenerateConfig, StoreError, generate, load_episodes
-from darkdrawer.validate import inspect_store
+from darkdrawer.dataset import store as dataset
+from darkdrawer.dataset.store import GenerateConfig, StoreError, generate, load_episodes
+from darkdrawer.dataset.validate import inspect_store
 
 SMALL = GenerateConfig(episodes_per_object=4, steps=40, seed=3, unit_size=2)
 

@@ -4,8 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from darkdrawer import drawer, hand, render, routine, scene, simulate
+from darkdrawer import drawer
 from darkdrawer.objects import ObjectSet, load_object_set
+from darkdrawer.sim import hand, render, routine, scene, simulate
 
 OBJECTS = load_object_set("default")
 PAIR = ObjectSet("pair", (OBJECTS["can"], OBJECTS["star"]))  # two very different objects
@@ -21,7 +22,7 @@ class TemplateIdentifier:
         return np.repeat(self.templates[:1], len(images), axis=0)
 
     def embed_touch(self, touch: np.ndarray) -> np.ndarray:
-        return touch
+        return touch.mean(axis=1)  # (B, T, 19) -> (B, 19)
 
 
 def test_every_compartment_is_reachable_with_the_routine_and_the_grasp():
@@ -55,7 +56,7 @@ def test_clamped_exploration_reproduces_the_dataset():
         path = drawer.explore(d, i, cur)
         drawer.run(d, data, path[:-1])
         cur = path[-1].ctrl[-1]
-        pose = data.qpos[d._ball_q[i]:d._ball_q[i] + 4].copy()
+        pose = data.joint(f"held_{i}_ball").qpos.copy()
         assert d.state[i] == drawer.HOLDING and (np.delete(d.state, i) != drawer.HOLDING).all()
         total, foreign, felt = np.zeros(19), 0, 0
         for ctrl in path[-1].ctrl:
@@ -72,7 +73,7 @@ def test_clamped_exploration_reproduces_the_dataset():
         errors.append(np.linalg.norm(total / len(path[-1].ctrl) - ref) / np.linalg.norm(ref))
     assert np.mean(errors) < 0.1 and max(errors) < 0.3, errors
     # the hand leaving lowers the last object back where it rested, then lets go
-    drawer.run(d, data, [drawer._move("up", cur, (0, 0, 0), 0.25),
+    drawer.run(d, data, [drawer.move("up", cur, (0, 0, 0), 0.25),
                          drawer.Segment("wait", np.repeat(drawer.rest_pose()[None], 80, 0))])
     assert (d.state == drawer.OFF).all() and not data.eq_active[d.eqs].any()
     assert all(d.in_drawer(data, i) and d.lowest_point(data, i) < 0.01 for i in range(6))
@@ -120,7 +121,9 @@ def test_bad_inputs_fail_clearly():
 
 def test_choice_is_the_nearest_embedded_touch():
     ident = TemplateIdentifier(np.array([[1.0, 0.0] + [0.0] * 17]))
-    touch = np.zeros((3, 19))
-    touch[2, 0] = 0.9
+    touch = np.zeros((3, 4, 19))  # three explorations of four steps
+    touch[2, :, 0] = 0.9
     chosen, dist = drawer.choose(ident, np.zeros((64, 64), np.uint8), touch)
     assert chosen == 2 and dist.shape == (3,) and dist[2] == pytest.approx(0.1)
+    with pytest.raises(ValueError, match=r"per-step \(B, T, 19\)"):
+        drawer.choose(ident, np.zeros((64, 64), np.uint8), touch.mean(axis=1))

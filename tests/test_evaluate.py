@@ -1,50 +1,27 @@
-"""The paper's protocol: splits, k-NN, Table 3 draws, the whole run, its report."""
+"""The paper's protocol: splits, k-NN, Table 3 draws, the paper's whole run, its report."""
 
 import json
 
 import numpy as np
 import pytest
 
-from darkdrawer import evaluate
-from darkdrawer.dataset import EpisodeData
-from darkdrawer.evaluate import ProtocolConfig, knn_predict, paper_splits, run, run_paper
-from darkdrawer.models import load_checkpoint
-from darkdrawer.report import FIGURES, format_tables
-from darkdrawer.train import TrainConfig
-
-SENSORS = tuple(f"touch_{i}" for i in range(19))
-
-
-def make_data(n_objects=25, n_train=11, episodes=12, steps=20, seed=0) -> EpisodeData:
-    """Ellipses of per-object size and brightness in random rotations; touch rises from zero."""
-    rng = np.random.default_rng(seed)
-    protos = rng.gamma(2.0, 1.0, (n_objects, 19))
-    axes = rng.uniform(8, 28, (n_objects, 2))
-    obj = np.repeat(np.arange(n_objects), episodes)
-    angle = rng.uniform(0, np.pi, len(obj))
-    yy, xx = np.mgrid[:64, :64] - 31.5
-    image = np.zeros((len(obj), 64, 64), np.uint8)
-    for i, (o, a) in enumerate(zip(obj, angle, strict=True)):
-        u, v = xx * np.cos(a) + yy * np.sin(a), yy * np.cos(a) - xx * np.sin(a)
-        image[i][(u / axes[o, 0]) ** 2 + (v / axes[o, 1]) ** 2 <= 1] = 90 + 6 * o
-    ramp = np.clip(np.arange(steps) / (0.3 * steps) - 0.2, 0, 1)  # no contact at the start
-    touch = protos[obj][:, None, :] * ramp[None, :, None]
-    touch = touch + rng.normal(0, 0.2, touch.shape)
-    return EpisodeData(
-        touch=np.maximum(touch, 0).astype(np.float32), image=image, object=obj,
-        object_names=tuple(f"obj{i:02d}" for i in range(n_objects)),
-        object_splits=tuple("train" if i < n_train else "novel" for i in range(n_objects)),
-        sensor_names=SENSORS, object_set_hash="set-a", hand_hash="hand-a")
+from darkdrawer.methods import tables
+from darkdrawer.methods.paper import METHOD as PAPER
+from darkdrawer.methods.protocol import ProtocolConfig, RunSettings, novel_episodes, paper_splits
+from darkdrawer.methods.registry import load_model
+from darkdrawer.methods.report import FIGURES, format_tables
+from darkdrawer.methods.run import run_method
+from darkdrawer.methods.tables import knn_predict
 
 
 @pytest.fixture(scope="module")
-def data():
-    return make_data()
+def data(make_data):
+    return make_data(n_objects=25, n_train=11, episodes=12, steps=20)
 
 
 @pytest.mark.parametrize(("episodes", "sizes"), [(12, (10, 1, 1)), (40, (32, 4, 4)),
                                                  (3, (1, 1, 1)), (600, (400, 50, 50))])
-def test_splits_are_disjoint_with_per_object_counts(episodes, sizes):
+def test_splits_are_disjoint_with_per_object_counts(make_data, episodes, sizes):
     data = make_data(n_objects=5, n_train=3, episodes=episodes, steps=2)
     splits = paper_splits(data, seed=3)
     assert sorted(splits) == ["test", "train", "val"]
@@ -55,14 +32,14 @@ def test_splits_are_disjoint_with_per_object_counts(episodes, sizes):
     assert len(np.unique(everything)) == len(everything)
 
 
-def test_splits_follow_the_seed():
+def test_splits_follow_the_seed(make_data):
     data = make_data(n_objects=3, n_train=3, episodes=20, steps=2)
     a, b, c = (paper_splits(data, seed=s) for s in (0, 0, 1))
     assert all(np.array_equal(a[k], b[k]) for k in a)
     assert not np.array_equal(a["test"], c["test"])
 
 
-def test_splits_refuse_objects_with_too_few_episodes():
+def test_splits_refuse_objects_with_too_few_episodes(make_data):
     with pytest.raises(ValueError, match="at least 3"):
         paper_splits(make_data(n_objects=2, n_train=2, episodes=2, steps=2), seed=0)
 
@@ -83,7 +60,7 @@ def test_knn_on_hand_made_embeddings():
 def test_table3_draws_distinct_objects_templates_and_unseen_queries():
     rng = np.random.default_rng(0)
     counts = np.array([4, 5, 6, 50, 7])
-    objects, templates, target, query = evaluate._draw(rng, counts, 3, 3, 2000)
+    objects, templates, target, query = tables._draw(rng, counts, 3, 3, 2000)
     assert objects.shape == (2000, 3) and templates.shape == (2000, 3, 3)
     assert all(len(set(row)) == 3 for row in objects)
     assert all(len(set(t)) == 3 for t in templates.reshape(-1, 3))
@@ -100,9 +77,9 @@ def test_table3_draws_distinct_objects_templates_and_unseen_queries():
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory, data):
     out = tmp_path_factory.mktemp("paper")
-    cfg = TrainConfig(f1_epochs=2, f2_epochs=2, threads=1)
     protocol = ProtocolConfig(n_trials=3, n_queries=200)
-    return out, run(data, cfg, out, method="paper", progress=False, protocol=protocol)
+    return out, run_method(PAPER, data, out, RunSettings(threads=1, quick=True),
+                           protocol=protocol, progress=False)
 
 
 def test_run_paper_results_schema(run_dir):
@@ -111,25 +88,27 @@ def test_run_paper_results_schema(run_dir):
     assert set(results["table2"]) == {"1", "10", "100", "500"}
     assert results["table2_steps"] == {"1": 1, "10": 10, "100": 20, "500": 20}
     assert set(results["table3"]) == {"2", "3", "5"}
-    accuracies = [*results["table1"].values(), *results["table2"].values()]
     for p, row in results["table3"].items():
         assert row["chance"] == pytest.approx(1 / int(p))
-        for space in ("raw", "embedded"):
+        for space in ("raw", "embedded", "touch_to_touch"):
             mean, std = row[space]
-            assert std >= 0 and len(row["trials"][space]) == 3
-            accuracies.append(mean)
-    assert all(0 <= a <= 1 for a in accuracies)
+            assert 0 <= mean <= 1 and std >= 0 and len(row["trials"][space]) == 3
+        # true touch told apart by touch: far above chance on these well-separated objects
+        assert row["touch_to_touch"][0] > 0.9
+    # touch identifies the train objects; the first step (no contact yet) does not
+    assert results["table1"]["ground_truth_haptics"] > 0.9
+    assert results["table2"]["500"] > 0.9 and results["table2"]["1"] < 0.5
     assert {"config", "dataset"} <= set(results)
     assert results["dataset"]["split_sizes"] == {"train": 110, "val": 11, "test": 11}
-    assert results["config"]["train"]["lr"] == 1e-4
+    assert results["config"]["train_config"]["lr"] == 1e-4
+    assert results["description"]["kind"] == "baseline"
     assert json.loads((out / "results.json").read_text()) == results
 
 
 def test_run_paper_writes_checkpoint_report_and_plots(run_dir, data):
     out, results = run_dir
-    ckpt = load_checkpoint(out / "checkpoint", expect_sensor_names=data.sensor_names,
-                           expect_hand_hash="hand-a", expect_object_set_hash="set-a")
-    assert ckpt.config["f2_classes"] == [f"obj{i:02d}" for i in range(11)]
+    model = load_model(out, method="paper", object_set_hash="set-a")  # the run folder will do
+    assert model.checkpoint["f2_classes"] == [f"obj{i:02d}" for i in range(11)]
     report = (out / "report.md").read_text()
     for name in FIGURES:
         assert (out / name).stat().st_size > 1000, name
@@ -139,18 +118,15 @@ def test_run_paper_writes_checkpoint_report_and_plots(run_dir, data):
     assert "Table 1" in text and "Table 3" in text and "0.54" in text
 
 
-def test_identify_novel_per_trial_draws(run_dir, data):
+def test_table3_per_trial_draws(run_dir, data):
     out, _ = run_dir
-    ckpt = load_checkpoint(out / "checkpoint")
-    rows = evaluate.identify_novel(ckpt.f1, ckpt.f2, data, ps=(2, 14), n_trials=2, n_queries=100,
-                                   draw="trial", progress=False)
+    model = load_model(out / "checkpoint")
+    flat, counts = novel_episodes(data)
+    spaces = model.table3_spaces(data, flat)
+    rows = tables.table3(spaces, counts, ps=(2, 14), n_trials=2, n_queries=100, draw="trial",
+                         progress=False)
     assert set(rows) == {"2", "14"} and rows["14"]["chance"] == pytest.approx(1 / 14)
     assert all(0 <= rows[p][s][0] <= 1 for p in rows for s in ("raw", "embedded"))
+    assert rows["14"]["touch_to_touch"][0] > 0.5  # 14 objects, chance 0.07
     with pytest.raises(ValueError, match="novel objects"):
-        evaluate.identify_novel(ckpt.f1, ckpt.f2, data, ps=(15,), progress=False)
-
-
-def test_unknown_method_is_refused(data, tmp_path):
-    assert evaluate.METHODS["paper"] is run_paper
-    with pytest.raises(KeyError, match="paper"):
-        run(data, None, tmp_path, method="nope")
+        tables.table3(spaces, counts, ps=(15,), progress=False)

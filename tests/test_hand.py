@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from darkdrawer import hand, routine, scene
+from darkdrawer.sim import hand, routine, scene
 
 
 @pytest.fixture(scope="module")

@@ -7,52 +7,43 @@ import numpy as np
 import pytest
 import torch
 
-from darkdrawer import evaluate, methods, models
-from darkdrawer.dataset import EpisodeData
-from darkdrawer.evaluate import ProtocolConfig, run
-from darkdrawer.models import CheckpointError, load_checkpoint, save_checkpoint
-from darkdrawer.report import format_tables, write_summary
-from darkdrawer.reproduce import parse_methods
-from darkdrawer.train import TrainConfig, checkpoint_meta
+from darkdrawer.methods import encoders
+from darkdrawer.methods.checkpoint import CheckpointError, save_checkpoint
+from darkdrawer.methods.compare import write_summary
+from darkdrawer.methods.embedding import EmbeddingMethod, MethodConfig
+from darkdrawer.methods.paper import METHOD as PAPER
+from darkdrawer.methods.protocol import ProtocolConfig, RunSettings, check_pool, paper_splits
+from darkdrawer.methods.registry import METHODS, load_model, parse_methods
+from darkdrawer.methods.report import format_tables
+from darkdrawer.methods.run import run_method
+from darkdrawer.methods.training import checkpoint_meta
 
-SENSORS = tuple(f"touch_{i}" for i in range(19))
 EMBEDDING_METHODS = ("joint", "contrastive", "joint-sequence", "contrastive-sequence")
 
 
-def make_data(n_objects=12, n_train=6, episodes=16, steps=30, seed=0) -> EpisodeData:
-    """Discs of per-object size and brightness; touch a per-object profile rising over time."""
-    rng = np.random.default_rng(seed)
-    protos = rng.gamma(2.0, 1.0, (n_objects, 19))
-    obj = np.repeat(np.arange(n_objects), episodes)
-    yy, xx = np.mgrid[:64, :64] - 31.5
-    radius = np.linspace(6, 28, n_objects)
-    image = np.zeros((len(obj), 64, 64), np.uint8)
-    for i, o in enumerate(obj):
-        c = rng.normal(0, 2, 2)
-        image[i][np.hypot(xx - c[0], yy - c[1]) <= radius[o]] = 80 + 12 * o
-    ramp = np.linspace(0, 1, steps)
-    touch = protos[obj][:, None, :] * ramp[None, :, None] + rng.normal(0, 0.2, (len(obj), steps,
-                                                                               19))
-    return EpisodeData(
-        touch=np.maximum(touch, 0).astype(np.float32), image=image, object=obj,
-        object_names=tuple(f"obj{i:02d}" for i in range(n_objects)),
-        object_splits=tuple("train" if i < n_train else "novel" for i in range(n_objects)),
-        sensor_names=SENSORS, object_set_hash="set-a", hand_hash="hand-a")
-
-
 @pytest.fixture(scope="module")
-def data():
+def data(make_data):
     return make_data()
 
 
 @pytest.fixture(scope="module")
 def splits(data):
-    return evaluate.paper_splits(data, seed=0)
+    return paper_splits(data, seed=0)
 
 
-def fast(name, **overrides):
-    return methods.method_config(name, **{"epochs": 4, "batch_size": 16, "threads": 1,
-                                          **overrides})
+def fast(name, **overrides) -> EmbeddingMethod:
+    """The registered method ``name`` with a few small epochs."""
+    method = METHODS[name]
+    cfg = dataclasses.replace(method.method_config, **{"epochs": 4, "batch_size": 16,
+                                                       **overrides})
+    return EmbeddingMethod(name, cfg, method.description)
+
+
+def train(name, data, splits, seed=0, **overrides):
+    """Encoders and history of ``fast(name)`` trained on ``splits``."""
+    model, hists = fast(name, **overrides).train(data, splits, RunSettings(seed=seed, threads=1),
+                                                 progress=False)
+    return model.f1, model.f2, hists["embedding"]
 
 
 def _weights(*modules):
@@ -60,28 +51,26 @@ def _weights(*modules):
 
 
 def test_every_method_is_registered_for_train_and_reproduce():
-    assert parse_methods("all") == ["paper", *EMBEDDING_METHODS]
-    assert parse_methods("paper,contrastive") == ["paper", "contrastive"]
-    assert set(EMBEDDING_METHODS) <= set(evaluate.METHODS) & set(models.MODELS)
+    assert [m.name for m in parse_methods("all")] == ["paper", *EMBEDDING_METHODS]
+    assert [m.name for m in parse_methods("paper, contrastive,paper")] == ["paper", "contrastive"]
     with pytest.raises(KeyError, match="contrastive"):
         parse_methods("paper,nope")
     with pytest.raises(ValueError, match="objective"):
-        methods.method_config("joint", objective="supervised")
+        EmbeddingMethod("x", MethodConfig(objective="supervised"), PAPER.description)
 
 
 @pytest.mark.parametrize("name", EMBEDDING_METHODS)
 def test_each_method_trains_and_its_loss_falls(data, splits, name):
-    image_enc, touch_enc, hist = methods.train_method(name, data, splits["train"],
-                                                      splits["val"], fast(name), progress=False)
+    image_enc, touch_enc, hist = train(name, data, splits)
     assert hist["epochs_run"] == 4 and len(hist["val_loss"]) == 4
     assert hist["train_loss"][-1] < 0.8 * hist["train_loss"][0], hist["train_loss"]
     emb = image_enc.embed(data.image[:5])
-    assert emb.shape == (5, models.EMBED_DIM)
+    assert emb.shape == (5, encoders.EMBED_DIM)
     np.testing.assert_allclose(np.linalg.norm(emb, axis=1), 1, rtol=1e-5)
-    assert touch_enc.embed(data.touch[:5]).shape == (5, models.EMBED_DIM)
+    assert touch_enc.embed(data.touch[:5]).shape == (5, encoders.EMBED_DIM)
     assert image_enc.predict_touch(data.image[:3]).shape == (3, 19)
     sequence = name.endswith("-sequence")
-    assert isinstance(touch_enc, models.SequenceTouchEncoder) == sequence
+    assert isinstance(touch_enc, encoders.SequenceTouchEncoder) == sequence
 
 
 class _NoLabels:
@@ -98,26 +87,19 @@ class _NoLabels:
 
 @pytest.mark.parametrize("name", ["contrastive", "contrastive-sequence"])
 def test_contrastive_never_reads_labels(data, splits, name):
-    cfg = fast(name, epochs=2)
-    reference = _weights(*methods.train_method(name, data, splits["train"], splits["val"], cfg,
-                                               progress=False)[:2])
+    reference = _weights(*train(name, data, splits, epochs=2)[:2])
     garbage = dataclasses.replace(data, object=np.random.default_rng(1).integers(
         0, 3, len(data)))
     for variant in (garbage, dataclasses.replace(data, object=None), _NoLabels(data)):
-        got = _weights(*methods.train_method(name, variant, splits["train"], splits["val"], cfg,
-                                             progress=False)[:2])
+        got = _weights(*train(name, variant, splits, epochs=2)[:2])
         assert all(torch.equal(a, b) for a, b in zip(reference, got, strict=True))
     with pytest.raises(ValueError, match="novel"):  # the joint method does read them
-        methods.train_method("joint", data, np.flatnonzero(data.object >= 6), splits["val"],
-                             fast("joint"), progress=False)
+        train("joint", data, {"train": np.flatnonzero(data.object >= 6), "val": splits["val"]})
 
 
 def test_same_seed_same_weights_other_seed_other_weights(data, splits):
     def weights(seed):
-        return _weights(*methods.train_method("joint-sequence", data, splits["train"],
-                                              splits["val"], fast("joint-sequence", epochs=1,
-                                                                  seed=seed),
-                                              progress=False)[:2])
+        return _weights(*train("joint-sequence", data, splits, seed=seed, epochs=1)[:2])
 
     a, b, c = weights(0), weights(0), weights(1)
     assert all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
@@ -126,44 +108,43 @@ def test_same_seed_same_weights_other_seed_other_weights(data, splits):
 
 def test_bin_touch_averages_equal_spans():
     touch = np.arange(2 * 10 * 19, dtype=np.float32).reshape(2, 10, 19)
-    binned = models.bin_touch(touch, 5)
+    binned = encoders.bin_touch(touch, 5)
     np.testing.assert_allclose(binned, touch.reshape(2, 5, 2, 19).mean(2))
     with pytest.raises(ValueError, match="bins"):
-        models.bin_touch(touch, 11)
+        encoders.bin_touch(touch, 11)
 
 
 def test_checkpoint_names_its_method_and_refuses_another(tmp_path, data, splits):
-    image_enc, touch_enc, _ = methods.train_method("contrastive", data, splits["train"],
-                                                   splits["val"], fast("contrastive", epochs=1),
-                                                   progress=False)
-    meta = checkpoint_meta(data, TrainConfig())
-    with pytest.raises(ValueError, match="name the method"):  # joint and contrastive share classes
-        save_checkpoint(tmp_path, image_enc, touch_enc, meta)
-    with pytest.raises(ValueError, match="SequenceTouchEncoder"):
-        save_checkpoint(tmp_path, image_enc, touch_enc, meta, method="joint-sequence")
-    save_checkpoint(tmp_path, image_enc, touch_enc, meta, method="contrastive")
-    ckpt = load_checkpoint(tmp_path, expect_method="contrastive")
-    assert ckpt.config["method"] == "contrastive"
-    np.testing.assert_array_equal(ckpt.f1.embed(data.image[:4]), image_enc.embed(data.image[:4]))
-    np.testing.assert_array_equal(ckpt.f2.embed(data.touch[:4]), touch_enc.embed(data.touch[:4]))
+    image_enc, touch_enc, _ = train("contrastive", data, splits, epochs=1)
+    save_checkpoint(tmp_path, "contrastive", image_enc, touch_enc, checkpoint_meta(data))
+    model = load_model(tmp_path, method="contrastive")
+    assert model.method is METHODS["contrastive"]
+    np.testing.assert_array_equal(model.embed_query(data.image[:4]),
+                                  image_enc.embed(data.image[:4]))
+    np.testing.assert_array_equal(model.embed_touch(data.touch[:4]),
+                                  touch_enc.embed(data.touch[:4]))
     with pytest.raises(CheckpointError, match="method='contrastive'.*'joint' was expected"):
-        load_checkpoint(tmp_path, expect_method="joint")
+        load_model(tmp_path, method="joint")
+    # the networks must be the ones the named method builds
+    save_checkpoint(tmp_path / "wrong", "joint-sequence", image_enc, touch_enc,
+                    checkpoint_meta(data))
+    with pytest.raises(CheckpointError, match="builds SequenceTouchEncoder"):
+        load_model(tmp_path / "wrong")
 
 
 @pytest.fixture(scope="module")
-def method_runs(tmp_path_factory, data):
+def method_runs(tmp_path_factory, data, make_data):
     out = tmp_path_factory.mktemp("methods")
     protocol = ProtocolConfig(n_trials=2, n_queries=200)
     pool = make_data(n_objects=9, n_train=6, episodes=8, seed=3)  # 3 other novel objects
+    quick = RunSettings(threads=1, quick=True)
+    options = {"protocol": protocol, "train_set": "tiny", "progress": False}
     runs = {
-        "paper": run(data, TrainConfig(f1_epochs=1, f2_epochs=2, threads=1), out / "paper",
-                     method="paper", progress=False, protocol=protocol, train_set="tiny"),
-        "contrastive": run(data, TrainConfig(threads=1), out / "contrastive",
-                           method="contrastive", quick=True, progress=False, protocol=protocol,
-                           train_set="tiny"),
-        "pool": run(data, TrainConfig(threads=1), out / "pool", method="joint", quick=True,
-                    progress=False, protocol=protocol, novel=pool, train_set="tiny",
-                    novel_set="other"),
+        "paper": run_method(PAPER, data, out / "paper", quick, **options),
+        "contrastive": run_method(METHODS["contrastive"], data, out / "contrastive", quick,
+                                  **options),
+        "pool": run_method(METHODS["joint"], data, out / "pool", quick, novel=pool,
+                           novel_set="other", **options),
     }
     return out, runs
 
@@ -202,40 +183,16 @@ def test_summary_compares_methods_beside_the_paper(method_runs, tmp_path):
 
 
 def test_pool_with_other_sensors_is_refused(data):
-    other = dataclasses.replace(make_data(), hand_hash="hand-b")
     with pytest.raises(ValueError, match="hand"):
-        evaluate.check_pool(data, other)
+        check_pool(data, dataclasses.replace(data, hand_hash="hand-b"))
 
 
-def _write_store(path, data):
-    """A complete dataset store holding ``data`` (the schema load_episodes reads)."""
-    import zarr
-
-    from darkdrawer import dataset
-
-    root = zarr.open_group(str(path), mode="w", zarr_format=3)
-    for name, array in (("touch", data.touch), ("image", data.image),
-                        ("object", data.object.astype(np.int32)),
-                        ("pose", np.tile([1.0, 0, 0, 0], (len(data), 1)))):
-        root.create_array(name, shape=array.shape, dtype=array.dtype)[...] = array
-    root.attrs.update({"schema": dataset.SCHEMA, "complete": True, "sensor_names":
-                       list(data.sensor_names), "hand_hash": data.hand_hash,
-                       "object_set": {"name": path.stem, "names": list(data.object_names),
-                                      "splits": list(data.object_splits),
-                                      "content_hash": data.object_set_hash}})
-    return path
-
-
-def test_cli_train_evaluate_and_reproduce_by_method(tmp_path, capsys):
-    from darkdrawer import hand
+def test_cli_train_evaluate_and_reproduce_by_method(tmp_path, capsys, make_data, write_store):
     from darkdrawer.cli import main
 
-    sensors = tuple(hand.TOUCH_SENSORS)
-    store = _write_store(tmp_path / "tiny.zarr", dataclasses.replace(
-        make_data(episodes=10), sensor_names=sensors))
-    pool = _write_store(tmp_path / "pool.zarr", dataclasses.replace(
-        make_data(n_objects=12, n_train=6, episodes=6, seed=5), sensor_names=sensors,
-        object_set_hash="set-b"))
+    store = write_store(tmp_path / "tiny.zarr", make_data(episodes=10))
+    pool = write_store(tmp_path / "pool.zarr", make_data(episodes=6, seed=5,
+                                                         object_set_hash="set-b"))
     ckpt = tmp_path / "ckpt"
     assert main(["train", "--method", "contrastive-sequence", "--quick", "--data", str(store),
                  "--out", str(ckpt)]) == 0
@@ -260,31 +217,22 @@ def test_cli_train_evaluate_and_reproduce_by_method(tmp_path, capsys):
     assert (out / "contrastive" / "report.md").exists() and (out / "report.md").exists()
 
 
-def test_reproduce_with_a_folder_as_the_novel_pool(tmp_path, monkeypatch):
+def test_reproduce_with_a_folder_as_the_novel_pool(tmp_path, monkeypatch, make_data,
+                                                   write_store):
     import trimesh
 
-    from darkdrawer import hand
-    from darkdrawer.reproduce import reproduce
+    from darkdrawer.pipeline import reproduce
 
     monkeypatch.chdir(tmp_path)  # the pool's store goes to data/ here
     monkeypatch.setenv("DARKDRAWER_CACHE", str(tmp_path / "cache"))
-    store = _write_store(tmp_path / "tiny.zarr", dataclasses.replace(
-        make_data(episodes=10), sensor_names=tuple(hand.TOUCH_SENSORS),
-        hand_hash=hand.hand_hash()))
+    store = write_store(tmp_path / "tiny.zarr", make_data(episodes=10))
     folder = tmp_path / "meshes"
     folder.mkdir()
     for i, size in enumerate((0.05, 0.07, 0.09)):
         trimesh.creation.box((size, 0.04, 0.05)).export(folder / f"block{i}.stl")
-    results = reproduce(tmp_path / "run", quick=True, method="contrastive", data_path=store,
-                        novel_set=f"folder:{folder}", progress=False)
+    results = reproduce(tmp_path / "run", settings=RunSettings(quick=True), method="contrastive",
+                        data_path=store, novel_set=f"folder:{folder}", progress=False)
     assert results["novel_pool"]["objects"] == ["block0", "block1", "block2"]
     assert results["novel_pool"]["name"] == f"folder:{folder}"
     assert list(results["table3"]) == ["2", "3"]  # p=5 needs five novel objects
     assert next(iter((tmp_path / "data").glob("folder_*quick.zarr"))).is_dir()
-
-
-def test_no_pickle_in_the_methods_code():
-    from pathlib import Path
-
-    text = Path(methods.__file__).read_text()
-    assert "torch.load" not in text and "import pickle" not in text

@@ -1,4 +1,4 @@
-"""f1/f2 networks, their training (determinism, early stopping) and checkpoints."""
+"""The paper's f1/f2 networks, their training (determinism, early stopping) and checkpoints."""
 
 import json
 from pathlib import Path
@@ -7,41 +7,26 @@ import numpy as np
 import pytest
 import torch
 
-from darkdrawer import evaluate, models, train
-from darkdrawer.dataset import EpisodeData
-from darkdrawer.models import F1, F2, CheckpointError, F2Config, load_checkpoint, save_checkpoint
-from darkdrawer.train import TrainConfig, checkpoint_meta, train_f1, train_f2
+from darkdrawer.methods import paper_networks
+from darkdrawer.methods.checkpoint import CheckpointError, save_checkpoint
+from darkdrawer.methods.paper import TrainConfig, train_f1, train_f2
+from darkdrawer.methods.paper_networks import F1, F2, F2Config
+from darkdrawer.methods.protocol import class_labels, paper_splits
+from darkdrawer.methods.registry import load_model
+from darkdrawer.methods.training import checkpoint_meta
+from darkdrawer.sim import hand
 
-SENSORS = tuple(f"touch_{i}" for i in range(19))
-
-
-def make_data(n_objects=6, n_train=4, episodes=10, steps=12, seed=0) -> EpisodeData:
-    """Objects as discs of their own size and brightness; touch = per-object prototype + noise."""
-    rng = np.random.default_rng(seed)
-    protos = rng.gamma(2.0, 1.0, (n_objects, 19))
-    obj = np.repeat(np.arange(n_objects), episodes)
-    yy, xx = np.mgrid[:64, :64] - 31.5
-    radius = np.linspace(8, 28, n_objects)
-    image = np.zeros((len(obj), 64, 64), np.uint8)
-    for i, o in enumerate(obj):
-        centre = rng.normal(0, 2, 2)
-        image[i][np.hypot(xx - centre[0], yy - centre[1]) <= radius[o]] = 100 + 20 * o
-    touch = protos[obj][:, None, :] + rng.normal(0, 0.3, (len(obj), steps, 19))
-    return EpisodeData(
-        touch=np.maximum(touch, 0).astype(np.float32), image=image, object=obj,
-        object_names=tuple(f"obj{i}" for i in range(n_objects)),
-        object_splits=tuple("train" if i < n_train else "novel" for i in range(n_objects)),
-        sensor_names=SENSORS, object_set_hash="set-a", hand_hash="hand-a")
+SENSORS = tuple(hand.TOUCH_SENSORS)
 
 
 @pytest.fixture(scope="module")
-def data():
-    return make_data()
+def data(make_data):
+    return make_data(n_objects=6, n_train=4, episodes=10, steps=12)
 
 
 @pytest.fixture(scope="module")
 def split(data):
-    return evaluate.paper_splits(data, seed=0)
+    return paper_splits(data, seed=0)
 
 
 FAST = TrainConfig(f1_epochs=2, f2_epochs=30, f1_patience=0, f2_patience=0, f1_batch_size=16,
@@ -72,10 +57,10 @@ def test_f1_normalisation_puts_targets_inside_tanh_and_inverts(data, split):
     touch = data.mean_touch()[split["train"]]
     f1.fit_normalisation(data.image[split["train"]], touch)
     target = f1.touch_to_target(torch.from_numpy(touch)).numpy()
-    assert np.abs(target).max() <= models.TARGET_CLIP
-    assert np.quantile(np.abs(target), models.TARGET_QUANTILE) == pytest.approx(
-        models.TARGET_RANGE, rel=1e-3)
-    inside = np.abs(target).max(axis=1) < models.TARGET_CLIP  # not clipped: exact inverse
+    assert np.abs(target).max() <= paper_networks.TARGET_CLIP
+    assert np.quantile(np.abs(target), paper_networks.TARGET_QUANTILE) == pytest.approx(
+        paper_networks.TARGET_RANGE, rel=1e-3)
+    inside = np.abs(target).max(axis=1) < paper_networks.TARGET_CLIP  # not clipped: exact inverse
     back = f1.target_to_touch(torch.from_numpy(target)).numpy()
     np.testing.assert_allclose(back[inside], touch[inside], rtol=1e-5, atol=1e-5)
 
@@ -95,7 +80,7 @@ def test_f2_training_loss_falls_and_best_weights_are_kept(data, split):
     assert hist["train_loss"][-1] < 0.5 * hist["train_loss"][0]
     assert hist["epochs_run"] == 30 and 1 <= hist["best_epoch"] <= 30
     x = torch.from_numpy(data.mean_touch()[split["val"]])
-    y = torch.from_numpy(train.class_labels(data, split["val"]))
+    y = torch.from_numpy(class_labels(data, split["val"]))
     with torch.no_grad():
         val = float(torch.nn.functional.cross_entropy(f2(x), y))
     assert val == pytest.approx(hist["best_val_loss"], rel=1e-5)
@@ -122,32 +107,36 @@ def trained(data, split):
 
 def test_checkpoint_round_trip(tmp_path, data, trained):
     f1, f2 = trained
-    save_checkpoint(tmp_path, f1, f2, checkpoint_meta(data, FAST))
+    save_checkpoint(tmp_path, "paper", f1, f2, meta(data))
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "config.json", "f1.safetensors", "f2.safetensors"]
-    ckpt = load_checkpoint(tmp_path, expect_sensor_names=SENSORS, expect_hand_hash="hand-a",
-                           expect_object_set_hash="set-a")
+    ckpt = load_model(tmp_path, object_set_hash="set-a")
     for old, new in ((f1, ckpt.f1), (f2, ckpt.f2)):
         for key, value in old.state_dict().items():
             assert torch.equal(value, new.state_dict()[key]), key
     np.testing.assert_array_equal(ckpt.f1.predict_touch(data.image[:5]),
                                   f1.predict_touch(data.image[:5]))
-    config = ckpt.config
+    config = ckpt.checkpoint
     assert config["method"] == "paper" and config["sensor_names"] == list(SENSORS)
-    assert config["f2_classes"] == ["obj0", "obj1", "obj2", "obj3"]
+    assert config["f2_classes"] == ["obj00", "obj01", "obj02", "obj03"]
     assert config["train_config"]["lr"] == 1e-4 and "package_version" in config
     assert len(config["normalisation"]["f1"]["touch_std"]) == 19
 
 
+def meta(data):
+    return checkpoint_meta(data, train_config=FAST.to_dict())
+
+
 @pytest.mark.parametrize(("field", "kwargs"), [
-    ("sensor_names", {"expect_sensor_names": SENSORS[::-1]}),
-    ("hand_hash", {"expect_hand_hash": "hand-b"}),
-    ("object_set_hash", {"expect_object_set_hash": "set-b"}),
+    ("sensor_names", {"sensor_names": SENSORS[::-1]}),
+    ("hand_hash", {"hand_hash": "hand-b"}),
+    ("object_set_hash", {"object_set_hash": "set-b"}),
+    ("method", {"method": "joint"}),
 ])
 def test_checkpoint_for_other_hand_or_objects_is_refused(tmp_path, data, trained, field, kwargs):
-    save_checkpoint(tmp_path, *trained, checkpoint_meta(data, FAST))
+    save_checkpoint(tmp_path, "paper", *trained, meta(data))
     with pytest.raises(CheckpointError, match=field) as err:
-        load_checkpoint(tmp_path, **kwargs)
+        load_model(tmp_path, **kwargs)
     expected = next(iter(kwargs.values()))
     shown = list(expected) if isinstance(expected, tuple) else expected
     assert repr(shown) in str(err.value)  # both values are shown
@@ -155,33 +144,38 @@ def test_checkpoint_for_other_hand_or_objects_is_refused(tmp_path, data, trained
 
 def test_damaged_checkpoints_are_refused(tmp_path, data, trained):
     with pytest.raises(CheckpointError, match="does not exist"):
-        load_checkpoint(tmp_path / "nowhere")
-    save_checkpoint(tmp_path, *trained, checkpoint_meta(data, FAST))
+        load_model(tmp_path / "nowhere")
+    save_checkpoint(tmp_path, "paper", *trained, meta(data))
     (tmp_path / "f2.safetensors").write_bytes(b"not a safetensors file")
     with pytest.raises(CheckpointError, match="f2.safetensors"):
-        load_checkpoint(tmp_path)
+        load_model(tmp_path)
     (tmp_path / "config.json").write_text("{ broken")
     with pytest.raises(CheckpointError, match="config.json"):
-        load_checkpoint(tmp_path)
+        load_model(tmp_path)
     (tmp_path / "f1.safetensors").unlink()
     with pytest.raises(CheckpointError, match="lacks f1.safetensors"):
-        load_checkpoint(tmp_path)
+        load_model(tmp_path)
 
 
 def test_checkpoint_with_edited_statistics_is_refused(tmp_path, data, trained):
-    save_checkpoint(tmp_path, *trained, checkpoint_meta(data, FAST))
+    save_checkpoint(tmp_path, "paper", *trained, meta(data))
     config = json.loads((tmp_path / "config.json").read_text())
     config["normalisation"]["f2"]["input_mean"][0] += 1.0
     (tmp_path / "config.json").write_text(json.dumps(config))
     with pytest.raises(CheckpointError, match="input_mean"):
-        load_checkpoint(tmp_path)
+        load_model(tmp_path)
 
 
-def test_no_pickle_in_the_model_code():
-    src = Path(models.__file__).parent
-    for name in ("models.py", "train.py", "evaluate.py", "report.py"):
-        text = (src / name).read_text()
-        assert "torch.load" not in text and "import pickle" not in text, name
+def test_a_checkpoint_of_an_unregistered_method_is_refused(tmp_path, data, trained):
+    save_checkpoint(tmp_path, "nope", *trained, meta(data))
+    with pytest.raises(CheckpointError, match="unknown method 'nope'"):
+        load_model(tmp_path)
+
+
+def test_no_pickle_in_the_methods_code():
+    for path in Path(paper_networks.__file__).parent.glob("*.py"):
+        text = path.read_text()
+        assert "torch.load" not in text and "import pickle" not in text, path.name
 
 
 def test_progress_is_plain_lines_off_a_terminal_and_silent_when_off(data, split, capsys):

@@ -7,7 +7,7 @@ import pytest
 import trimesh
 
 from darkdrawer import objects  # importing darkdrawer chooses MUJOCO_GL before mujoco
-from darkdrawer.objects import MeshError, load_mesh_file, load_object_set
+from darkdrawer.objects import MeshError, load_mesh_file, load_object_set, meshes
 
 
 @pytest.fixture(scope="module")
@@ -162,7 +162,7 @@ def test_folder_cache_hit(mesh_folder, tmp_path, monkeypatch):
     def fail(*args, **kwargs):
         raise AssertionError("mesh was processed again instead of read from the cache")
 
-    monkeypatch.setattr(objects, "_file_hulls", fail)
+    monkeypatch.setattr(meshes, "_file_hulls", fail)
     second = load_object_set(f"folder:{mesh_folder}", cache_dir=cache)
     assert second.content_hash() == first.content_hash()
     assert {p: p.stat().st_mtime_ns for p in cache.glob("*.npz")} == stamps
@@ -317,7 +317,7 @@ def test_coacd_failure(tmp_path, monkeypatch):
     def broken(mesh):
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(objects, "_coacd_parts", broken)
+    monkeypatch.setattr(meshes, "_coacd_parts", broken)
     with pytest.raises(MeshError, match="ring.stl: coacd failed"):
         load_object_set(f"folder:{tmp_path}", cache_dir=tmp_path / "c", decompose="coacd")
     with pytest.warns(UserWarning, match="coacd failed"):

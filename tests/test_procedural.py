@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from darkdrawer import objects, procedural  # importing darkdrawer chooses MUJOCO_GL first
-from darkdrawer.objects import ObjectSet, load_object_set
+from darkdrawer import objects  # importing darkdrawer chooses MUJOCO_GL first
+from darkdrawer.objects import ObjectSet, load_object_set, procedural
 
 N = 300
 
@@ -188,6 +188,7 @@ def test_bad_count_argument(count):
 
 def test_numpy_count_and_procedural_not_imported_by_objects():
     assert procedural.procedural_object_set(np.int64(3)).name == "procedural:3"
-    code = "import darkdrawer.objects, sys; print('darkdrawer.procedural' in sys.modules)"
+    code = ("import darkdrawer.objects, sys; "
+            "print('darkdrawer.objects.procedural' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

@@ -6,8 +6,8 @@ import pytest
 import trimesh
 
 from darkdrawer.cli import main
-from darkdrawer.dataset import GenerateConfig, generate
-from darkdrawer.models import CheckpointError
+from darkdrawer.dataset.store import GenerateConfig, generate
+from darkdrawer.methods.checkpoint import CheckpointError
 
 TINY = GenerateConfig(episodes_per_object=6, steps=100, seed=1, unit_size=6)
 
@@ -53,7 +53,7 @@ def test_train_then_evaluate_and_a_mismatched_checkpoint_is_refused(tiny_store, 
     other = tmp_path / "other.zarr"
     generate(GenerateConfig(object_set=f"folder:{folder}", episodes_per_object=3, steps=30),
              other, show_progress=False)
-    from darkdrawer.reproduce import evaluate
+    from darkdrawer.pipeline import evaluate
 
     with pytest.raises(CheckpointError, match="object"):
         evaluate(other, ckpt, quick=True, progress=False)

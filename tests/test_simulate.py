@@ -4,8 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from darkdrawer import render, routine, scene, simulate
 from darkdrawer.objects import load_object_set
+from darkdrawer.sim import render, routine, scene, simulate
 
 OBJECTS = load_object_set("default")
 

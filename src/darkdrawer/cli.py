@@ -10,6 +10,10 @@ from pathlib import Path
 import numpy as np
 
 import darkdrawer  # noqa: F401  (chooses the GL backend before mujoco is imported)
+from darkdrawer.dataset.store import GenerateConfig
+from darkdrawer.jsonio import dumps_json
+from darkdrawer.methods.protocol import RunSettings
+from darkdrawer.sim import routine
 
 
 def _set_name(args) -> str:
@@ -42,7 +46,7 @@ def _table(rows: list[list], header: list[str]) -> str:
 
 
 def cmd_hand(args) -> int:
-    from darkdrawer.hand import hand_facts
+    from darkdrawer.sim.hand import hand_facts
 
     facts = hand_facts()
     if args.json:
@@ -79,7 +83,7 @@ def cmd_objects(args) -> int:
 
 def cmd_show(args) -> int:
     from darkdrawer.objects import load_object_set
-    from darkdrawer.show import show
+    from darkdrawer.sim.show import show
 
     obj = load_object_set(_set_name(args))[args.object]
     paths = show(obj, Path(args.out), pose_deg=args.pose, steps=args.steps)
@@ -90,7 +94,7 @@ def cmd_show(args) -> int:
 
 def cmd_probe(args) -> int:
     from darkdrawer.objects import load_object_set
-    from darkdrawer.probe import probe
+    from darkdrawer.sim.probe import probe
 
     objects = load_object_set(_set_name(args))
     result = probe(objects, episodes=args.episodes, seed=args.seed, steps=args.steps,
@@ -108,7 +112,7 @@ def cmd_probe(args) -> int:
 
 
 def cmd_generate(args) -> int:
-    from darkdrawer.dataset import GenerateConfig, generate
+    from darkdrawer.dataset.store import generate
 
     cfg = GenerateConfig(object_set=_set_name(args), episodes_per_object=args.episodes_per_object,
                          steps=args.steps, seed=args.seed, rotation=args.rotation,
@@ -119,7 +123,7 @@ def cmd_generate(args) -> int:
 
 
 def cmd_inspect(args) -> int:
-    from darkdrawer.validate import image_grid, inspect_store
+    from darkdrawer.dataset.validate import image_grid, inspect_store
 
     report = inspect_store(Path(args.store))
     if report["ok"] and args.grid:
@@ -139,7 +143,7 @@ def cmd_inspect(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from darkdrawer.bench import bench
+    from darkdrawer.dataset.bench import bench
 
     result = bench(_set_name(args), episodes=args.episodes, steps=args.steps, workers=args.workers)
     if args.json:
@@ -150,34 +154,55 @@ def cmd_bench(args) -> int:
     return 0
 
 
-def cmd_reproduce(args) -> int:
-    from darkdrawer.report import format_tables
-    from darkdrawer.reproduce import reproduce
+def _settings(args) -> RunSettings:
+    return RunSettings(seed=args.seed, threads=args.threads, quick=args.quick)
 
-    results = reproduce(Path(args.out), object_set=_set_name(args), quick=args.quick,
-                        method=args.method, data_path=args.data, workers=args.workers,
-                        seed=args.seed, novel_set=args.novel_set, novel_data=args.novel_data,
-                        threads=args.threads)
+
+def cmd_methods(args) -> int:
+    from darkdrawer.methods.registry import DEFAULT_METHOD, METHODS
+
+    rows = [{"name": name, "default": name == DEFAULT_METHOD, "kind": m.description.kind,
+             "label_free": m.description.label_free, "summary": m.description.summary}
+            for name, m in METHODS.items()]
+    if args.json:
+        _print_json(rows)
+        return 0
+    print(_table([[r["name"] + (" (default)" if r["default"] else ""), r["kind"],
+                   "yes" if r["label_free"] else "no", r["summary"]] for r in rows],
+                 ["method", "kind", "label-free", "summary"]))
+    return 0
+
+
+def cmd_reproduce(args) -> int:
+    from darkdrawer.methods.registry import DEFAULT_METHOD
+    from darkdrawer.methods.report import format_tables
+    from darkdrawer.pipeline import reproduce
+
+    results = reproduce(Path(args.out), object_set=_set_name(args), settings=_settings(args),
+                        method=args.method or DEFAULT_METHOD, data_path=args.data,
+                        workers=args.workers, novel_set=args.novel_set,
+                        novel_data=args.novel_data)
     print(format_tables(results))
     print(f"\nreport: {Path(args.out) / 'report.md'}")
     return 0
 
 
 def cmd_train(args) -> int:
-    from darkdrawer.reproduce import train
+    from darkdrawer.methods.registry import DEFAULT_METHOD
+    from darkdrawer.pipeline import train
 
-    path = train(Path(args.data), Path(args.out), quick=args.quick, seed=args.seed,
-                 method=args.method, threads=args.threads)
+    path = train(Path(args.data), Path(args.out), method=args.method or DEFAULT_METHOD,
+                 settings=_settings(args))
     print(f"checkpoint: {path}")
     return 0
 
 
 def cmd_evaluate(args) -> int:
-    from darkdrawer.models import dumps_json
-    from darkdrawer.reproduce import evaluate
+    from darkdrawer.pipeline import evaluate
 
-    results = evaluate(Path(args.data), Path(args.checkpoint), quick=args.quick, seed=args.seed,
-                       method=args.method, novel_set=args.novel_set, novel_data=args.novel_data)
+    results = evaluate(Path(args.data), Path(args.checkpoint), quick=args.quick,
+                       method=args.method, novel_set=args.novel_set, novel_data=args.novel_data,
+                       threads=args.threads)
     text = dumps_json(results)
     if args.out:
         Path(args.out).write_text(text + "\n")
@@ -196,11 +221,12 @@ def _novel_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_retrieve(args) -> int:
-    from darkdrawer.drawer import CheckpointIdentifier, retrieve
+    from darkdrawer.drawer import retrieve
+    from darkdrawer.methods.registry import load_model
     from darkdrawer.objects import load_object_set
 
     objects = load_object_set(_set_name(args))
-    identifier = CheckpointIdentifier(args.checkpoint, objects) if args.checkpoint else None
+    identifier = load_model(args.checkpoint) if args.checkpoint else None
     query = None
     if args.query:
         from PIL import Image
@@ -215,7 +241,8 @@ def cmd_retrieve(args) -> int:
     rows = [[k, " ".join(d["objects"]), d["target"] or "?", d["chosen"], d["identified"],
              d["grasped"]] for k, d in enumerate(result["decisions"][:args.show])]
     print(_table(rows, ["trial", "drawer", "target", "chosen", "identified", "grasped"]))
-    who = f"checkpoint {args.checkpoint}" if args.checkpoint else "oracle identifier"
+    who = (f"method {identifier.method.name}, checkpoint {identifier.checkpoint['directory']}"
+           if identifier else "oracle identifier")
     print(f"\n{args.trials} trials, p={args.p}, {args.split} objects of {objects.name!r} "
           f"({who}; chance {1 / args.p:.3f}):")
     for key, label in (("identification_accuracy", "identification accuracy"),
@@ -231,9 +258,35 @@ def cmd_retrieve(args) -> int:
 
 
 def _threads_argument(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--threads", type=int, default=None,
-                   help="torch threads for training (default 2; 1 is faster on a busy machine; "
-                        "weights are deterministic for a given seed and thread count)")
+    p.add_argument("--threads", type=int, default=RunSettings.threads,
+                   help=f"torch threads (default {RunSettings.threads}; 1 is faster on a busy "
+                        "machine; weights are deterministic for a given seed and thread count)")
+
+
+def _json_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+def _steps_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--steps", type=int, default=routine.DEFAULT_STEPS,
+                   help=f"control steps per episode (default {routine.DEFAULT_STEPS})")
+
+
+def _seed_argument(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--seed", type=int, default=0, help=f"seed of {what} (default 0)")
+
+
+def _workers_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--workers", type=int, default=None,
+                   help="physics threads (default: all cores)")
+
+
+def _quick_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quick", action="store_true",
+                   help="the small profile (a few epochs, fewer Table 3 trials): minutes")
+
+
+METHOD_HELP = "a registered method (`darkdrawer methods` lists them; default: the paper's)"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -243,107 +296,119 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("hand", help="the hand's joints, actuators, couplings and sensors")
-    p.add_argument("--json", action="store_true")
+    _json_argument(p)
     p.set_defaults(func=cmd_hand)
 
     p = sub.add_parser("objects", help="list an object set")
     _add_set(p)
     p.add_argument("--on-error", choices=("raise", "skip"), default="raise",
                    help="a bad mesh in a folder: fail, or report and skip it")
-    p.add_argument("--json", action="store_true")
+    _json_argument(p)
     p.set_defaults(func=cmd_objects)
 
     p = sub.add_parser("show", help="pictures and a video of one exploration episode")
-    p.add_argument("--object", required=True)
+    p.add_argument("--object", required=True, help="the object's name (see `objects`)")
     _add_set(p)
     p.add_argument("--pose", type=float, default=30.0, help="z-rotation of the object (deg)")
-    p.add_argument("--steps", type=int, default=500)
-    p.add_argument("--out", required=True)
+    _steps_argument(p)
+    p.add_argument("--out", required=True, help="folder for the pictures and the video")
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("probe", help="how informative is touch: classify from averaged touch")
     _add_set(p)
     p.add_argument("--episodes", type=int, default=50, help="episodes per object")
-    p.add_argument("--steps", type=int, default=500)
-    p.add_argument("--rotation", choices=("z", "full"), default="z")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=None, help="physics threads (all cores)")
-    p.add_argument("--json", action="store_true")
+    _steps_argument(p)
+    p.add_argument("--rotation", choices=("z", "full"), default=GenerateConfig.rotation,
+                   help="random z-rotations as the paper, or full 3-D rotations")
+    _seed_argument(p, "the poses")
+    _workers_argument(p)
+    _json_argument(p)
     p.set_defaults(func=cmd_probe)
 
     p = sub.add_parser("generate", help="generate an episode dataset into a Zarr store")
     _add_set(p)
-    p.add_argument("--episodes-per-object", type=int, default=500)
-    p.add_argument("--steps", type=int, default=500)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--rotation", choices=("z", "full"), default="z")
+    p.add_argument("--episodes-per-object", type=int, default=GenerateConfig.episodes_per_object,
+                   help=f"episodes per object (default {GenerateConfig.episodes_per_object})")
+    _steps_argument(p)
+    _seed_argument(p, "the poses")
+    p.add_argument("--rotation", choices=("z", "full"), default=GenerateConfig.rotation,
+                   help="random z-rotations as the paper, or full 3-D rotations")
     p.add_argument("--out", required=True, help="the store, e.g. data/default.zarr")
-    p.add_argument("--workers", type=int, default=None, help="physics threads (all cores)")
+    _workers_argument(p)
     p.add_argument("--overwrite", action="store_true", help="replace an existing store")
-    p.add_argument("--unit-size", type=int, default=50,
-                   help="episodes per chunk and per unit of resumable work")
+    p.add_argument("--unit-size", type=int, default=GenerateConfig.unit_size,
+                   help="episodes per chunk and per unit of resumable work "
+                        f"(default {GenerateConfig.unit_size})")
     p.set_defaults(func=cmd_generate)
 
     p = sub.add_parser("inspect", help="validate and summarise a dataset store")
-    p.add_argument("store")
+    p.add_argument("store", help="the store, e.g. data/default.zarr")
     p.add_argument("--grid", default=None, help="write a PNG grid of example images here")
-    p.add_argument("--json", action="store_true")
+    _json_argument(p)
     p.set_defaults(func=cmd_inspect)
 
     p = sub.add_parser("bench", help="generation speed against mujoco.rollout, in one run")
     _add_set(p)
     p.add_argument("--episodes", type=int, default=20, help="episodes per object")
-    p.add_argument("--steps", type=int, default=500)
-    p.add_argument("--workers", type=int, default=None)
-    p.add_argument("--json", action="store_true")
+    _steps_argument(p)
+    _workers_argument(p)
+    _json_argument(p)
     p.set_defaults(func=cmd_bench)
 
+    p = sub.add_parser("methods", help="the registered methods")
+    _json_argument(p)
+    p.set_defaults(func=cmd_methods)
+
     p = sub.add_parser("reproduce", help="the paper's three experiments, end to end")
-    p.add_argument("--out", required=True)
+    p.add_argument("--out", required=True, help="run folder: checkpoint, results.json, report")
     _add_set(p)
-    p.add_argument("--quick", action="store_true", help="small profile of a few minutes")
-    p.add_argument("--method", default="paper",
-                   help="paper, joint, contrastive, joint-sequence, contrastive-sequence; "
-                        "a comma-separated list or 'all' compares them (one folder each)")
+    _quick_argument(p)
+    p.add_argument("--method", default=None,
+                   help=f"{METHOD_HELP}; a comma-separated list or 'all' compares them (one "
+                        "folder each)")
     p.add_argument("--data", default=None, help="dataset store (default data/<set>.zarr)")
     _novel_arguments(p)
     _threads_argument(p)
-    p.add_argument("--workers", type=int, default=None)
-    p.add_argument("--seed", type=int, default=0)
+    _workers_argument(p)
+    _seed_argument(p, "the dataset, the splits and the training")
     p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser("train", help="train f1 and f2 on a dataset store")
-    p.add_argument("--data", required=True)
+    p = sub.add_parser("train", help="train a method's networks on a dataset store")
+    p.add_argument("--data", required=True, help="the store, e.g. data/default.zarr")
     p.add_argument("--out", required=True, help="checkpoint directory")
-    p.add_argument("--method", default="paper", help="the method to train (see reproduce)")
+    p.add_argument("--method", default=None, help=METHOD_HELP)
     _threads_argument(p)
-    p.add_argument("--quick", action="store_true")
-    p.add_argument("--seed", type=int, default=0)
+    _quick_argument(p)
+    _seed_argument(p, "the splits and the training")
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("evaluate", help="Tables 1 and 3 of a checkpoint on a dataset store")
-    p.add_argument("--data", required=True)
-    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--data", required=True,
+                   help="the store the checkpoint was trained on (its test poses: Table 1)")
+    p.add_argument("--checkpoint", required=True,
+                   help="a checkpoint directory or the run folder holding one")
     p.add_argument("--out", default=None, help="write the results JSON here")
     p.add_argument("--method", default=None, help="refuse a checkpoint of another method")
     _novel_arguments(p)
-    p.add_argument("--quick", action="store_true")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--quick", action="store_true", help="fewer Table 3 trials and queries")
+    _threads_argument(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("retrieve", help="retrieve an object from the dark drawer by touch")
     p.add_argument("--checkpoint", default=None,
-                   help="trained models (default: the oracle identifier, an upper bound)")
+                   help="a checkpoint directory or the run folder holding one, of any method "
+                        "(default: the oracle identifier, an upper bound)")
     _add_set(p)
-    p.add_argument("--split", choices=("train", "novel", "all"), default="novel")
+    p.add_argument("--split", choices=("train", "novel", "all"), default="novel",
+                   help="which objects of the set fill the drawer (default novel)")
     p.add_argument("--p", type=int, default=3, help="objects in the drawer (2 to 6)")
     p.add_argument("--target", default=None, help="the wanted object in every trial")
     p.add_argument("--query", default=None, help="a 64x64 grayscale query image file")
-    p.add_argument("--trials", type=int, default=10)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--trials", type=int, default=10, help="drawers to retrieve from")
+    _seed_argument(p, "the drawers")
     p.add_argument("--video", default=None, help="MP4 of the first trial")
     p.add_argument("--show", type=int, default=10, help="trials listed in the table")
-    p.add_argument("--json", action="store_true")
+    _json_argument(p)
     p.set_defaults(func=cmd_retrieve)
     return parser
 

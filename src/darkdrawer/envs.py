@@ -33,8 +33,9 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from darkdrawer import drawer, hand, render, routine, scene
+from darkdrawer import drawer
 from darkdrawer.objects import load_object_set
+from darkdrawer.sim import hand, render, routine, scene
 
 QPOS_MARGIN = 0.3  # rad or m beyond a joint's range that a qpos observation may reach
 RENDER_SIZE = (640, 480)  # px
@@ -221,6 +222,8 @@ class ExploreEnv(gym.Env):
                  else int(self.np_random.integers(len(self.pool))))
         obj = self.pool.objects[label]
         self.model = scene.build_model(obj)
+        self._qpos = np.array([self.model.joint(j).qposadr[0] for j in hand.JOINT_NAMES
+                               + tuple(s for s, _ in hand.SLIDES)])  # hand, then slides
         pose = scene.random_poses(self.np_random, 1, self.rotation)[0]
         self.data = scene.initial_state(self.model, pose)
         self._t = 0
@@ -250,12 +253,10 @@ class ExploreEnv(gym.Env):
         return {**info, "steps": steps, "unstable": _unstable(self.data)}
 
     def _obs(self) -> dict:
-        m, data = self.model, self.data
-        adr = [m.jnt_qposadr[m.joint(j).id] for j in hand.JOINT_NAMES + tuple(
-            s for s, _ in hand.SLIDES)]
         space = self.observation_space["qpos"]
-        return {"touch": data.sensordata.astype(np.float32),
-                "qpos": np.clip(data.qpos[adr], space.low, space.high).astype(np.float32)}
+        return {"touch": self.data.sensordata.astype(np.float32),
+                "qpos": np.clip(self.data.qpos[self._qpos], space.low, space.high
+                                ).astype(np.float32)}
 
     def render(self):
         """RGB frame (480, 640, 3) uint8 of the hand and the object."""

@@ -9,9 +9,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from darkdrawer import routine, scene, simulate
-from darkdrawer.dataset import GenerateConfig, generate
+from darkdrawer.dataset.store import GenerateConfig, generate
 from darkdrawer.objects import load_object_set
+from darkdrawer.sim import routine, scene, simulate
 
 
 def _rollout_rate(objects, episodes: int, steps: int, workers: int, seed: int) -> float:

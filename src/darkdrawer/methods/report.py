@@ -31,13 +31,6 @@ FIGURES = {
 }
 
 
-EMBEDDING_FIGURES = {  # the captions that differ for the embedding methods
-    "training_curves.png": "Training and validation loss of the embedding method",
-    "embedded_pca.png": "Touch embeddings of novel objects (shared space), first two principal "
-                        "components",
-}
-
-
 @dataclass(frozen=True)
 class Embedding:
     """Embedded haptics (N, 250) of episodes with object ids (N,) into names."""
@@ -108,7 +101,8 @@ def _plain(rows: list[list[str]]) -> str:
     return "\n".join(lines)
 
 
-def _markdown(rows: list[list[str]]) -> str:
+def markdown_table(rows: list[list[str]]) -> str:
+    """Rows of strings (header first) as a Markdown table."""
     lines = ["| " + " | ".join(r) + " |" for r in rows]
     lines.insert(1, "|" + "|".join(" --- " for _ in rows[0]) + "|")
     return "\n".join(lines)
@@ -326,10 +320,13 @@ def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
     ds, cfg = results.get("dataset", {}), results.get("config", {})
     protocol = cfg.get("protocol", {})
     tables = _rows(results)
-    method = results.get("method", "paper")
+    method = results.get("method", "?")
+    about = results.get("description", {})
     pool = results.get("novel_pool", {})
     lines = [
-        f"# darkdrawer: `{method}`" + (" baseline" if method == "paper" else " method"),
+        f"# darkdrawer: `{method}` {about.get('kind', 'method')}",
+        "",
+        about.get("summary", ""),
         "",
         f"Dataset: {ds.get('n_episodes', '?')} episodes of {ds.get('n_steps', '?')} steps, "
         f"{len(ds.get('train_objects', []))} train objects"
@@ -349,34 +346,27 @@ def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
         "",
         f"## {TITLES['table1']}",
         "",
-        _markdown(tables["table1"]),
+        markdown_table(tables["table1"]),
         "",
     ]
-    if method != "paper":
-        lines += ["Nearest class centroid of the training episodes' touch embeddings (labels "
-                  "used for this evaluation only), from true touch and from the image.", ""]
+    if about.get("table1"):
+        lines += [about["table1"], ""]
     if "table2" in tables:
         lines += [
             f"## {TITLES['table2']}",
             "",
-            _markdown(tables["table2"]),
+            markdown_table(tables["table2"]),
             "",
             "Lengths beyond the episode are clipped to it (column 'steps used'); the f2 of the "
             "full length is the f2 of Table 1. The paper calls its 1-step result \"just over "
             "chance (0.04%)\"; chance with 11 objects is 1/11 = 9.1%.",
             "",
         ]
-    space_note = (
-        "Templates are true episode-averaged touch, queries f1's touch predicted from the "
-        "image. Raw space: touch standardised per sensor by f2's input statistics; embedded "
-        "space: f2's last hidden layer." if method == "paper" else
-        "Templates are the touch of three episodes per object, queries images of other "
-        "episodes. Raw space: standardised log-touch, true against the image encoder's raw "
-        "head; embedded space: touch embeddings against image embeddings (L2-normalised).")
+    space_note = about.get("table3", "")
     lines += [
         f"## {TITLES['table3']}",
         "",
-        _markdown(tables["table3"]),
+        markdown_table(tables["table3"]),
         "",
         f"Mean ± std (ddof 0) over {protocol.get('n_trials', '?')} trials of "
         f"{protocol.get('n_queries', '?')} queries; draw = `{protocol.get('draw', '?')}` "
@@ -391,88 +381,18 @@ def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
                   "encoder would reach): " + ", ".join(f"p={p}: {_pm(v)}"
                                                        for p, v in ceiling.items()) + ".", ""]
     if results.get("methods"):
-        lines += ["## Methods", "", _markdown(methods_rows(results["methods"])), "",
+        lines += ["## Methods", "", markdown_table(methods_rows(results["methods"])), "",
                   METHODS_NOTE, ""]
     lines += [
         "## Training",
         "",
-        _markdown(_training_rows(results)),
+        markdown_table(_training_rows(results)),
         "",
         "## Figures",
         "",
     ]
-    captions = FIGURES if method == "paper" else {**FIGURES, **EMBEDDING_FIGURES}
+    captions = {**FIGURES, **dict(about.get("figures", ()))}
     lines += [f"![{captions[name]}]({name})\n\n{captions[name]}.\n" for name in made]
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
-
-
-def write_summary(runs: dict[str, dict[str, Any]], out_dir: str | os.PathLike) -> dict[str, Any]:
-    """Compare runs (label -> results of one run, each in out_dir/<label>/ or elsewhere):
-    out_dir/results.json with "methods" (one row per run) and out_dir/report.md; the summary."""
-    import json
-
-    from darkdrawer.models import dumps_json
-
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    rows: dict[str, Any] = {}
-    for label, results in runs.items():
-        for name, row in results.get("methods", {}).items():
-            rows[label if len(results["methods"]) == 1 else f"{label}/{name}"] = {
-                "method": name, **row}
-    first = next(iter(runs.values()), {})
-    summary = {
-        "methods": rows,
-        "runs": {label: os.path.relpath(_run_dir(r, label), out_dir) for label, r in runs.items()},
-        "novel_pool": first.get("novel_pool"),
-        "config": {"protocol": first.get("config", {}).get("protocol"),
-                   "quick": first.get("config", {}).get("quick"),
-                   "package_version": first.get("config", {}).get("package_version")},
-        "paper": {"table1": PAPER["table1"], "table3": PAPER["table3"],
-                  "n_train_objects": PAPER["n_train_objects"]},
-    }
-    text = dumps_json(summary)
-    (out_dir / "results.json").write_text(text + "\n")
-    protocol = summary["config"]["protocol"] or {}
-    pool = summary["novel_pool"] or {}
-    lines = [
-        "# darkdrawer: methods compared",
-        "",
-        f"Table 3 on {len(pool.get('objects', []))} novel objects "
-        f"({', '.join(pool.get('objects', []))})"
-        + (f" from `{pool['name']}`" if pool.get("name") else "") + "; "
-        f"{protocol.get('n_trials', '?')} trials of {protocol.get('n_queries', '?')} queries, "
-        f"k={protocol.get('k', '?')}, {protocol.get('n_templates', '?')} templates per object, "
-        f"draw = `{protocol.get('draw', '?')}`.",
-        "",
-        _markdown(methods_rows(rows)),
-        "",
-        METHODS_NOTE,
-        "",
-        "Each run's own report: " + ", ".join(
-            f"[{label}]({Path(rel) / 'report.md'})" for label, rel in summary["runs"].items())
-        + ".",
-    ]
-    (out_dir / "report.md").write_text("\n".join(lines) + "\n")
-    return json.loads(text)
-
-
-def collect_runs(run_dirs: list[str | os.PathLike]) -> dict[str, dict[str, Any]]:
-    """Results of finished runs by label "<method> @ <train set>" (for write_summary)."""
-    import json
-
-    runs = {}
-    for d in run_dirs:
-        results = json.loads((Path(d) / "results.json").read_text())
-        for name, row in results.get("methods", {}).items():
-            label = f"{name} @ {row.get('train_set') or Path(d).name}"
-            runs[label] = {**results, "methods": {name: row}, "run_dir": str(d)}
-    return runs
-
-
-def _run_dir(results: dict[str, Any], label: str) -> Path:
-    if "run_dir" in results:
-        return Path(results["run_dir"])
-    return Path(results["checkpoint"]).parent if "checkpoint" in results else Path(label)

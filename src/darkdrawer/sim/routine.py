@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from darkdrawer import hand
+from darkdrawer.sim import hand
 
 ROUTINE_NAME = "palpate-grasp"
 ROUTINE_VERSION = 1

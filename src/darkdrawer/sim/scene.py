@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 import hashlib
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from darkdrawer import hand
 from darkdrawer.objects import ObjectModel
+from darkdrawer.sim import hand
 
 TIMESTEP = 0.01  # s, one control step = one physics step
 OBJECT_POS = (0.0, 0.0, 0.0)  # m, the object's centre (its ball joint)
+OBJECT_JOINT = "object_ball"  # the object's ball joint; its qpos is the pose (w, x, y, z)
 OBJECT_DAMPING = 0.3  # N m s / rad, rotational damping of the ball joint
 OBJECT_FRICTIONLOSS = 0.03  # N m, dry friction of the ball joint
 OBJECT_DENSITY = 400.0  # kg / m^3, light household objects
@@ -117,7 +120,7 @@ def build_spec(obj: ObjectModel, cfg: SceneConfig = SceneConfig()) -> mujoco.MjS
     spec.modelname = f"darkdrawer_{obj.name}"
     body = spec.worldbody.add_body(name="object", pos=list(OBJECT_POS))
     body.add_joint(
-        name="object_ball", type=mujoco.mjtJoint.mjJNT_BALL, damping=cfg.object_damping,
+        name=OBJECT_JOINT, type=mujoco.mjtJoint.mjJNT_BALL, damping=cfg.object_damping,
         frictionloss=cfg.object_frictionloss, armature=OBJECT_ARMATURE,
     )
     add_object_geoms(spec, body, obj, prefix="object")
@@ -126,15 +129,28 @@ def build_spec(obj: ObjectModel, cfg: SceneConfig = SceneConfig()) -> mujoco.MjS
     return spec
 
 
-_MODELS: dict[tuple[str, SceneConfig], mujoco.MjModel] = {}
+# Compiled scenes kept, least recently used dropped first. A model is about 0.2 MB and compiles
+# in a few ms; 64 covers the default set (25) and an env's object pool, while a pass over a
+# large procedural set (datasets visit objects in order) no longer keeps every model alive.
+MODEL_CACHE_SIZE = 64
+_MODELS: OrderedDict[tuple[str, SceneConfig], mujoco.MjModel] = OrderedDict()
+_MODELS_LOCK = threading.Lock()  # dataset writers and vector envs may build from threads
 
 
 def build_model(obj: ObjectModel, cfg: SceneConfig = SceneConfig()) -> mujoco.MjModel:
-    """Compiled exploration scene for ``obj`` (cached per object geometry and config)."""
+    """Compiled exploration scene for ``obj`` (LRU-cached per object geometry and config)."""
     key = (object_key(obj), cfg)
-    if key not in _MODELS:
-        _MODELS[key] = build_spec(obj, cfg).compile()
-    return _MODELS[key]
+    with _MODELS_LOCK:
+        if key in _MODELS:
+            _MODELS.move_to_end(key)
+            return _MODELS[key]
+    model = build_spec(obj, cfg).compile()
+    with _MODELS_LOCK:
+        model = _MODELS.setdefault(key, model)  # another thread may have built it meanwhile
+        _MODELS.move_to_end(key)
+        while len(_MODELS) > MODEL_CACHE_SIZE:
+            _MODELS.popitem(last=False)
+    return model
 
 
 def object_key(obj: ObjectModel) -> str:
@@ -169,7 +185,6 @@ def random_poses(rng: np.random.Generator, n: int, rotation: str = "z") -> np.nd
 def initial_state(model: mujoco.MjModel, pose: np.ndarray) -> mujoco.MjData:
     """MjData at the start of an episode: hand at home, object in ``pose`` (4,), at rest."""
     data = mujoco.MjData(model)
-    adr = model.jnt_qposadr[model.joint("object_ball").id]
-    data.qpos[adr:adr + 4] = pose
+    data.joint(OBJECT_JOINT).qpos[:] = pose
     mujoco.mj_forward(model, data)
     return data

@@ -31,10 +31,10 @@ import zarr
 from zarr.codecs import BloscCodec
 
 import darkdrawer
-from darkdrawer import hand, routine, scene, simulate
 from darkdrawer.objects import ObjectSet, load_object_set
 from darkdrawer.progress import progress
-from darkdrawer.render import ObjectImager
+from darkdrawer.sim import hand, routine, scene, simulate
+from darkdrawer.sim.render import ObjectImager
 
 SCHEMA = "darkdrawer-episodes"
 SCHEMA_VERSION = 1

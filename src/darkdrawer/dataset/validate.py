@@ -8,9 +8,9 @@ import numpy as np
 import zarr
 from PIL import Image
 
-from darkdrawer import hand
-from darkdrawer.dataset import ARRAYS, SCHEMA, SCHEMA_VERSION
+from darkdrawer.dataset.store import ARRAYS, SCHEMA, SCHEMA_VERSION
 from darkdrawer.objects import load_object_set
+from darkdrawer.sim import hand
 
 GRID_EXAMPLES = 6  # example images per object in the grid
 

@@ -18,28 +18,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from darkdrawer.objects import (
+from darkdrawer.objects.default import default_object_set
+from darkdrawer.objects.shapes import (
     CM,
-    MAX_PARTS,
-    ObjectModel,
-    ObjectSet,
-    _arc,
-    _box,
-    _chain,
-    _egg,
-    _ellipsoid,
-    _hull,
-    _make_object,
-    _nut,
-    _polar,
-    _prism,
-    _rev,
-    _ring,
-    _shell,
-    _stack,
-    _star,
-    default_object_set,
+    arc,
+    box,
+    chain,
+    egg,
+    ellipsoid,
+    nut,
+    polar,
+    prism,
+    rev,
+    ring,
+    shell,
+    stack,
+    star,
 )
+from darkdrawer.objects.types import MAX_PARTS, ObjectModel, ObjectSet, convex_hull, make_object
 
 SEED = 20240601  # base seed; object i draws from np.random.default_rng([SEED, i])
 DEFAULT_COUNT = 200  # train objects of "procedural"
@@ -76,29 +72,29 @@ def _block(rng, s):
     dims = rng.permutation([s, s * rng.uniform(0.35, 0.85), s * rng.uniform(0.25, 0.7)])
     style, m = rng.integers(3), dims.min()
     if style == 0:
-        return [_box(dims)]
+        return [box(dims)]
     if style == 1:
         cut = rng.uniform(0.1, 0.3) * m
-        corners = _box(dims)
+        corners = box(dims)
         return [np.vstack([c - cut * np.sign(c) * np.eye(3)[k] for c in corners for k in range(3)])]
     r = rng.uniform(0.1, 0.35) * m  # corner radius well below the slab's width: not a remote
-    return [np.vstack([_ellipsoid([r] * 3, c, 1) for c in _box(dims - 2 * r)])]
+    return [np.vstack([ellipsoid([r] * 3, c, 1) for c in box(dims - 2 * r)])]
 
 
 def _ellipsoid_family(rng, s):
     """Ellipsoid with semi-axes 1 : 0.55-1 : 0.55-1 (shortest vertical), or an egg along x."""
     if rng.random() < 0.3:
         big = s * rng.uniform(0.53, 0.62)
-        return [_egg(big, s - big, (s - big) * rng.uniform(0.8, 1.0))]
+        return [egg(big, s - big, (s - big) * rng.uniform(0.8, 1.0))]
     radii = sorted([s / 2, s / 2 * rng.uniform(0.55, 1), s / 2 * rng.uniform(0.55, 1)])[::-1]
-    return [_ellipsoid(radii)]
+    return [ellipsoid(radii)]
 
 
 def _cone(rng, s):
     """Cone or frustum: height 0.55-1 s, base radius 0.25-0.5 s, top radius 0 or 0.15-0.45 base."""
     rb = s / 2 * rng.uniform(0.5, 1.0)
     rt = 0.0 if rng.random() < 0.5 else rb * rng.uniform(0.15, 0.45)
-    return [_rev([(0, rb), (s * rng.uniform(0.55, 1.0), rt)])]
+    return [rev([(0, rb), (s * rng.uniform(0.55, 1.0), rt)])]
 
 
 def _cup(rng, s):
@@ -106,8 +102,8 @@ def _cup(rng, s):
     q = rng.uniform(1.25, 2.2)
     rt = s / max(2.0, q)
     rb, t = rt / rng.uniform(1.15, 1.6), rng.uniform(0.3, 0.5)
-    return [*_shell((0, rb), (q * rt, rt), t, int(rng.integers(8, 13))),
-            _rev([(0, rb - t / 2), (rng.uniform(0.4, 0.7), rb - t / 2)])]
+    return [*shell((0, rb), (q * rt, rt), t, int(rng.integers(8, 13))),
+            rev([(0, rb - t / 2), (rng.uniform(0.4, 0.7), rb - t / 2)])]
 
 
 def _mug(rng, s):
@@ -119,8 +115,8 @@ def _mug(rng, s):
     rx = rz * rng.uniform(0.6, 1.1)
     a = np.radians([-90, -30, 30, 90])
     handle = np.column_stack([r - t / 2 + rx * np.cos(a), np.zeros(4), zc + rz * np.sin(a)])
-    return [*_shell((0, r), (h, r), t, int(rng.integers(8, 11))),
-            _rev([(0, r - 0.8 * t), (rng.uniform(0.4, 0.7), r - 0.8 * t)]), *_chain(handle, tube)]
+    return [*shell((0, r), (h, r), t, int(rng.integers(8, 11))),
+            rev([(0, r - 0.8 * t), (rng.uniform(0.4, 0.7), r - 0.8 * t)]), *chain(handle, tube)]
 
 
 def _bottle(rng, s):
@@ -129,8 +125,8 @@ def _bottle(rng, s):
     rb, zb = s * rng.uniform(0.16, 0.27), s * rng.uniform(0.45, 0.68)
     zs, rn = zb + s * rng.uniform(0.08, 0.18), rb * rng.uniform(0.3, 0.5)
     cap_h, rc = s * rng.uniform(0.06, 0.1), rn * rng.uniform(1.1, 1.35)
-    return [_rev([(0, rb), (zb, rb)], n), np.vstack([_ring(rb, zb, n), _ring(rn, zs)]),
-            _rev([(zs, rn), (s - cap_h, rn)]), _rev([(s - cap_h, rc), (s, rc)])]
+    return [rev([(0, rb), (zb, rb)], n), np.vstack([ring(rb, zb, n), ring(rn, zs)]),
+            rev([(zs, rn), (s - cap_h, rn)]), rev([(s - cap_h, rc), (s, rc)])]
 
 
 def _torus(rng, s):
@@ -138,8 +134,8 @@ def _torus(rng, s):
     k, ratio = int(rng.integers(7, 13)), rng.uniform(0.2, 0.4)
     span = 360.0 if rng.random() < 0.6 else rng.uniform(240, 320)  # a short arc is a banana
     ring_r = s / 2 / (1 + ratio)
-    pts = _arc((0, 0, 0), ring_r, rng.uniform(0, 360) + np.linspace(0, span, k + 1), plane="xy")
-    return _chain(pts, ratio * ring_r)
+    pts = arc((0, 0, 0), ring_r, rng.uniform(0, 360) + np.linspace(0, span, k + 1), plane="xy")
+    return chain(pts, ratio * ring_r)
 
 
 def _dumbbell(rng, s):
@@ -147,13 +143,13 @@ def _dumbbell(rng, s):
     re_, w = s * rng.uniform(0.14, 0.28), s * rng.uniform(0.1, 0.22)
     style, half = rng.integers(3), s / 2
     if style == 0:
-        ends = [_rev([(half - w, re_), (half, re_)])[:, ::-1] * [sign, 1, 1] for sign in (1, -1)]
+        ends = [rev([(half - w, re_), (half, re_)])[:, ::-1] * [sign, 1, 1] for sign in (1, -1)]
     elif style == 1:
         w = 2 * re_
-        ends = [_ellipsoid([re_] * 3, (sign * (half - re_), 0, 0)) for sign in (1, -1)]
+        ends = [ellipsoid([re_] * 3, (sign * (half - re_), 0, 0)) for sign in (1, -1)]
     else:
-        ends = [_box((w, 2 * re_, 2 * re_), (sign * (half - w / 2), 0, 0)) for sign in (1, -1)]
-    return [*ends, *_chain([(-half + w / 2, 0, 0), (half - w / 2, 0, 0)],
+        ends = [box((w, 2 * re_, 2 * re_), (sign * (half - w / 2), 0, 0)) for sign in (1, -1)]
+    return [*ends, *chain([(-half + w / 2, 0, 0), (half - w / 2, 0, 0)],
                            re_ * rng.uniform(0.25, 0.5))]
 
 
@@ -163,11 +159,11 @@ def _hammer(rng, s):
     hw, hd = s * rng.uniform(0.35, 0.65), s * rng.uniform(0.15, 0.28)
     x = s / 2 - hd / 2
     if rng.random() < 0.5:
-        head = _box((hd, hw, hd * rng.uniform(0.8, 1.3)), (x, 0, 0))
+        head = box((hd, hw, hd * rng.uniform(0.8, 1.3)), (x, 0, 0))
     else:
-        head = _rev([(-hw / 2, hd / 2), (hw / 2, hd / 2)])[:, [0, 2, 1]] + [x, 0, 0]
+        head = rev([(-hw / 2, hd / 2), (hw / 2, hd / 2)])[:, [0, 2, 1]] + [x, 0, 0]
     head = head - [0, 0, head[:, 2].min()]
-    return [*_chain([(-s / 2 + rh, 0, rh), (x, 0, rh)], [rh, rh * rng.uniform(0.8, 1.0)]), head]
+    return [*chain([(-s / 2 + rh, 0, rh), (x, 0, rh)], [rh, rh * rng.uniform(0.8, 1.0)]), head]
 
 
 def _t_shape(rng, s):
@@ -175,7 +171,7 @@ def _t_shape(rng, s):
     bar_w, stem_w = s * rng.uniform(0.18, 0.32), s * rng.uniform(0.15, 0.32)
     stem_len, thick = s * rng.uniform(0.4, 0.9) + bar_w / 2, s * rng.uniform(0.15, 0.4)
     off = (s / 2 - stem_w / 2) * rng.uniform(-0.2, 0.2)
-    parts = [_box((s, bar_w, thick)), _box((stem_w, stem_len, thick), (off, -stem_len / 2, 0))]
+    parts = [box((s, bar_w, thick)), box((stem_w, stem_len, thick), (off, -stem_len / 2, 0))]
     if thick > 0.3 * s and rng.random() < 0.5:  # an inverted T standing on its bar
         parts = [_lay_y_up(p * [1, -1, 1]) for p in parts]
     return parts
@@ -186,8 +182,8 @@ def _u_shape(rng, s):
     base_w, arm_w, thick = (s * rng.uniform(a, b) for a, b in ((0.12, 0.25), (0.12, 0.25),
                                                                (0.15, 0.4)))
     arms = s * rng.uniform(0.35, 0.9) * np.array([1.0, rng.uniform(0.75, 1.0)]) + base_w / 2
-    parts = [_box((s, base_w, thick))] + [
-        _box((arm_w, a, thick), (sign * (s / 2 - arm_w / 2), a / 2, 0))
+    parts = [box((s, base_w, thick))] + [
+        box((arm_w, a, thick), (sign * (s / 2 - arm_w / 2), a / 2, 0))
         for a, sign in zip(arms, (1, -1), strict=True)]
     if thick > 0.25 * s and rng.random() < 0.5:  # standing on its base, arms up
         parts = [_lay_y_up(p) for p in parts]
@@ -197,8 +193,8 @@ def _u_shape(rng, s):
 def _prism_family(rng, s):
     """Prism, 3 or 5 sides (4: box, 6: nut, more: can), stretched 0.75-1.25, 0.6-1.6 x as long."""
     n = int(rng.choice([3, 5]))
-    poly = _polar(1.0, -90 + 180 / n + 360 / n * np.arange(n)) * [1, rng.uniform(0.75, 1.25)]
-    pts = _prism(poly, 0, 2 * rng.uniform(0.6, 1.6))
+    poly = polar(1.0, -90 + 180 / n + 360 / n * np.arange(n)) * [1, rng.uniform(0.75, 1.25)]
+    pts = prism(poly, 0, 2 * rng.uniform(0.6, 1.6))
     return [pts if rng.random() < 0.5 else pts[:, [2, 0, 1]]]
 
 
@@ -215,12 +211,12 @@ def _stack_family(rng, s):
         z -= 0.3 * last_ball  # sink into a ball below, so tiers touch over an area
         if kind == "ball":
             r = w / 2
-            parts.append(_ellipsoid([r] * 3, (0, 0, z + 0.7 * r)))
+            parts.append(ellipsoid([r] * 3, (0, 0, z + 0.7 * r)))
             z, last_ball = z + 1.7 * r, r
         else:
-            box = _box((w, w * rng.uniform(0.6, 1.0), h), (0, 0, z + h / 2))
-            parts.append(_yaw(box, rng.uniform(0, 90)) if kind == "box"
-                         else _rev([(z, w / 2), (z + h, w / 2)]))
+            tier = box((w, w * rng.uniform(0.6, 1.0), h), (0, 0, z + h / 2))
+            parts.append(_yaw(tier, rng.uniform(0, 90)) if kind == "box"
+                         else rev([(z, w / 2), (z + h, w / 2)]))
             z, last_ball = z + h, 0.0
     return parts
 
@@ -231,61 +227,61 @@ def _cylinder(rng, s):
     """Cylinder, edge chamfer 0-10 % of the radius; standing, or lying when long."""
     r, h = s / 2 * rng.uniform(0.3, 1.0), s * rng.uniform(0.3, 1.0)
     c = r * rng.uniform(0, 0.1)
-    pts = _rev([(0, r - c), (c, r), (h - c, r), (h, r - c)])
+    pts = rev([(0, r - c), (c, r), (h - c, r), (h, r - c)])
     return [pts[:, ::-1] if h > 2 * r and rng.random() < 0.5 else pts]
 
 
 def _cube(rng, s):
     """Near-cube, sides 1 : 0.9-1 : 0.9-1."""
-    return [_box(s * np.array([1, rng.uniform(0.9, 1), rng.uniform(0.9, 1)]))]
+    return [box(s * np.array([1, rng.uniform(0.9, 1), rng.uniform(0.9, 1)]))]
 
 
 def _bowl(rng, s):
     """Open bowl: height 0.5-0.9 top radius, top 1.5-2.1 x bottom."""
     rt = s / 2
     rb, t = rt / rng.uniform(1.5, 2.1), rng.uniform(0.3, 0.5)
-    return [*_shell((0, rb), (rt * rng.uniform(0.5, 0.9), rt), t, int(rng.integers(8, 13))),
-            _rev([(0, rb - t / 2), (0.5, rb - t / 2)])]
+    return [*shell((0, rb), (rt * rng.uniform(0.5, 0.9), rt), t, int(rng.integers(8, 13))),
+            rev([(0, rb - t / 2), (0.5, rb - t / 2)])]
 
 
 def _l_shape(rng, s):
     """L bracket: a base plate and an upright at one end, 0.3-1 s high."""
     w, t, t2 = s * rng.uniform(0.25, 0.6), s * rng.uniform(0.08, 0.2), s * rng.uniform(0.08, 0.2)
     h = s * rng.uniform(0.3, 1.0)
-    return [_box((s, w, t), (0, 0, t / 2)), _box((t2, w, h), (-s / 2 + t2 / 2, 0, h / 2))]
+    return [box((s, w, t), (0, 0, t / 2)), box((t2, w, h), (-s / 2 + t2 / 2, 0, h / 2))]
 
 
 def _pyramid(rng, s):
     """Pyramid with a 3-6 sided base, height 0.4-1 s."""
     n = int(rng.integers(3, 7))
-    base = np.column_stack([_polar(s / 2, 360 / n * np.arange(n)), np.zeros(n)])
+    base = np.column_stack([polar(s / 2, 360 / n * np.arange(n)), np.zeros(n)])
     return [np.vstack([base, [(0, 0, s * rng.uniform(0.4, 1.0))]])]
 
 
 def _star_family(rng, s):
     """Five-pointed star plate: inner radius 0.35-0.55 outer, 1.2-3 cm thick."""
-    return _star(s / 2, s / 2 * rng.uniform(0.35, 0.55), rng.uniform(1.2, 3.0))
+    return star(s / 2, s / 2 * rng.uniform(0.35, 0.55), rng.uniform(1.2, 3.0))
 
 
 def _nut_family(rng, s):
     """Hexagonal nut: hole 0.3-0.6 x corner radius, height 0.5-1.2 x corner radius."""
-    return _nut(s / 2, s / 2 * rng.uniform(0.3, 0.6), s / 2 * rng.uniform(0.5, 1.2))
+    return nut(s / 2, s / 2 * rng.uniform(0.3, 0.6), s / 2 * rng.uniform(0.5, 1.2))
 
 
 def _vase(rng, s):
     """Vase: bulging body (widest 0.2-0.33 s), narrow neck, flared lip; height s."""
     rm, zm, zs = s * rng.uniform(0.2, 0.33), s * rng.uniform(0.25, 0.45), s * rng.uniform(0.65, 0.8)
     rb, rn, zl = rm * rng.uniform(0.6, 0.8), rm * rng.uniform(0.3, 0.5), s * rng.uniform(0.85, 0.93)
-    return [_rev([(0, rb), (0.4 * zm, 0.92 * rm), (zm, rm), ((zm + zs) / 2, 0.85 * rm), (zs, rn)]),
-            _rev([(zs, rn), (zl, 0.85 * rn)]), _rev([(zl, 0.85 * rn), (s, 1.3 * rn)])]
+    return [rev([(0, rb), (0.4 * zm, 0.92 * rm), (zm, rm), ((zm + zs) / 2, 0.85 * rm), (zs, rn)]),
+            rev([(zs, rn), (zl, 0.85 * rn)]), rev([(zl, 0.85 * rn), (s, 1.3 * rn)])]
 
 
 def _goblet(rng, s):
     """Wine glass: foot, stem 0.3-0.55 s long, open-looking solid bowl; height s."""
     rf, rs = s * rng.uniform(0.22, 0.35), s * rng.uniform(0.04, 0.07)
     zs, rc = s * rng.uniform(0.3, 0.55), s * rng.uniform(0.25, 0.4)
-    return [_rev([(0, rf), (0.3, rf), (0.6, 1.3 * rs)]), _rev([(0.5, rs), (zs, rs)]),
-            _rev([(zs - 0.2, 1.3 * rs), (zs + 0.3 * (s - zs), 0.8 * rc), (s, rc)])]
+    return [rev([(0, rf), (0.3, rf), (0.6, 1.3 * rs)]), rev([(0.5, rs), (zs, rs)]),
+            rev([(zs - 0.2, 1.3 * rs), (zs + 0.3 * (s - zs), 0.8 * rc), (s, rc)])]
 
 
 def _bell(rng, s):
@@ -294,32 +290,32 @@ def _bell(rng, s):
     zs = s * np.array([0, 0.08, 0.25, 0.5, 0.62])
     rs = r0 * np.array([1, 0.88, 0.88 - 0.2 * taper, 1 - taper, 0.9 - taper])
     knob = s * 0.07
-    return [*_stack(list(zip(zs, rs, strict=True))), _rev([(zs[-1], rs[-1]), (0.72 * s, 0)]),
-            *_chain([(0, 0, 0.7 * s), (0, 0, s - 2 * knob)], 0.045 * s),
-            _ellipsoid([knob] * 3, (0, 0, s - knob))]
+    return [*stack(list(zip(zs, rs, strict=True))), rev([(zs[-1], rs[-1]), (0.72 * s, 0)]),
+            *chain([(0, 0, 0.7 * s), (0, 0, s - 2 * knob)], 0.045 * s),
+            ellipsoid([knob] * 3, (0, 0, s - knob))]
 
 
 def _curved_tube(rng, s):
     """Banana: tube tapered at both ends along a 50-110 deg arc, lying on its belly."""
     span, bend = rng.uniform(50, 110), s * rng.uniform(0.6, 1.0)
-    pts = _arc((0, -bend, 0), bend, 90 + np.linspace(-span / 2, span / 2, 6), plane="xy")
+    pts = arc((0, -bend, 0), bend, 90 + np.linspace(-span / 2, span / 2, 6), plane="xy")
     radii = s * rng.uniform(0.12, 0.2) * np.array([0.4, 0.75, 1, 1, 0.75, 0.4])
-    return _chain(pts + np.outer(radii, [0, 0, 1]), radii)
+    return chain(pts + np.outer(radii, [0, 0, 1]), radii)
 
 
 def _kettle(rng, s):
     """Teapot: ellipsoid body, lid knob, tapered spout and a side handle."""
     rx, rz = s * rng.uniform(0.28, 0.35), s * rng.uniform(0.22, 0.3)
     top = 2 * rz
-    return [_ellipsoid([rx, rx, rz], (0, 0, rz)), _ellipsoid([0.1 * rx] * 3, (0, 0, top), 1),
-            *_chain([(0.7 * rx, 0, 0.6 * rz), (1.45 * rx, 0, 1.3 * rz)], [0.25 * rx, 0.12 * rx]),
-            *_chain(_arc((-0.9 * rx, 0, rz), 0.45 * rx, [270, 210, 150, 90]), 0.13 * rx)]
+    return [ellipsoid([rx, rx, rz], (0, 0, rz)), ellipsoid([0.1 * rx] * 3, (0, 0, top), 1),
+            *chain([(0.7 * rx, 0, 0.6 * rz), (1.45 * rx, 0, 1.3 * rz)], [0.25 * rx, 0.12 * rx]),
+            *chain(arc((-0.9 * rx, 0, rz), 0.45 * rx, [270, 210, 150, 90]), 0.13 * rx)]
 
 
 def _slab(rng, s):
     """Remote control: a flat stadium slab, width 0.3-0.5 s, 1.2-2.4 cm thick."""
     w, h = s * rng.uniform(0.3, 0.5), rng.uniform(1.2, 2.4)
-    end = _rev([(0, w / 2), (0.65 * h, w / 2), (h, 0.8 * w / 2)])
+    end = rev([(0, w / 2), (0.65 * h, w / 2), (h, 0.8 * w / 2)])
     return [np.vstack([end + [s / 2 - w / 2, 0, 0], end - [s / 2 - w / 2, 0, 0]])]
 
 
@@ -372,7 +368,12 @@ def train_families(include_novel_families: bool = False) -> tuple[Family, ...]:
     return tuple(f for f in FAMILIES if f.name not in excluded)
 
 
-@functools.lru_cache(maxsize=2 * MAX_COUNT)
+# Objects kept for reuse by sets that share a prefix ("procedural:100" inside ":200"); about
+# 10 kB each, so ~10 MB. The sets themselves are cached apart (_procedural_set).
+OBJECT_CACHE_SIZE = 1024
+
+
+@functools.lru_cache(maxsize=OBJECT_CACHE_SIZE)
 def procedural_object(index: int, include_novel_families: bool = False) -> ObjectModel:
     """Train object number index (0-based), from RNG (SEED, index); size 4.5-11.5 cm."""
     if not 0 <= index < MAX_COUNT:
@@ -385,8 +386,8 @@ def procedural_object(index: int, include_novel_families: bool = False) -> Objec
     if not 1 <= len(point_sets) <= MAX_PARTS:
         raise AssertionError(f"family {family.name} built {len(point_sets)} parts")
     scale = size * CM / float(np.ptp(np.vstack(point_sets), axis=0).max())
-    return _make_object(f"proc_{family.name}_{index:04d}", "train", family.name,
-                        [_hull(p * scale) for p in point_sets])
+    return make_object(f"proc_{family.name}_{index:04d}", "train", family.name,
+                        [convex_hull(p * scale) for p in point_sets])
 
 
 def _check_count(count) -> int:

@@ -8,9 +8,9 @@ from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
-from darkdrawer import routine, scene, simulate
 from darkdrawer.objects import ObjectSet
 from darkdrawer.progress import progress_bar
+from darkdrawer.sim import routine, scene, simulate
 
 HIDDEN = (250, 250)  # f2's hidden layers
 FOLDS = 5

@@ -4,17 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import mujoco
+import numpy as np
+from matplotlib.figure import Figure  # a bare Figure draws with Agg: no pyplot, no global backend
+from PIL import Image
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from PIL import Image  # noqa: E402
-
-from darkdrawer import hand, routine, scene  # noqa: E402
-from darkdrawer.objects import ObjectModel  # noqa: E402
-from darkdrawer.render import FigureRenderer, ObjectImager, write_video  # noqa: E402
+from darkdrawer.objects import ObjectModel
+from darkdrawer.sim import hand, routine, scene
+from darkdrawer.sim.render import FigureRenderer, ObjectImager, write_video
 
 VIDEO_STRIDE = 4  # control steps per video frame
 VIDEO_FPS = 25  # frames / s: with 0.01 s steps, 4 steps a frame plays in real time
@@ -34,7 +31,8 @@ def _inset(frame: np.ndarray, image: np.ndarray) -> np.ndarray:
 def plot_touch(touch: np.ndarray, path: Path, title: str = "") -> Path:
     """Plot the 19 touch traces (T, 19) N over the episode with the routine's phases shaded."""
     steps = len(touch)
-    fig, axes = plt.subplots(5, 1, figsize=(11, 9), sharex=True)
+    fig = Figure(figsize=(11, 9))
+    axes = fig.subplots(5, 1, sharex=True)
     groups = (("palm", slice(0, 4)), ("thumb", slice(4, 7)), ("index", slice(7, 10)),
               ("middle", slice(10, 13)), ("ring & pinky", slice(13, 19)))
     t = np.arange(steps)
@@ -53,7 +51,6 @@ def plot_touch(touch: np.ndarray, path: Path, title: str = "") -> Path:
     fig.suptitle(title, y=0.995)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from darkdrawer import hand, scene
+from darkdrawer.sim import hand, scene
 
 IMAGE_SIZE = 64  # px, the dataset's grayscale object image
 LUMA = np.array([0.299, 0.587, 0.114])  # ITU-R 601 grayscale weights
@@ -58,11 +58,11 @@ class ObjectImager:
         self._option = object_only_option()
         self._data = mujoco.MjData(model)
         self._model = model
+        self._pose = self._data.joint(scene.OBJECT_JOINT).qpos  # a view into data.qpos
 
     def image(self, pose: np.ndarray) -> np.ndarray:
         """Image of the object in ``pose`` (w, x, y, z): (size, size) uint8."""
-        adr = self._model.jnt_qposadr[self._model.joint("object_ball").id]
-        self._data.qpos[adr:adr + 4] = pose
+        self._pose[:] = pose
         mujoco.mj_kinematics(self._model, self._data)
         mujoco.mj_camlight(self._model, self._data)
         self._renderer.update_scene(self._data, scene.IMAGE_CAMERA, scene_option=self._option)

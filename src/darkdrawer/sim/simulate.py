@@ -9,9 +9,9 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from darkdrawer import routine, scene
 from darkdrawer.objects import ObjectModel
-from darkdrawer.render import ObjectImager
+from darkdrawer.sim import routine, scene
+from darkdrawer.sim.render import IMAGE_SIZE, ObjectImager
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
@@ -32,12 +32,12 @@ def default_threads() -> int:
 
 def initial_states(model: mujoco.MjModel, poses: np.ndarray) -> np.ndarray:
     """Full physics states at the start of episodes in ``poses`` (B, 4): (B, nstate)."""
-    template = np.empty(mujoco.mj_stateSize(model, STATE_SPEC))
     data = scene.initial_state(model, np.array([1.0, 0.0, 0.0, 0.0]))
-    mujoco.mj_getState(model, data, template, STATE_SPEC)
-    adr = 1 + model.jnt_qposadr[model.joint("object_ball").id]  # state = [time, qpos, ...]
-    states = np.tile(template, (len(poses), 1))
-    states[:, adr:adr + 4] = poses
+    pose_qpos = data.joint(scene.OBJECT_JOINT).qpos  # a view into data.qpos
+    states = np.empty((len(poses), mujoco.mj_stateSize(model, STATE_SPEC)))
+    for state, pose in zip(states, poses, strict=True):
+        pose_qpos[:] = pose  # only the pose differs between episodes' start states
+        mujoco.mj_getState(model, data, state, STATE_SPEC)
     return states
 
 
@@ -76,7 +76,7 @@ def object_images(model: mujoco.MjModel, poses: np.ndarray) -> np.ndarray:
     """Grayscale images of the object alone in each pose (B, 4): (B, 64, 64) uint8."""
     with ObjectImager(model) as imager:
         return np.stack([imager.image(p) for p in poses]) if len(poses) else \
-            np.zeros((0, 64, 64), np.uint8)
+            np.zeros((0, IMAGE_SIZE, IMAGE_SIZE), np.uint8)
 
 
 def run_episodes(obj: ObjectModel, poses: np.ndarray, steps: int = routine.DEFAULT_STEPS,

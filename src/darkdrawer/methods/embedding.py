@@ -24,9 +24,7 @@ seed, threads and data give identical weights.
 
 from __future__ import annotations
 
-import os
 import time
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -36,35 +34,25 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from darkdrawer import __version__
-from darkdrawer.dataset import EpisodeData
-from darkdrawer.evaluate import (
-    ProtocolConfig,
-    check_pool,
-    dataset_summary,
-    finish_results,
-    novel_episodes,
-    paper_splits,
-    pool_ps,
-    pool_summary,
-    table3,
-)
-from darkdrawer.models import (
-    MODELS,
+from darkdrawer.dataset.store import EpisodeData
+from darkdrawer.methods.base import Description, Method, Model, mean_touch
+from darkdrawer.methods.checkpoint import build_network
+from darkdrawer.methods.encoders import (
     ImageEncoder,
+    ImageEncoderConfig,
+    SequenceTouchEncoder,
+    SequenceTouchEncoderConfig,
     TouchEncoder,
-    model_spec,
-    save_checkpoint,
+    TouchEncoderConfig,
 )
-from darkdrawer.progress import progress_bar
-from darkdrawer.report import Embedding, write_report
-from darkdrawer.train import (
-    TrainConfig,
-    checkpoint_meta,
+from darkdrawer.methods.protocol import (
+    RunSettings,
     class_labels,
-    torch_settings,
     train_object_ids,
 )
+from darkdrawer.methods.tables import class_centroids
+from darkdrawer.methods.training import torch_settings
+from darkdrawer.progress import progress_bar
 
 OBJECTIVES = ("joint", "contrastive")
 TOUCH_INPUTS = ("mean", "sequence")
@@ -118,36 +106,6 @@ class MethodConfig:
         return asdict(self)
 
 
-# Embedding methods by name (each also has its networks in models.MODELS). The contrastive
-# methods use a softer softmax (0.2): without labels, poses of one object compete as negatives.
-METHOD_CONFIGS: dict[str, MethodConfig] = {
-    "joint": MethodConfig(objective="joint"),
-    "contrastive": MethodConfig(objective="contrastive", temperature=0.2),
-    "joint-sequence": MethodConfig(objective="joint", touch_input="sequence"),
-    "contrastive-sequence": MethodConfig(objective="contrastive", touch_input="sequence",
-                                         temperature=0.2),
-}
-assert set(METHOD_CONFIGS) <= set(MODELS)
-
-
-def method_config(name: str, **overrides: Any) -> MethodConfig:
-    """The registered config of embedding method ``name`` with ``overrides`` (KeyError if none)."""
-    if name not in METHOD_CONFIGS:
-        raise KeyError(f"unknown embedding method {name!r}; known: {sorted(METHOD_CONFIGS)}")
-    cfg = replace(METHOD_CONFIGS[name], **overrides)
-    cfg.validate()
-    return cfg
-
-
-def build_encoders(name: str, steps: int) -> tuple[ImageEncoder, TouchEncoder]:
-    """Fresh image and touch encoders of method ``name`` for sequences of ``steps`` steps."""
-    spec = model_spec(name)
-    touch_cfg = spec.f2_config()
-    if hasattr(touch_cfg, "bins"):  # a sequence encoder: no more bins than steps
-        touch_cfg = replace(touch_cfg, bins=min(touch_cfg.bins, steps))
-    return spec.f1(spec.f1_config()), spec.f2(touch_cfg)
-
-
 def prepare_touch(encoder: TouchEncoder, touch: np.ndarray, idx: np.ndarray,
                   chunk: int = 1024) -> np.ndarray:
     """The encoder's input for episodes ``idx`` of touch (N, T, 19), read chunk by chunk."""
@@ -155,10 +113,9 @@ def prepare_touch(encoder: TouchEncoder, touch: np.ndarray, idx: np.ndarray,
     return np.concatenate(parts) if parts else encoder.prepare(touch[:0])
 
 
-def mean_touch(touch: np.ndarray, idx: np.ndarray, chunk: int = 1024) -> np.ndarray:
-    """Episode-averaged touch (n, 19) N of episodes ``idx``, as EpisodeData.mean_touch."""
-    parts = [touch[idx[i:i + chunk]].mean(axis=1, dtype=np.float64).astype(np.float32)
-             for i in range(0, len(idx), chunk)]
+def mean_touch_of(touch: np.ndarray, idx: np.ndarray, chunk: int = 1024) -> np.ndarray:
+    """Episode-averaged touch (n, 19) N of episodes ``idx`` of touch (N, T, 19), chunk by chunk."""
+    parts = [mean_touch(touch[idx[i:i + chunk]]) for i in range(0, len(idx), chunk)]
     return np.concatenate(parts) if parts else np.zeros((0, touch.shape[2]), np.float32)
 
 
@@ -212,22 +169,18 @@ def embedding_loss(cfg: MethodConfig, z_image: torch.Tensor, z_touch: torch.Tens
 # --------------------------------------------------------------------------- training
 
 
-def train_method(name: str, data: EpisodeData, idx_train: np.ndarray, idx_val: np.ndarray,
-                 cfg: MethodConfig | None = None, progress: bool = True,
-                 on_epoch: Callable[[int, ImageEncoder, TouchEncoder], Any] | None = None
-                 ) -> tuple[ImageEncoder, TouchEncoder, dict[str, Any]]:
-    """Train method ``name``'s encoders on episodes idx_train; encoders (eval mode), history.
+def train_encoders(image_enc: ImageEncoder, touch_enc: TouchEncoder, cfg: MethodConfig,
+                   data: EpisodeData, idx_train: np.ndarray, idx_val: np.ndarray,
+                   progress: bool = True, desc: str = "train") -> dict[str, Any]:
+    """Train fresh encoders (made after ``torch.manual_seed(cfg.seed)``) on episodes idx_train
+    under ``cfg``, inside torch_settings(cfg.threads); left in eval mode; the history.
 
     Reads ``data.image`` and ``data.touch`` at idx_train/idx_val; ``data.object`` only when the
-    objective is "joint" (the contrastive methods never read a label). ``on_epoch(epoch,
-    image_enc, touch_enc)`` is called after every epoch (its results go into the history).
+    objective is "joint" (the contrastive methods never read a label).
     """
-    cfg = cfg or method_config(name)
     cfg.validate()
     with torch_settings(cfg.threads):
-        torch.manual_seed(cfg.seed)
-        image_enc, touch_enc = build_encoders(name, int(data.touch.shape[1]))
-        mean_train = mean_touch(data.touch, idx_train)
+        mean_train = mean_touch_of(data.touch, idx_train)
         x_touch = torch.from_numpy(prepare_touch(touch_enc, data.touch, idx_train))
         image_enc.fit_normalisation(data.image[idx_train], mean_train)
         touch_enc.fit_normalisation(x_touch.numpy())
@@ -235,7 +188,7 @@ def train_method(name: str, data: EpisodeData, idx_train: np.ndarray, idx_val: n
         raw_target = image_enc.touch_target(torch.from_numpy(mean_train))
         val = (torch.from_numpy(data.image[idx_val]),
                torch.from_numpy(prepare_touch(touch_enc, data.touch, idx_val)),
-               image_enc.touch_target(torch.from_numpy(mean_touch(data.touch, idx_val))))
+               image_enc.touch_target(torch.from_numpy(mean_touch_of(data.touch, idx_val))))
         labels = prototypes = val_labels = None
         params = [*image_enc.parameters(), *touch_enc.parameters()]
         if cfg.objective == "joint":
@@ -254,7 +207,7 @@ def train_method(name: str, data: EpisodeData, idx_train: np.ndarray, idx_val: n
         gen = torch.Generator().manual_seed(cfg.seed)
         hist: dict[str, Any] = {"train_loss": [], "val_loss": [], "epoch_seconds": [],
                                 "parts": []}
-        bar = progress_bar(range(epochs * per_epoch), desc=name, enabled=progress,
+        bar = progress_bar(range(epochs * per_epoch), desc=desc, enabled=progress,
                            unit="batch")
         steps = iter(bar)
         for _ in range(epochs):
@@ -285,18 +238,13 @@ def train_method(name: str, data: EpisodeData, idx_train: np.ndarray, idx_val: n
             hist["val_loss"].append(_val_loss(cfg, image_enc, touch_enc, val, val_labels,
                                               prototypes, bs))
             hist["epoch_seconds"].append(time.perf_counter() - start)
-            if on_epoch is not None:
-                hist.setdefault("on_epoch", []).append(on_epoch(len(hist["train_loss"]),
-                                                                image_enc, touch_enc))
-                image_enc.train()
-                touch_enc.train()
         bar.close()
     image_enc.eval()
     touch_enc.eval()
     hist.update(epochs_run=epochs, best_epoch=epochs,
                 best_val_loss=hist["val_loss"][-1], batches_per_epoch=per_epoch,
                 seconds=float(sum(hist["epoch_seconds"])))
-    return image_enc, touch_enc, hist
+    return hist
 
 
 @torch.no_grad()
@@ -323,126 +271,131 @@ def _val_loss(cfg: MethodConfig, image_enc: ImageEncoder, touch_enc: TouchEncode
     return total / count if count else float("nan")
 
 
-# --------------------------------------------------------------------------- evaluation
 
 
-def class_centroids(embeddings: np.ndarray, labels: np.ndarray, n_classes: int) -> np.ndarray:
-    """L2-normalised mean embedding (K, D) of each class (labels (N,) in 0..K-1)."""
-    sums = np.zeros((n_classes, embeddings.shape[1]), np.float64)
-    np.add.at(sums, labels, embeddings)
-    norms = np.linalg.norm(sums, axis=1, keepdims=True)
-    return (sums / np.where(norms > 0, norms, 1.0)).astype(np.float32)
+# --------------------------------------------------------------------------- the methods
+
+TOUCH_ENCODERS = {"mean": (TouchEncoder, TouchEncoderConfig),
+                  "sequence": (SequenceTouchEncoder, SequenceTouchEncoderConfig)}
 
 
-def embedding_table1(image_enc: ImageEncoder, touch_enc: TouchEncoder, data: EpisodeData,
-                     splits: dict[str, np.ndarray]) -> dict[str, float]:
-    """Table 1 in the embedding: test poses of the train objects told apart by the nearest
-    class centroid of the training episodes' touch embeddings, from true touch and from images.
+class EmbeddingModel(Model):
+    """Trained encoders: images and explored touch land in one L2-normalised space."""
 
-    Labels are read here, for evaluation only (never in a contrastive method's training).
-    """
-    n_classes = len(train_object_ids(data))
-    train_emb = touch_enc.embed_prepared(prepare_touch(touch_enc, data.touch, splits["train"]))
-    centroids = class_centroids(train_emb, class_labels(data, splits["train"]), n_classes)
-    test = splits["test"]
-    labels = class_labels(data, test)
-    truth = touch_enc.embed_prepared(prepare_touch(touch_enc, data.touch, test))
-    image = image_enc.embed(data.image[test])
-    return {"ground_truth_haptics": float(((truth @ centroids.T).argmax(1) == labels).mean()),
-            "predicted_haptics": float(((image @ centroids.T).argmax(1) == labels).mean())}
+    def __init__(self, method: Method, f1: ImageEncoder, f2: TouchEncoder,
+                 config: dict[str, Any]):
+        self.method, self.f1, self.f2, self.config = method, f1, f2, config
 
+    def predict_touch(self, images: np.ndarray) -> np.ndarray:
+        """The raw head's episode-averaged touch of images (N, 64, 64) uint8: (N, 19) N."""
+        return self.f1.predict_touch(images)
 
-def embedding_spaces(image_enc: ImageEncoder, touch_enc: TouchEncoder, pool: EpisodeData,
-                     flat: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Table 3's spaces over the pool's episodes ``flat``: name -> (templates, queries).
+    def embed_query(self, images: np.ndarray) -> np.ndarray:
+        """Image embeddings: (N, 64, 64) uint8 -> (N, D) L2-normalised."""
+        return self.f1.embed(images)
 
-    raw: true standardised log-touch against the image's raw-head prediction; embedded: touch
-    embeddings against image embeddings; touch_to_touch: touch embeddings as queries too (the
-    ceiling a perfect image encoder would reach with true-touch queries; not in the paper).
-    """
-    truth = mean_touch(pool.touch, flat)
-    touch_emb = touch_enc.embed_prepared(prepare_touch(touch_enc, pool.touch, flat))
-    image_emb, raw = image_enc.encode(pool.image[flat])
-    with torch.no_grad():
-        raw_truth = image_enc.touch_target(torch.from_numpy(truth)).numpy()
-    return {"raw": (raw_truth, raw), "embedded": (touch_emb, image_emb),
-            "touch_to_touch": (touch_emb, touch_emb)}
+    def embed_touch(self, touch: np.ndarray) -> np.ndarray:
+        """Touch embeddings of the average or the binned sequence: (N, T, 19) N -> (N, D)."""
+        return self.f2.embed(touch)
 
+    def raw_query(self, images: np.ndarray) -> np.ndarray:
+        """The raw head's standardised log-touch: (N, 64, 64) uint8 -> (N, 19)."""
+        return self.f1.encode(images)[1]
 
-def evaluate_method(image_enc: ImageEncoder, touch_enc: TouchEncoder, data: EpisodeData,
-                    splits: dict[str, np.ndarray], pool: EpisodeData, protocol: ProtocolConfig,
-                    progress: bool = True) -> dict[str, Any]:
-    """Tables 1 and 3 of trained encoders (Table 3 on the pool's novel objects, the paper's
-    protocol and draws): {"table1": ..., "table3": ...}."""
-    flat, counts = novel_episodes(pool, protocol.n_templates)
-    t1 = embedding_table1(image_enc, touch_enc, data, splits)
-    t3 = table3(embedding_spaces(image_enc, touch_enc, pool, flat), counts,
-                ps=pool_ps(pool, protocol), n_trials=protocol.n_trials,
-                n_queries=protocol.n_queries, n_templates=protocol.n_templates, k=protocol.k,
-                seed=protocol.seed, draw=protocol.draw, progress=progress)
-    return {"table1": t1, "table3": t3}
+    def raw_touch(self, touch: np.ndarray) -> np.ndarray:
+        """True standardised log-touch of the averaged touch: (N, T, 19) N -> (N, 19)."""
+        with torch.no_grad():
+            return self.f1.touch_target(torch.from_numpy(mean_touch(touch))).numpy()
+
+    def table1(self, data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[str, float]:
+        """Test poses of the train objects told apart by the nearest class centroid of the
+        training episodes' touch embeddings, from true touch and from images.
+
+        Labels are read here, for evaluation only (never in a contrastive method's training).
+        """
+        n_classes = len(train_object_ids(data))
+        train = self.f2.embed_prepared(prepare_touch(self.f2, data.touch, splits["train"]))
+        centroids = class_centroids(train, class_labels(data, splits["train"]), n_classes)
+        test = splits["test"]
+        labels = class_labels(data, test)
+        truth = self.f2.embed_prepared(prepare_touch(self.f2, data.touch, test))
+        image = self.f1.embed(data.image[test])
+        return {"ground_truth_haptics": float(((truth @ centroids.T).argmax(1) == labels).mean()),
+                "predicted_haptics": float(((image @ centroids.T).argmax(1) == labels).mean())}
 
 
-def run_method(name: str, data: EpisodeData, cfg: TrainConfig | None,
-               out_dir: str | os.PathLike, quick: bool = False, progress: bool = True, *,
-               protocol: ProtocolConfig | None = None, novel: EpisodeData | None = None,
-               train_set: str | None = None, novel_set: str | None = None,
-               method_cfg: MethodConfig | None = None) -> dict[str, Any]:
-    """Train embedding method ``name`` on the train objects of ``data``, run Tables 1 and 3
-    (on ``novel``'s novel objects when given), write checkpoint/, results.json, report.md."""
-    protocol = protocol or ProtocolConfig()
-    mcfg = method_cfg or method_config(name)
-    if cfg is not None:  # the run's seed and threads
-        mcfg = replace(mcfg, seed=cfg.seed, threads=cfg.threads)
-    if quick:
-        mcfg, protocol = mcfg.quick(), protocol.quick()
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    clock = time.perf_counter()
-    pool = check_pool(data, novel)
-    splits = paper_splits(data, protocol.seed, protocol.n_train, protocol.n_val, protocol.n_test)
-    image_enc, touch_enc, hist = train_method(name, data, splits["train"], splits["val"], mcfg,
-                                              progress)
-    timing = {"train": time.perf_counter() - clock}
-    mark = time.perf_counter()
-    with torch_settings(mcfg.threads):
-        tables = evaluate_method(image_enc, touch_enc, data, splits, pool, protocol, progress)
-        flat, _ = _pca_rows(pool, protocol.seed)
-        embedding = Embedding(
-            features=touch_enc.embed_prepared(prepare_touch(touch_enc, pool.touch, flat)),
-            labels=pool.object[flat], names=tuple(pool.object_names)) if len(flat) else None
-    timing["evaluate"] = time.perf_counter() - mark
-    meta = checkpoint_meta(data, cfg or _train_config(mcfg), protocol=asdict(protocol),
-                           method_config=mcfg.to_dict())
-    ckpt_dir = save_checkpoint(out_dir / "checkpoint", image_enc, touch_enc, meta, method=name)
-    n_classes = len(train_object_ids(data))
-    results: dict[str, Any] = {
-        "method": name,
-        **tables,
-        "chance": {"table1": 1.0 / n_classes},
-        "training": {"embedding": {k: hist[k] for k in ("epochs_run", "best_epoch",
-                                                        "best_val_loss", "seconds")}
-                     | {"seconds_per_epoch": float(np.mean(hist["epoch_seconds"])),
-                        "final_train_loss": hist["train_loss"][-1]}},
-        "config": {"method": name, "quick": quick, "method_config": mcfg.to_dict(),
-                   "protocol": asdict(protocol), "package_version": __version__},
-        "dataset": {**dataset_summary(data, splits), "object_set": train_set},
-        "novel_pool": pool_summary(pool, protocol.n_templates, novel_set, novel is not None),
-        "checkpoint": str(ckpt_dir),
-    }
-    results = finish_results(results, timing, clock, out_dir)
-    write_report(results, out_dir, {"embedding": hist}, embedding=embedding)
-    return results
+class EmbeddingMethod(Method):
+    """An image encoder and a touch encoder trained into one space under a MethodConfig."""
+
+    def __init__(self, name: str, config: MethodConfig, description: Description):
+        config.validate()
+        self.name, self.method_config, self.description = name, config, description
+
+    def config(self, settings: RunSettings) -> MethodConfig:
+        """The training config of a run: this method's, with the run's seed, threads, profile."""
+        cfg = replace(self.method_config, seed=settings.seed, threads=settings.threads)
+        return cfg.quick() if settings.quick else cfg
+
+    def encoders(self, steps: int) -> tuple[ImageEncoder, TouchEncoder]:
+        """Fresh image and touch encoders for touch sequences of ``steps`` steps."""
+        cls, cfg_cls = TOUCH_ENCODERS[self.method_config.touch_input]
+        touch_cfg = cfg_cls()
+        if hasattr(touch_cfg, "bins"):  # a sequence encoder: no more bins than steps
+            touch_cfg = replace(touch_cfg, bins=min(touch_cfg.bins, steps))
+        return ImageEncoder(ImageEncoderConfig()), cls(touch_cfg)
+
+    def train(self, data: EpisodeData, splits: dict[str, np.ndarray], settings: RunSettings,
+              progress: bool = True) -> tuple[EmbeddingModel, dict[str, dict]]:
+        """Train both encoders together: the model and its history ("embedding")."""
+        cfg = self.config(settings)
+        with torch_settings(cfg.threads):
+            torch.manual_seed(cfg.seed)
+            image_enc, touch_enc = self.encoders(int(data.touch.shape[1]))
+            hist = train_encoders(image_enc, touch_enc, cfg, data, splits["train"], splits["val"],
+                                  progress, desc=self.name)
+        model = EmbeddingModel(self, image_enc, touch_enc, {"method_config": cfg.to_dict()})
+        return model, {"embedding": hist}
+
+    def build(self, config: dict[str, Any], directory: Path) -> EmbeddingModel:
+        """Untrained encoders shaped as in a checkpoint's config."""
+        f1 = build_network(config, "f1", ImageEncoder, ImageEncoderConfig, directory)
+        f2 = build_network(config, "f2", *TOUCH_ENCODERS[self.method_config.touch_input],
+                           directory)
+        kept = {k: config[k] for k in ("method_config",) if k in config}
+        return EmbeddingModel(self, f1, f2, kept)
 
 
-def _pca_rows(pool: EpisodeData, seed: int, per_object: int = 100) -> tuple[np.ndarray, int]:
-    """Up to per_object random episodes of each novel object of the pool (for the PCA plot)."""
-    rng = np.random.default_rng([seed, 7])
-    novel = [i for i, s in enumerate(pool.object_splits) if s == "novel"]
-    picked = [rng.permutation(np.flatnonzero(pool.object == o))[:per_object] for o in novel]
-    rows = np.concatenate(picked).astype(np.int64) if picked else np.zeros(0, np.int64)
-    return rows, len(novel)
+_SHARED = ("The image encoder's embedding of the query against the touch encoder's "
+           "embedding of explored touch, in one 64-d L2-normalised space.")
+_TABLE1 = ("Nearest class centroid of the training episodes' touch embeddings (labels used for "
+           "this evaluation only), from true touch and from the image.")
+_TABLE3 = ("Templates are the touch of three episodes per object, queries images of other "
+           "episodes. Raw space: standardised log-touch, true against the image encoder's raw "
+           "head; embedded space: touch embeddings against image embeddings (L2-normalised).")
+_FIGURES = (("training_curves.png", "Training and validation loss of the embedding method"),
+            ("embedded_pca.png", "Touch embeddings of novel objects (shared space), first two "
+                                 "principal components"))
 
 
-def _train_config(mcfg: MethodConfig) -> TrainConfig:
-    return TrainConfig(seed=mcfg.seed, threads=mcfg.threads)
+def _describe(summary: str, label_free: bool) -> Description:
+    return Description(kind="method", summary=f"{summary} {_SHARED}", table1=_TABLE1,
+                       table3=_TABLE3, figures=_FIGURES, label_free=label_free)
+
+
+# The contrastive methods use a softer softmax (0.2): without labels, poses of one object
+# compete as negatives.
+METHODS = (
+    EmbeddingMethod("joint", MethodConfig(objective="joint"), _describe(
+        "Both encoders trained together with labels: identification on both branches and "
+        "image-touch InfoNCE; averaged touch.", False)),
+    EmbeddingMethod("contrastive", MethodConfig(objective="contrastive", temperature=0.2),
+                    _describe("Self-supervised image-touch InfoNCE, no labels; averaged touch.",
+                              True)),
+    EmbeddingMethod("joint-sequence", MethodConfig(objective="joint", touch_input="sequence"),
+                    _describe("As joint, with a 1-D convolutional encoder over the whole touch "
+                              "sequence.", False)),
+    EmbeddingMethod("contrastive-sequence", MethodConfig(objective="contrastive",
+                                                         touch_input="sequence", temperature=0.2),
+                    _describe("As contrastive, with a 1-D convolutional encoder over the whole "
+                              "touch sequence.", True)),
+)

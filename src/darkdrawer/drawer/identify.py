@@ -1,0 +1,105 @@
+"""Identification by touch: the Identifier contract, the oracle, and the nearest-embedding choice.
+
+An identifier maps query images and explored touch into one space; the agent picks the
+explored object whose embedded touch is nearest (Euclidean) to the embedded query. Touch comes
+per step, (B, T, 19): an identifier may average it (the oracle, the paper's f2 on averaged
+touch) or read the sequence. Learned identifiers for checkpoints come from ``darkdrawer.methods``.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from darkdrawer.sim import hand, render, routine, scene, simulate
+
+STD_FLOOR = 1e-3  # N, smallest per-sensor scale of the oracle's embedding
+
+
+class Identifier(Protocol):
+    """What the agent needs: one space where a query image and explored touch are compared."""
+
+    def embed_query(self, images: np.ndarray) -> np.ndarray:
+        """Embedding of query images: (B, 64, 64) uint8 -> (B, D)."""
+
+    def embed_touch(self, touch: np.ndarray) -> np.ndarray:
+        """Embedding of B explorations' per-step touch: (B, T, 19) float32 N -> (B, D)."""
+
+
+class OracleIdentifier:
+    """A perfect f1 from ground truth, the upper bound: an image's touch is its object's template.
+
+    The template of each candidate is its mean touch over ``episodes`` exploration episodes in
+    the standard scene (random z-rotations). An image is matched to the nearest (pixel L2) of
+    ``gallery`` rendered z-rotations of every candidate; embed is episode-averaged touch
+    standardised by the templates' per-sensor mean and std.
+    """
+
+    def __init__(self, objects, episodes: int = 5, gallery: int = 36, seed: int = 0,
+                 steps: int = routine.DEFAULT_STEPS, nthread: int | None = None):
+        rng = np.random.default_rng(seed)
+        self.names = [o.name for o in objects]
+        self.templates = np.stack([
+            simulate.run_episodes(o, scene.random_poses(rng, episodes), steps, nthread)
+            .touch.mean(axis=(0, 1)) for o in objects])
+        angles = np.linspace(0.0, 2 * np.pi, gallery, endpoint=False)
+        self.gallery = np.concatenate([
+            simulate.object_images(scene.build_model(o), np.stack([scene.z_rotation(a)
+                                                                    for a in angles]))
+            for o in objects]).reshape(len(objects) * gallery, -1).astype(np.float32)
+        self.gallery_label = np.repeat(np.arange(len(objects)), gallery)
+        self.mean = self.templates.mean(axis=0)
+        self.std = np.maximum(self.templates.std(axis=0), STD_FLOOR)
+
+    def recognise(self, images: np.ndarray) -> np.ndarray:
+        """Index of the candidate each image (B, 64, 64) uint8 shows: (B,) int."""
+        flat = check_images(images).reshape(len(images), -1).astype(np.float32)
+        dist = (self.gallery ** 2).sum(1)[None] - 2.0 * flat @ self.gallery.T  # + |flat|^2
+        return self.gallery_label[dist.argmin(axis=1)]
+
+    def predict_touch(self, images: np.ndarray) -> np.ndarray:
+        """The template of the object each image shows: (B, 64, 64) uint8 -> (B, 19) N."""
+        return self.templates[self.recognise(images)]
+
+    def standardise(self, mean_touch: np.ndarray) -> np.ndarray:
+        """Averaged touch standardised by the templates' statistics: (B, 19) N -> (B, 19)."""
+        return (np.asarray(mean_touch, np.float64) - self.mean) / self.std
+
+    def embed_touch(self, touch: np.ndarray) -> np.ndarray:
+        """The standardised average over the steps: (B, T, 19) float32 N -> (B, 19)."""
+        touch = check_touch(touch)
+        return self.standardise(touch.mean(axis=1, dtype=np.float64).astype(np.float32))
+
+    def embed_query(self, images: np.ndarray) -> np.ndarray:
+        """The standardised template of the object each image shows: (B, 64, 64) -> (B, 19)."""
+        return self.standardise(self.predict_touch(images))
+
+
+def check_images(images: np.ndarray) -> np.ndarray:
+    """Return ``images`` if they are (B, 64, 64) uint8, else raise a clear ValueError."""
+    images = np.asarray(images)
+    size = render.IMAGE_SIZE
+    if images.dtype != np.uint8 or images.ndim != 3 or images.shape[1:] != (size, size):
+        raise ValueError(f"query images must be ({size}, {size}) uint8 grayscale (a batch: "
+                         f"(B, {size}, {size})), got shape {images.shape} dtype {images.dtype}")
+    return images
+
+
+def check_touch(touch: np.ndarray) -> np.ndarray:
+    """``touch`` as (B, T, 19) float32 N, or a clear ValueError for any other shape."""
+    touch = np.asarray(touch, np.float32)
+    sensors = len(hand.TOUCH_SENSORS)
+    if touch.ndim != 3 or touch.shape[2] != sensors or not touch.shape[1]:
+        raise ValueError(f"touch must be per-step (B, T, {sensors}) with T >= 1, got shape "
+                         f"{touch.shape}")
+    return touch
+
+
+def choose(identifier: Identifier, query: np.ndarray,
+           touch: np.ndarray) -> tuple[int, np.ndarray]:
+    """Object whose embedded touch (p, T, 19) N is nearest the query's (64, 64): index, (p,)."""
+    q = np.asarray(identifier.embed_query(check_images(query[None])), np.float64)
+    emb = np.asarray(identifier.embed_touch(check_touch(touch)), np.float64)
+    dist = np.linalg.norm(emb - q, axis=1)
+    return int(dist.argmin()), dist

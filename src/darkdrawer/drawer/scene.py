@@ -1,0 +1,380 @@
+"""The drawer's scene: p objects in compartments, the hand above them, the clamps, success tests.
+
+Layout (world frame, metres): the drawer's floor is z = 0. ROWS x COLS compartments of PITCH,
+centred on (0, 0), each hold at most one object, dropped in a random z-rotation and settled
+under gravity as a free body. Low dividers (DIVIDER_HEIGHT) keep the objects apart; the outer
+walls stand taller (RIM_HEIGHT) and leave room for the hand's reach. The hand (hand.add_hand)
+hangs at ``hand_home()``, the palm above the drawer's centre at travel height, moved by its
+x/y/z slides; the drawer widens their travel to DRAWER_SLIDE_RANGE.
+
+Clamps reproduce the dataset's conditions: there the object is held translationally fixed at
+its centre by a ball joint and is free to rotate, with the hand at home relative to that centre.
+Each compartment has a clamp point, fixture geometry known to the agent: the compartment's
+centre, CLAMP_HEIGHT above the floor. Each object has an mjEQ_CONNECT equality from its centre
+to a moving anchor, and a held twin: the same geoms on the dataset's ball joint (damping,
+friction loss, armature, density) at the clamp point, switched off until needed. The clamp
+rule (``Drawer.update_clamps``, after every step) is the only place clamps change:
+
+- engage: the hand's mount rests at a compartment's dock (the clamp point plus the exploration
+  scene's hand offset), fingers open, and the compartment's object rests on the floor. The
+  connect raises the object's centre to the clamp point over RAISE_STEPS, then the object is
+  handed to its twin (same orientation and spin): the held object is exactly the dataset's,
+  so exploration touch matches the exploration scene's (a connect alone, being a soft
+  constraint, cost a tenth of the 3-NN identification accuracy). Raised, the object is out
+  of the reach of the floor, the dividers and the neighbours while the routine runs, and a
+  grasp can close under it without passing through the floor.
+- lower: when the hand leaves the dock (LEAVE_HEIGHT above it, or half a pitch aside), the
+  object is handed back to its free body, lowered to where it rested and let go.
+- release: a grip that lifts (mean finger MCP target >= GRIP_CTRL and the slide_z target
+  LIFT_INTENT above the mount) hands the object back and lets go at once: it is the hand's.
+  The exploration routine never commands such a lift while gripping.
+
+Success tests: an object is ``lifted`` when it is held by the hand, unclamped, its lowest point
+above OUT_HEIGHT; it is ``in_drawer`` while clamped or inside the walls below the rim.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from darkdrawer.objects import ObjectModel
+from darkdrawer.sim import hand, scene
+
+ROWS, COLS = 2, 3
+PITCH = (0.22, 0.21)  # m, along x (columns) and y (rows): the hand exploring one compartment
+# reaches 16 cm to +x (thumb) and 14.5 cm to -y (fingers): no neighbour is ever touched
+MIN_OBJECTS, MAX_OBJECTS = 2, ROWS * COLS
+FLOOR_THICKNESS = 0.012  # m
+WALL_THICKNESS = 0.008  # m
+DIVIDER_HEIGHT = 0.025  # m, below the hand's lowest reach during exploration (3.1 cm)
+RIM_HEIGHT = 0.06  # m, the outer walls
+WALL_BOUNDS = ((-0.34, 0.39), (-0.23, 0.22))  # m, inner faces of the outer walls (x, y)
+DROP_GAP = 0.003  # m, an object's lowest point starts this far above the floor
+SETTLE_STEPS = 120  # control steps of settling before an episode (1.2 s)
+CLAMP_HEIGHT = 0.08  # m, clamp points above the floor: above every object's resting centre
+RAISE_STEPS = 40  # control steps a clamp takes to raise (or lower) its object
+TRAVEL_HEIGHT = 0.19  # m, the mount's height at home: the open hand clears every object
+DRAWER_SLIDE_RANGE = {"slide_x": (-0.28, 0.28), "slide_y": (-0.16, 0.18),
+                      "slide_z": (-0.16, 0.12)}  # m, about hand_home()
+DOCK_TOL = (0.01, 0.01)  # m, horizontal and vertical distance of the mount to a dock
+GRIP_CTRL = 1.0  # rad, mean finger MCP target at or above which the hand grips
+LIFT_INTENT = 0.03  # m, slide_z target this far above the mount while gripping: release
+LEAVE_HEIGHT = 0.02  # m, mount above the dock at which a clamp lowers its object
+REST_TOL = 0.02  # m, an object this close (horizontally) to its clamp point can be clamped
+CLAMP_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)  # stiffer than MuJoCo's default: < 1 mm give
+OUT_HEIGHT = RIM_HEIGHT + 0.06  # m, a retrieved object's lowest point is above this
+HOME_OFFSET = np.subtract(scene.hand_home(), scene.OBJECT_POS)  # m, mount minus object centre
+DRAWER_RGBA = (0.45, 0.32, 0.22, 1.0)
+DRAWER_GROUP = scene.FLOOR_GROUP  # drawn in figures, never in object images
+DRAWER_CAMERA = "drawer_cam"
+HIDDEN_GROUP = 5  # geom group of whichever of an object and its held twin is switched off
+OBJECT_COLOURS = ((0.82, 0.55, 0.30, 1), (0.35, 0.55, 0.80, 1), (0.55, 0.75, 0.40, 1),
+                  (0.80, 0.40, 0.45, 1), (0.70, 0.60, 0.85, 1), (0.85, 0.80, 0.40, 1))
+FINGER_MCP = [hand.ACTUATOR_NAMES.index(f"A_{f}_MCP") for f in hand.FINGERS]
+SLIDES = slice(len(hand.ACTUATOR_NAMES) - 3, None)  # slide columns of a control vector
+SLIDE_Z = hand.ACTUATOR_NAMES.index("A_slide_z")
+OFF, RAISING, HOLDING, LOWERING = range(4)  # clamp states
+# MuJoCo's coordinate layouts: a free joint's qpos is its position (m) then its quaternion, its
+# qvel the linear (m/s) then the angular velocity (rad/s); a ball joint's qpos is a quaternion,
+# its qvel an angular velocity; a connect's eq_data holds its anchor on body 1, then on body 2
+FREE_POS, FREE_QUAT = slice(0, 3), slice(3, 7)
+FREE_LINVEL, FREE_ANGVEL = slice(0, 3), slice(3, 6)
+BALL_QUAT, BALL_ANGVEL = slice(0, 4), slice(0, 3)
+CONNECT_ANCHOR2 = slice(3, 6)  # m, the connect's target point (world: no body 2)
+IDENTITY_QUAT = (1.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class DrawerConfig:
+    """Physics options of the drawer scene."""
+
+    density: float = scene.OBJECT_DENSITY  # kg / m^3
+    clamp_height: float = CLAMP_HEIGHT  # m
+    settle_steps: int = SETTLE_STEPS
+
+
+def compartment_centres() -> np.ndarray:
+    """Centres of the compartments on the floor, row-major from -y: (ROWS*COLS, 2) m."""
+    xs = (np.arange(COLS) - (COLS - 1) / 2) * PITCH[0]
+    ys = (np.arange(ROWS) - (ROWS - 1) / 2) * PITCH[1]
+    return np.array([(x, y) for y in ys for x in xs])
+
+
+def path_order(compartments) -> list[int]:
+    """Compartments in the order the agent visits them: a snake through the rows."""
+    return sorted(compartments, key=lambda c: (c // COLS, c % COLS if (c // COLS) % 2 == 0
+                                               else -(c % COLS)))
+
+
+def hand_home() -> np.ndarray:
+    """World position of the hand mount at home (3,) m: the palm above the drawer's centre."""
+    return np.array([HOME_OFFSET[0], HOME_OFFSET[1], TRAVEL_HEIGHT])
+
+
+def rest_pose() -> np.ndarray:
+    """Actuator targets of the hand at rest at home, every joint at zero: (16,) rad and m.
+
+    The dataset's episodes start from this pose (the exploration scene's qpos0), so the agent
+    travels and docks in it.
+    """
+    return np.zeros(len(hand.ACTUATOR_NAMES))
+
+
+def check_p(p: int, available: int) -> None:
+    """Raise ValueError unless MIN_OBJECTS <= p <= MAX_OBJECTS and p <= ``available``."""
+    if not MIN_OBJECTS <= p <= MAX_OBJECTS:
+        raise ValueError(f"p must be between {MIN_OBJECTS} and {MAX_OBJECTS} (the drawer has "
+                         f"{MAX_OBJECTS} compartments), got {p}")
+    if p > available:
+        raise ValueError(f"p={p} is more than the {available} objects to choose from")
+
+
+def _add_box(body, name: str, centre, half) -> None:
+    """A drawer part: a box that the objects and the hand collide with."""
+    body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=list(centre), size=list(half),
+                  rgba=list(DRAWER_RGBA), group=DRAWER_GROUP, contype=hand.WORLD_CONTYPE,
+                  conaffinity=hand.WORLD_CONAFFINITY, friction=list(scene.FRICTION))
+
+
+def _add_drawer(spec: mujoco.MjSpec) -> None:
+    """Floor, outer walls and dividers of the drawer (a static body)."""
+    body = spec.worldbody.add_body(name="drawer")
+    (x0, x1), (y0, y1) = WALL_BOUNDS
+    cx, cy, hx, hy = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2, (y1 - y0) / 2
+    t = WALL_THICKNESS
+    _add_box(body, "floor", (cx, cy, -FLOOR_THICKNESS / 2),
+             (hx + t, hy + t, FLOOR_THICKNESS / 2))
+    h = RIM_HEIGHT / 2
+    for k, x in enumerate((x0 - t / 2, x1 + t / 2)):
+        _add_box(body, f"wall_x{k}", (x, cy, h), (t / 2, hy + t, h))
+    for k, y in enumerate((y0 - t / 2, y1 + t / 2)):
+        _add_box(body, f"wall_y{k}", (cx, y, h), (hx, t / 2, h))
+    d = DIVIDER_HEIGHT / 2
+    for k in range(1, COLS):
+        x = (k - COLS / 2) * PITCH[0]
+        _add_box(body, f"divider_x{k}", (x, cy, d), (t / 4, hy, d))
+    for k in range(1, ROWS):
+        y = (k - ROWS / 2) * PITCH[1]
+        _add_box(body, f"divider_y{k}", (cx, y, d), (hx, t / 4, d))
+
+
+def _lowest(obj: ObjectModel) -> float:
+    """Depth (m) of the object's lowest vertex below its centre."""
+    return float(-min(p.vertices[:, 2].min() for p in obj.parts))
+
+
+def build_spec(objects: list[ObjectModel], compartments: list[int], poses: np.ndarray,
+               cfg: DrawerConfig = DrawerConfig()) -> mujoco.MjSpec:
+    """The drawer with ``objects[i]`` in compartment ``compartments[i]``, in poses (p, 4)."""
+    spec = scene.new_spec()
+    spec.modelname = "darkdrawer_drawer"
+    _add_drawer(spec)
+    centres = compartment_centres()
+    for i, (obj, c, pose) in enumerate(zip(objects, compartments, poses, strict=True)):
+        body = spec.worldbody.add_body(name=f"object_{i}", quat=list(pose),
+                                       pos=[*centres[c], _lowest(obj) + DROP_GAP])
+        joint = body.add_freejoint(name=f"object_{i}_free")
+        joint.damping = [scene.OBJECT_DAMPING, 0.0, 0.0]  # as the exploration scene's ball
+        joint.frictionloss = scene.OBJECT_FRICTIONLOSS
+        joint.armature = scene.OBJECT_ARMATURE
+        scene.add_object_geoms(spec, body, obj, prefix=f"object_{i}",
+                               rgba=OBJECT_COLOURS[i % len(OBJECT_COLOURS)])
+        for geom in body.geoms:
+            geom.density = cfg.density
+        # an object whose centre rests above the clamp height (none in the default set) is
+        # clamped just above where it rests
+        _add_twin(spec, body, i, [*centres[c], max(cfg.clamp_height, _lowest(obj) + DROP_GAP)])
+        spec.add_equality(name=f"clamp_{i}", type=mujoco.mjtEq.mjEQ_CONNECT, name1=f"object_{i}",
+                          objtype=mujoco.mjtObj.mjOBJ_BODY, active=False, data=[0.0] * 12,
+                          solimp=list(CLAMP_SOLIMP))
+    hand.add_hand(spec, tuple(hand_home()), slide_range=DRAWER_SLIDE_RANGE)
+    spec.worldbody.add_camera(name=DRAWER_CAMERA, pos=[0.03, -0.80, 0.72], fovy=45.0,
+                              xyaxes=[1, 0, 0, 0, 0.62, 0.78])
+    spec.worldbody.add_light(pos=[0.2, -0.4, 1.0], dir=[-0.2, 0.4, -1.0], diffuse=[0.6] * 3)
+    return spec
+
+
+def _add_twin(spec: mujoco.MjSpec, body, i: int, clamp_point) -> None:
+    """The held twin of object ``i``: its geoms on the dataset's ball joint at the clamp point.
+
+    Compiled colliding (so that its body passes MuJoCo's broad phase), it is switched off
+    (no collisions, hidden) by the Drawer until the clamp holds the object.
+    """
+    twin = spec.worldbody.add_body(name=f"held_{i}", pos=list(clamp_point))
+    twin.add_joint(name=f"held_{i}_ball", type=mujoco.mjtJoint.mjJNT_BALL,
+                   damping=scene.OBJECT_DAMPING, frictionloss=scene.OBJECT_FRICTIONLOSS,
+                   armature=scene.OBJECT_ARMATURE)
+    for geom in body.geoms:
+        twin.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=geom.meshname,
+                      density=scene.OBJECT_DENSITY, rgba=list(geom.rgba),
+                      friction=list(geom.friction), group=HIDDEN_GROUP,
+                      contype=geom.contype, conaffinity=geom.conaffinity)
+
+
+def _coords(start: np.ndarray, part: slice) -> np.ndarray:
+    """Indices (n, k) of the ``part`` of each joint's coordinates, which begin at ``start`` (n,)."""
+    return start[:, None] + np.arange(part.start, part.stop)
+
+
+class Drawer:
+    """One drawer episode's compiled scene: indices, clamp points, clamp rule, success tests."""
+
+    def __init__(self, objects: list[ObjectModel], compartments: list[int], poses: np.ndarray,
+                 cfg: DrawerConfig = DrawerConfig()):
+        self.objects, self.compartments, self.cfg = list(objects), list(compartments), cfg
+        self.model = m = build_spec(self.objects, self.compartments, poses, cfg).compile()
+        n = len(objects)
+        self.bodies = np.array([m.body(f"object_{i}").id for i in range(n)])
+        self.twins = np.array([m.body(f"held_{i}").id for i in range(n)])
+        self.eqs = np.array([m.equality(f"clamp_{i}").id for i in range(n)])
+        free = [m.joint(f"object_{i}_free").id for i in range(n)]
+        ball = [m.joint(f"held_{i}_ball").id for i in range(n)]
+        # (p, k) qpos / qvel indices of each object's free body and of its held twin's ball
+        self._free_pos = _coords(m.jnt_qposadr[free], FREE_POS)
+        self._free_quat = _coords(m.jnt_qposadr[free], FREE_QUAT)
+        self._free_linvel = _coords(m.jnt_dofadr[free], FREE_LINVEL)
+        self._free_angvel = _coords(m.jnt_dofadr[free], FREE_ANGVEL)
+        self._ball_quat = _coords(m.jnt_qposadr[ball], BALL_QUAT)
+        self._ball_angvel = _coords(m.jnt_dofadr[ball], BALL_ANGVEL)
+        self.slide_qpos = np.array([m.jnt_qposadr[m.joint(s).id] for s, _ in hand.SLIDES])
+        self.hand_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in hand.JOINT_NAMES])
+        self._slide_z_qpos = m.jnt_qposadr[m.joint("slide_z").id]
+        self.home = hand_home()
+        self.clamp_points = m.body_pos[self.twins].copy()
+        self._dock_mounts = self.clamp_points + HOME_OFFSET  # (p, 3) m, mount at each dock
+        self.rest_points = self.clamp_points.copy()
+        self.state = np.zeros(n, int)
+        self.progress = np.zeros(n)
+        self._hand_geom = m.geom_contype == hand.HAND_CONTYPE
+        self._geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self.bodies]
+        self._twin_geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self.twins]
+        self._collide = (m.geom_contype[self._geoms[0][0]], m.geom_conaffinity[self._geoms[0][0]])
+        self._verts = [[(g, m.mesh_vert[m.mesh_vertadr[m.geom_dataid[g]]:][
+            :m.mesh_vertnum[m.geom_dataid[g]]]) for g in geoms] for geoms in self._geoms]
+        for i in range(n):
+            self._show_twin(i, False)
+
+    def reset(self, data: mujoco.MjData) -> None:
+        """Reset ``data``, settle the objects with the hand at rest at home, clamps off."""
+        mujoco.mj_resetData(self.model, data)
+        for i in range(len(self.objects)):
+            self._show_twin(i, False)
+        self.state[:], self.progress[:] = OFF, 0.0
+        data.ctrl[:] = rest_pose()
+        mujoco.mj_forward(self.model, data)
+        mujoco.mj_step(self.model, data, nstep=self.cfg.settle_steps)
+        data.time = 0.0
+        mujoco.mj_forward(self.model, data)
+
+    def mount(self, data: mujoco.MjData) -> np.ndarray:
+        """World position of the hand mount (3,) m."""
+        return self.home + data.qpos[self.slide_qpos]
+
+    def dock(self, i: int) -> np.ndarray:
+        """Slide targets (3,) m that put the hand at the exploration home of compartment ``i``."""
+        return self.clamp_points[i] + HOME_OFFSET - self.home
+
+    def step(self, data: mujoco.MjData, ctrl: np.ndarray) -> None:
+        """One control step: set ``ctrl`` (16,), step the physics, apply the clamp rule."""
+        data.ctrl[:] = ctrl
+        mujoco.mj_step(self.model, data)
+        self.update_clamps(data)
+
+    def _show_twin(self, i: int, on: bool) -> None:
+        """Let the held twin (``on``) or the free object be the one that collides and is seen."""
+        m = self.model
+        for geoms, active in ((self._twin_geoms[i], on), (self._geoms[i], not on)):
+            m.geom_contype[geoms] = self._collide[0] if active else 0
+            m.geom_conaffinity[geoms] = self._collide[1] if active else 0
+            m.geom_group[geoms] = scene.OBJECT_GEOM_GROUP if active else HIDDEN_GROUP
+
+    def _hold(self, data: mujoco.MjData, i: int) -> None:
+        """Hand object ``i`` over to its twin on the ball joint: same orientation and spin."""
+        data.qpos[self._ball_quat[i]] = data.qpos[self._free_quat[i]]
+        data.qvel[self._ball_angvel[i]] = data.qvel[self._free_angvel[i]]
+        self._show_twin(i, True)
+
+    def _unhold(self, data: mujoco.MjData, i: int) -> None:
+        """Hand object ``i`` back from its twin: at the clamp point, its orientation and spin."""
+        data.qpos[self._free_pos[i]] = self.clamp_points[i]
+        data.qpos[self._free_quat[i]] = data.qpos[self._ball_quat[i]]
+        data.qvel[self._free_linvel[i]] = 0.0
+        data.qvel[self._free_angvel[i]] = data.qvel[self._ball_angvel[i]]
+        data.qpos[self._ball_quat[i]] = IDENTITY_QUAT
+        data.qvel[self._ball_angvel[i]] = 0.0
+        self._show_twin(i, False)
+
+    def update_clamps(self, data: mujoco.MjData) -> None:
+        """Engage, raise, hold, lower or release each clamp (rule in the module docstring)."""
+        offset = self.mount(data) - self._dock_mounts  # (p, 3) m
+        dxy = np.hypot(offset[:, 0], offset[:, 1])
+        gripping = data.ctrl[FINGER_MCP].mean() >= GRIP_CTRL
+        docked = (dxy < DOCK_TOL[0]) & (np.abs(offset[:, 2]) < DOCK_TOL[1]) & (not gripping)
+        near = (offset[:, 2] <= LEAVE_HEIGHT) & (dxy < min(PITCH) / 2)
+        busy = np.flatnonzero(docked | (self.state != OFF))
+        if not len(busy):
+            return
+        lifting = gripping and data.ctrl[SLIDE_Z] - data.qpos[self._slide_z_qpos] >= LIFT_INTENT
+        step = 1.0 / RAISE_STEPS
+        for i in busy:
+            state = self.state[i]
+            if state == OFF:
+                centre = data.xpos[self.bodies[i]]
+                if (np.linalg.norm(centre[:2] - self.clamp_points[i, :2]) < REST_TOL
+                        and centre[2] < self.clamp_points[i, 2]):
+                    self.rest_points[i] = centre
+                    state = RAISING
+            elif state == HOLDING and (lifting or not near[i]):
+                self._unhold(data, i)
+                state = OFF if lifting else LOWERING
+            elif state != HOLDING and lifting:
+                state = OFF
+            elif state == RAISING and not near[i]:
+                state = LOWERING
+            elif state == LOWERING and docked[i]:
+                state = RAISING
+            if state == RAISING:
+                self.progress[i] = min(1.0, self.progress[i] + step)
+                if self.progress[i] >= 1.0:
+                    self._hold(data, i)
+                    state = HOLDING
+            elif state == LOWERING:
+                self.progress[i] = max(0.0, self.progress[i] - step)
+                state = OFF if self.progress[i] <= 0.0 else LOWERING
+            if state == OFF:
+                self.progress[i] = 0.0
+            self.state[i] = state
+            data.eq_active[self.eqs[i]] = state != OFF
+            w = self.progress[i]
+            self.model.eq_data[self.eqs[i], CONNECT_ANCHOR2] = ((1 - w) * self.rest_points[i]
+                                                                + w * self.clamp_points[i])
+
+    def touches_hand(self, data: mujoco.MjData, i: int) -> bool:
+        """Whether object ``i`` (or its held twin) is in contact with the hand."""
+        g1, g2 = data.contact.geom1[:data.ncon], data.contact.geom2[:data.ncon]
+        b1, b2 = self.model.geom_bodyid[g1], self.model.geom_bodyid[g2]
+        mine = (self.bodies[i], self.twins[i])
+        return bool((np.isin(b1, mine) & self._hand_geom[g2]).any()
+                    or (np.isin(b2, mine) & self._hand_geom[g1]).any())
+
+    def lowest_point(self, data: mujoco.MjData, i: int) -> float:
+        """Height (m) of object ``i``'s lowest vertex above the floor."""
+        return min(float((data.geom_xpos[g][2] + v @ data.geom_xmat[g].reshape(3, 3)[2]).min())
+                   for g, v in self._verts[i])
+
+    def lifted(self, data: mujoco.MjData, i: int) -> bool:
+        """Object ``i`` is held by the hand, unclamped, its lowest point above OUT_HEIGHT."""
+        return (self.state[i] == OFF and data.xpos[self.bodies[i], 2] > OUT_HEIGHT
+                and self.touches_hand(data, i) and self.lowest_point(data, i) > OUT_HEIGHT)
+
+    def in_drawer(self, data: mujoco.MjData, i: int) -> bool:
+        """Object ``i`` is in its clamp, or lies inside the drawer's walls below the rim."""
+        if self.state[i] != OFF:
+            return True
+        (x0, x1), (y0, y1) = WALL_BOUNDS
+        x, y, z = data.xpos[self.bodies[i]]
+        inside = x0 < x < x1 and y0 < y < y1
+        return inside and (z < RIM_HEIGHT or self.lowest_point(data, i) < RIM_HEIGHT)

@@ -1,0 +1,157 @@
+"""The protocol of the paper's experiments: episode splits, the novel pool, run summaries.
+
+Splits are per train object: 400 / 50 / 50 episodes for training, validation and Table 1's
+test (disjoint poses), drawn with the protocol's seed. Table 3 draws from the novel objects of
+a pool: the training store's own, or another store's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from darkdrawer.dataset.store import EpisodeData
+
+PAPER_LENGTHS = (1, 10, 100, 500)  # steps of exploration in Table 2
+PAPER_P = (2, 3, 5)  # objects in the drawer in Table 3
+
+
+@dataclass(frozen=True)
+class ProtocolConfig:
+    """Sizes and seeds of the paper's protocol (splits, Table 2 lengths, Table 3 trials)."""
+
+    seed: int = 0  # splits and Table 3 draws
+    n_train: int = 400  # episodes per train object
+    n_val: int = 50
+    n_test: int = 50
+    lengths: tuple[int, ...] = PAPER_LENGTHS
+    ps: tuple[int, ...] = PAPER_P
+    n_trials: int = 20
+    n_queries: int = 5000
+    n_templates: int = 3
+    k: int = 3
+    draw: str = "query"  # "query": new objects and templates per query; "trial": per trial
+
+    def quick(self) -> ProtocolConfig:
+        """Fewer Table 3 trials and queries, for smoke runs."""
+        return replace(self, n_trials=min(self.n_trials, 5), n_queries=min(self.n_queries, 1000))
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """What every method's training takes from the command line: seed, threads, profile."""
+
+    seed: int = 0
+    threads: int = 2  # torch intra-op threads; weights are deterministic for seed and threads
+    quick: bool = False  # the small profile (a few epochs), for smoke runs and demos
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field."""
+        if self.threads < 1:
+            raise ValueError(f"threads must be >= 1, got {self.threads}")
+
+
+def train_object_ids(data: EpisodeData) -> np.ndarray:
+    """Object indices of the "train" objects in class order (K,): class c is object ids[c]."""
+    return np.array([i for i, s in enumerate(data.object_splits) if s == "train"], dtype=np.int64)
+
+
+def class_labels(data: EpisodeData, idx: np.ndarray) -> np.ndarray:
+    """f2 class labels (n,) int64 of episodes ``idx``; ValueError if one is a novel object."""
+    lookup = np.full(len(data.object_names), -1, dtype=np.int64)
+    ids = train_object_ids(data)
+    lookup[ids] = np.arange(len(ids))
+    labels = lookup[data.object[idx]]
+    if (labels < 0).any():
+        raise ValueError("f2 is trained on 'train' objects only; some episodes are of novel ones")
+    return labels
+
+
+def _split_sizes(n: int, n_train: int, n_val: int, n_test: int) -> tuple[int, int, int]:
+    if n >= n_train + n_val + n_test:
+        return n_train, n_val, n_test
+    total = n_train + n_val + n_test
+    val, test = max(1, n * n_val // total), max(1, n * n_test // total)
+    return n - val - test, val, test
+
+
+def paper_splits(data: EpisodeData, seed: int, n_train: int = 400, n_val: int = 50,
+                 n_test: int = 50) -> dict[str, np.ndarray]:
+    """Disjoint train/val/test episode indices (sorted int64) over the "train" objects."""
+    parts: dict[str, list[np.ndarray]] = {"train": [], "val": [], "test": []}
+    for obj in train_object_ids(data):
+        episodes = np.flatnonzero(data.object == obj)
+        if len(episodes) < 3:
+            raise ValueError(f"object {data.object_names[obj]!r} has {len(episodes)} episodes; "
+                             "a train/val/test split needs at least 3")
+        episodes = np.random.default_rng([seed, int(obj)]).permutation(episodes)
+        a, b, c = _split_sizes(len(episodes), n_train, n_val, n_test)
+        parts["train"].append(episodes[:a])
+        parts["val"].append(episodes[a:a + b])
+        parts["test"].append(episodes[a + b:a + b + c])
+    if not parts["train"]:
+        raise ValueError("the dataset has no 'train' objects")
+    return {k: np.sort(np.concatenate(v)).astype(np.int64) for k, v in parts.items()}
+
+
+def novel_episodes(data: EpisodeData, n_templates: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Episodes of the novel objects with more than n_templates episodes, object by object
+    (flat (M,) int64), and their count per object (n_objects,)."""
+    novel = [i for i, s in enumerate(data.object_splits) if s == "novel"]
+    episodes = [np.flatnonzero(data.object == o) for o in novel]
+    episodes = [e for e in episodes if len(e) > n_templates]
+    if not episodes:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(episodes).astype(np.int64), np.array([len(e) for e in episodes])
+
+
+def check_pool(data: EpisodeData, novel: EpisodeData | None) -> EpisodeData:
+    """The novel pool of Table 3: ``novel`` (checked to share sensors and hand) or ``data``."""
+    if novel is None:
+        return data
+    if tuple(novel.sensor_names) != tuple(data.sensor_names) or novel.hand_hash != data.hand_hash:
+        raise ValueError("the novel pool was recorded with other touch sensors or another hand "
+                         f"(hand {novel.hand_hash!r}, training data {data.hand_hash!r})")
+    if not any(s == "novel" for s in novel.object_splits):
+        raise ValueError("the novel pool has no 'novel' objects")
+    return novel
+
+
+def pool_ps(pool: EpisodeData, protocol: ProtocolConfig) -> tuple[int, ...]:
+    """Table 3's drawer sizes that the pool can fill (p <= its usable novel objects)."""
+    n = len(novel_episodes(pool, protocol.n_templates)[1])
+    ps = tuple(p for p in protocol.ps if p <= n)
+    if not ps:
+        raise ValueError(f"Table 3 needs at least {min(protocol.ps)} novel objects with more "
+                         f"than {protocol.n_templates} episodes; the pool has {n}")
+    return ps
+
+
+def pool_summary(pool: EpisodeData, n_templates: int, name: str | None,
+                 separate: bool) -> dict[str, Any]:
+    """Which novel objects and how many episodes of each Table 3 drew from (JSON-ready)."""
+    flat, counts = novel_episodes(pool, n_templates)
+    firsts = flat[np.cumsum(counts) - counts] if len(flat) else flat  # first episode of each
+    objects = [pool.object_names[int(pool.object[i])] for i in firsts]
+    return {"name": name, "separate_store": separate, "objects": objects,
+            "episodes_per_object": counts.tolist(), "object_set_hash": pool.object_set_hash}
+
+
+def dataset_summary(data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Sizes and identity of the dataset a run used (JSON-ready)."""
+    return {
+        "n_episodes": len(data),
+        "n_steps": int(data.touch.shape[1]),
+        "n_sensors": int(data.touch.shape[2]),
+        "object_names": list(data.object_names),
+        "train_objects": [data.object_names[i] for i in train_object_ids(data)],
+        "novel_objects": [n for n, s in zip(data.object_names, data.object_splits, strict=True)
+                          if s == "novel"],
+        "episodes_per_object": np.bincount(data.object, minlength=len(data.object_names)).tolist(),
+        "split_sizes": {k: len(v) for k, v in splits.items()},
+        "object_set_hash": data.object_set_hash,
+        "hand_hash": data.hand_hash,
+        "sensor_names": list(data.sensor_names),
+    }

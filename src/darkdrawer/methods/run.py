@@ -1,0 +1,163 @@
+"""One run of a method under the protocol: train, Tables 1 and 3 (and the method's own), save
+the checkpoint, write results.json and report.md. The same for every registered method."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from darkdrawer import __version__
+from darkdrawer.dataset.store import EpisodeData
+from darkdrawer.jsonio import dumps_json
+from darkdrawer.methods.base import Method, Model, chunked, mean_touch
+from darkdrawer.methods.checkpoint import save_checkpoint
+from darkdrawer.methods.protocol import (
+    ProtocolConfig,
+    RunSettings,
+    check_pool,
+    dataset_summary,
+    novel_episodes,
+    paper_splits,
+    pool_ps,
+    pool_summary,
+    train_object_ids,
+)
+from darkdrawer.methods.report import Embedding, QueryExamples, write_report
+from darkdrawer.methods.tables import table3
+from darkdrawer.methods.training import checkpoint_meta, torch_settings
+
+PCA_PER_OBJECT = 100  # novel episodes per object in the report's embedding plot
+N_EXAMPLES = 6  # query examples in the report
+
+
+def splits_of(data: EpisodeData, protocol: ProtocolConfig) -> dict[str, np.ndarray]:
+    """The protocol's train/val/test episode indices over the train objects of ``data``."""
+    return paper_splits(data, protocol.seed, protocol.n_train, protocol.n_val, protocol.n_test)
+
+
+def tables(model: Model, data: EpisodeData, splits: dict[str, np.ndarray], pool: EpisodeData,
+           protocol: ProtocolConfig, progress: bool = True) -> dict[str, Any]:
+    """Tables 1 and 3 of a trained model: {"table1": ..., "table3": ...} (Table 3 on the pool)."""
+    flat, counts = novel_episodes(pool, protocol.n_templates)
+    t3 = table3(model.table3_spaces(pool, flat), counts, ps=pool_ps(pool, protocol),
+                n_trials=protocol.n_trials, n_queries=protocol.n_queries,
+                n_templates=protocol.n_templates, k=protocol.k, seed=protocol.seed,
+                draw=protocol.draw, progress=progress)
+    return {"table1": model.table1(data, splits), "table3": t3}
+
+
+def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
+               settings: RunSettings | None = None, *, protocol: ProtocolConfig | None = None,
+               novel: EpisodeData | None = None, train_set: str | None = None,
+               novel_set: str | None = None, progress: bool = True) -> dict[str, Any]:
+    """Train ``method`` on the train objects of ``data``, run its tables (Table 3 on the novel
+    objects of ``novel`` when given, else of ``data``), write checkpoint/, results.json and
+    report.md into ``out_dir``; the results (JSON types)."""
+    settings = settings or RunSettings()
+    settings.validate()
+    protocol = protocol or ProtocolConfig()
+    if settings.quick:
+        protocol = protocol.quick()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    clock = time.perf_counter()
+    pool = check_pool(data, novel)
+    pool_ps(pool, protocol)  # fail before training if the pool cannot fill Table 3
+    splits = splits_of(data, protocol)
+    model, histories = method.train(data, splits, settings, progress)
+    timing = {"train": time.perf_counter() - clock}
+    mark = time.perf_counter()
+    with torch_settings(settings.threads):
+        results = tables(model, data, splits, pool, protocol, progress)
+        extra, extra_histories = method.extra_results(model, data, splits, settings, protocol,
+                                                      progress)
+        artifacts = report_artifacts(model, data, splits, pool, protocol.seed)
+    timing["evaluate"] = time.perf_counter() - mark
+    histories.update(extra_histories)
+    ckpt = save_checkpoint(out_dir / "checkpoint", method.name, model.f1, model.f2,
+                           checkpoint_meta(data, protocol=asdict(protocol), **model.config))
+    n_classes = len(train_object_ids(data))
+    results.update(extra)
+    results.update(
+        method=method.name,
+        description=asdict(method.description),
+        chance={"table1": 1.0 / n_classes, **extra.get("chance", {})},
+        training={name: summary(h) for name, h in histories.items()},
+        config={"method": method.name, "quick": settings.quick, "settings": asdict(settings),
+                **model.config, "protocol": asdict(protocol),
+                "package_version": __version__},
+        dataset={**dataset_summary(data, splits), "object_set": train_set},
+        novel_pool=pool_summary(pool, protocol.n_templates, novel_set, novel is not None),
+        checkpoint=str(ckpt))
+    results = finish_results(results, timing, clock, out_dir)
+    write_report(results, out_dir, histories, **artifacts)
+    return results
+
+
+def finish_results(results: dict[str, Any], timing: dict[str, float], clock: float,
+                   out_dir: Path) -> dict[str, Any]:
+    """Add timings (s since ``clock``) and the methods row, write results.json; JSON-typed copy."""
+    timing["total"] = time.perf_counter() - clock
+    results["timing_seconds"] = timing
+    results["methods"] = {results["method"]: method_row(results)}
+    text = dumps_json(results)
+    (Path(out_dir) / "results.json").write_text(text + "\n")
+    return json.loads(text)  # JSON types only (lists, not tuples): equal to the file
+
+
+def summary(hist: dict[str, Any]) -> dict[str, Any]:
+    """The few numbers of a training history that results.json keeps."""
+    keys = ("best_epoch", "best_val_loss", "epochs_run", "stopped_early", "seconds")
+    out = {k: hist[k] for k in keys if k in hist}
+    if hist.get("val_acc"):
+        out["best_val_acc"] = hist["val_acc"][hist["best_epoch"] - 1]
+    if hist.get("epoch_seconds"):
+        out["seconds_per_epoch"] = float(np.mean(hist["epoch_seconds"]))
+    if hist.get("train_loss"):
+        out["final_train_loss"] = hist["train_loss"][-1]
+    return out
+
+
+def method_row(results: dict[str, Any]) -> dict[str, Any]:
+    """One row of the "methods" table of results: Tables 1 and 3 and what the run trained on."""
+    ds = results.get("dataset", {})
+    return {
+        "table1": results["table1"],
+        "table3": {p: {k: v for k, v in row.items() if k != "trials"}
+                   for p, row in results["table3"].items()},
+        "train_set": ds.get("object_set"),
+        "n_train_objects": len(ds.get("train_objects", [])),
+        "n_train_episodes": ds.get("split_sizes", {}).get("train"),
+        "novel_pool": results.get("novel_pool", {}).get("name"),
+        "seconds": results.get("timing_seconds", {}).get("total"),
+    }
+
+
+def report_artifacts(model: Model, data: EpisodeData, splits: dict[str, np.ndarray],
+                     pool: EpisodeData, seed: int) -> dict[str, Any]:
+    """Arrays for the report's plots: touch embeddings of the pool's novel objects and a few
+    query examples (test poses and novel episodes) with true and predicted touch."""
+    rng = np.random.default_rng([seed, 7])
+    novel = [i for i, s in enumerate(pool.object_splits) if s == "novel"]
+    picked = [rng.permutation(np.flatnonzero(pool.object == o))[:PCA_PER_OBJECT] for o in novel]
+    rows = np.concatenate(picked).astype(np.int64) if picked else np.zeros(0, np.int64)
+    embedding = Embedding(features=chunked(model.embed_touch, pool.touch[rows]),
+                          labels=pool.object[rows],
+                          names=tuple(pool.object_names)) if len(rows) else None
+    test = rng.choice(splits["test"], size=min(N_EXAMPLES // 2, len(splits["test"])),
+                      replace=False)
+    novel_rows = rng.choice(rows, size=min(N_EXAMPLES - len(test), len(rows)), replace=False)
+    images = np.concatenate([data.image[test], pool.image[novel_rows]])
+    truth = np.concatenate([mean_touch(data.touch[test]), mean_touch(pool.touch[novel_rows])])
+    titles = tuple(f"{d.object_names[d.object[i]]} ({d.object_splits[d.object[i]]})"
+                   for d, idx in ((data, test), (pool, novel_rows)) for i in idx)
+    examples = QueryExamples(images=images, true_touch=truth,
+                             predicted_touch=model.predict_touch(images), titles=titles,
+                             sensor_names=tuple(data.sensor_names))
+    return {"embedding": embedding, "examples": examples}

@@ -1,0 +1,121 @@
+"""Training machinery shared by the methods: deterministic torch settings, a supervised fit
+loop with early stopping, and the dataset identity a checkpoint records.
+
+The fit loop (used by the paper's f1 and f2) runs Adam, keeps the weights of the epoch with the
+lowest validation loss and stops when it has not improved for ``patience`` epochs. Same seed,
+same threads, same data: identical weights.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import torch
+from torch import nn
+
+from darkdrawer.dataset.store import EpisodeData
+from darkdrawer.methods.protocol import train_object_ids
+from darkdrawer.progress import progress_bar
+
+
+@contextlib.contextmanager
+def torch_settings(threads: int) -> Iterator[None]:
+    """Use ``threads`` torch threads and deterministic algorithms inside the block."""
+    old_threads = torch.get_num_threads()
+    old_det = torch.are_deterministic_algorithms_enabled()
+    torch.set_num_threads(threads)
+    torch.use_deterministic_algorithms(True)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old_threads)
+        torch.use_deterministic_algorithms(old_det)
+
+
+def fit(model: nn.Module, x_train: torch.Tensor, y_train: torch.Tensor, x_val: torch.Tensor,
+         y_val: torch.Tensor, *, loss_fn: Callable, prepare: Callable, epochs: int,
+         batch_size: int, patience: int, seed: int, lr: float, desc: str, progress: bool,
+        accuracy: bool, eval_batch_size: int = 512) -> dict[str, Any]:
+    """Adam on mini-batches, validation after every epoch, best weights kept; the history.
+
+    ``prepare`` maps a batch of inputs to the network's; ``accuracy`` records class accuracy.
+    """
+    gen = torch.Generator().manual_seed(seed)
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    hist: dict[str, Any] = {"train_loss": [], "val_loss": [], "epoch_seconds": []}
+    if accuracy:
+        hist.update(train_acc=[], val_acc=[])
+    best, best_state, best_epoch, stale = float("inf"), None, 0, 0
+    n = len(x_train)
+    bar = progress_bar(range(epochs), desc=desc, enabled=progress, unit="epoch")
+    for epoch in bar:
+        start = time.perf_counter()
+        model.train()
+        order = torch.randperm(n, generator=gen)
+        loss_sum, correct = 0.0, 0
+        for i in range(0, n, batch_size):
+            batch = order[i:i + batch_size]
+            out = model(prepare(x_train[batch]))
+            loss = loss_fn(out, y_train[batch])
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            loss_sum += loss.item() * len(batch)
+            if accuracy:
+                correct += int((out.argmax(1) == y_train[batch]).sum())
+        val_loss, val_correct = _evaluate(model, x_val, y_val, loss_fn=loss_fn, prepare=prepare,
+                                          batch_size=eval_batch_size)
+        hist["train_loss"].append(loss_sum / n)
+        hist["val_loss"].append(val_loss)
+        if accuracy:
+            hist["train_acc"].append(correct / n)
+            hist["val_acc"].append(val_correct / max(len(x_val), 1))
+        hist["epoch_seconds"].append(time.perf_counter() - start)
+        if val_loss < best:
+            best, best_epoch, stale = val_loss, epoch + 1, 0
+            best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+        else:
+            stale += 1
+        bar.set_postfix(train=f"{loss_sum / n:.4g}", val=f"{val_loss:.4g}", best=best_epoch,
+                        refresh=False)
+        if patience and stale >= patience:
+            break
+    bar.close()
+    if best_state is not None:
+        model.load_state_dict(best_state)
+    model.eval()
+    hist.update(best_epoch=best_epoch, best_val_loss=best, epochs_run=len(hist["train_loss"]),
+                stopped_early=len(hist["train_loss"]) < epochs,
+                seconds=float(sum(hist["epoch_seconds"])))
+    return hist
+
+
+@torch.no_grad()
+def _evaluate(model: nn.Module, x: torch.Tensor, y: torch.Tensor, *, loss_fn: Callable,
+              prepare: Callable, batch_size: int) -> tuple[float, int]:
+    model.eval()
+    loss_sum, correct = 0.0, 0
+    for i in range(0, len(x), batch_size):
+        out = model(prepare(x[i:i + batch_size]))
+        target = y[i:i + batch_size]
+        loss_sum += float(loss_fn(out, target)) * len(target)
+        if target.dtype == torch.int64:
+            correct += int((out.argmax(1) == target).sum())
+    return (loss_sum / len(x) if len(x) else float("nan")), correct
+
+
+def checkpoint_meta(data: EpisodeData, **extra: Any) -> dict[str, Any]:
+    """The dataset identity and training config a checkpoint of models trained on ``data`` holds."""
+    ids = train_object_ids(data)
+    return {
+        "object_names": list(data.object_names),
+        "object_splits": list(data.object_splits),
+        "object_set_hash": data.object_set_hash,
+        "sensor_names": list(data.sensor_names),
+        "hand_hash": data.hand_hash,
+        "f2_classes": [data.object_names[i] for i in ids],
+        **extra,
+    }

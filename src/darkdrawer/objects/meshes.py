@@ -1,0 +1,248 @@
+"""User meshes: mesh files loaded, checked, split into convex parts (coacd), cached; folder sets."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import tempfile
+import warnings
+from importlib.util import find_spec
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from darkdrawer.objects.types import (
+    MAX_PART_VERTS,
+    MAX_PARTS,
+    MIN_PART_VOLUME,
+    MeshError,
+    ObjectModel,
+    ObjectSet,
+    convex_hull,
+    make_object,
+)
+
+TARGET_SIZE = 0.08  # m, largest extent of a user mesh after normalising
+CONCAVE_RATIO = 1.5  # hull volume / mesh volume above which a single-part mesh is decomposed
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf")
+CACHE_VERSION = 1  # bump when cached hulls change; part of every cache key
+FOLDER_OPTIONS = (("on_error", ("raise", "skip")), ("decompose", ("auto", "coacd", "none")),
+                  ("split", ("train", "novel")), ("up", ("auto", "y", "z")))  # allowed values
+
+
+def _principal_extents(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Extents (3,) of (N, 3) points along their principal axes (rows of the (3, 3) result)."""
+    c = pts - pts.mean(axis=0)
+    axes = np.linalg.svd(c, full_matrices=False)[2]
+    return np.ptp(c @ axes.T, axis=0), axes
+
+
+def load_mesh_file(path: Path) -> list[trimesh.Trimesh]:
+    """Validated parts of one mesh file, in the file's units (OBJ o/g parts apart); or MeshError."""
+    path = Path(path)
+    if not path.is_file():
+        raise MeshError(f"{path}: file not found")
+    try:
+        geoms = trimesh.load(path, force="scene", process=False, split_objects=True,
+                             split_groups=True, skip_materials=True).dump(concatenate=False)
+    except Exception as e:  # trimesh raises many kinds on bad input; report them all as one
+        raise MeshError(f"{path}: cannot parse ({type(e).__name__}: {e})") from e
+    if not geoms and path.stat().st_size:
+        raise MeshError(f"{path}: cannot parse (no mesh data found)")
+    meshes = [g for g in geoms if isinstance(g, trimesh.Trimesh) and len(g.faces)]
+    if not meshes:
+        raise MeshError(f"{path}: empty mesh (no faces)")
+    parts = []
+    for m in meshes:
+        v, f = np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)
+        if f.min() < 0 or f.max() >= len(v):
+            raise MeshError(f"{path}: face refers to a missing vertex")
+        if not np.isfinite(v[np.unique(f)]).all():
+            raise MeshError(f"{path}: non-finite vertex coordinates (NaN or inf)")
+        parts.append(trimesh.Trimesh(v, f, process=True))
+    pts = np.unique(np.vstack([p.vertices for p in parts]), axis=0)
+    if len(pts) < 4:
+        raise MeshError(f"{path}: degenerate (fewer than 4 unique vertices)")
+    ext = _principal_extents(pts)[0]
+    if ext[1] <= 1e-6 * ext[0]:
+        raise MeshError(f"{path}: degenerate (all vertices collinear)")
+    if ext[2] <= 1e-6 * ext[0]:
+        raise MeshError(f"{path}: degenerate (all vertices coplanar, zero volume)")
+    return parts
+
+
+def _coacd_parts(mesh: trimesh.Trimesh) -> list[np.ndarray]:
+    """Convex decomposition of one mesh with coacd: a list of (N, 3) point sets."""
+    try:
+        import coacd
+    except ImportError as e:
+        raise ImportError('decompose="coacd" needs coacd: pip install darkdrawer[coacd]') from e
+    coacd.set_log_level("error")
+    parts = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), max_convex_hull=MAX_PARTS,
+                            seed=0)
+    return [np.asarray(v, float) for v, _ in parts]
+
+
+def _is_concave(mesh: trimesh.Trimesh) -> bool:
+    """True for a watertight mesh whose hull is more than CONCAVE_RATIO times its volume."""
+    vol = abs(mesh.volume) if mesh.is_watertight else 0.0
+    return vol > 0 and mesh.convex_hull.volume > CONCAVE_RATIO * vol
+
+
+def _file_hulls(path: Path, decompose: str) -> list[trimesh.Trimesh]:
+    """Convex hulls (file units) of one file's parts; flat parts thickened, lines dropped."""
+    meshes = load_mesh_file(path)
+    point_sets = [m.vertices[np.unique(m.faces)] for m in meshes]
+    if decompose == "coacd" or (decompose == "auto" and len(meshes) == 1
+                                and find_spec("coacd") and _is_concave(meshes[0])):
+        try:
+            point_sets = _coacd_parts(trimesh.util.concatenate(meshes))
+        except ImportError:
+            raise
+        except Exception as e:  # coacd's own failure on an odd mesh
+            if decompose == "coacd":
+                raise MeshError(f"{path}: coacd failed ({type(e).__name__}: {e})") from e
+            warnings.warn(f"{path}: coacd failed ({e}); using the convex hull", stacklevel=5)
+    tol = 1e-3 * float(np.ptp(np.vstack(point_sets), axis=0).max())
+    hulls = []
+    for pts in point_sets:
+        ext, axes = _principal_extents(pts) if len(pts) >= 4 else (np.zeros(3), None)
+        if ext[1] < tol:
+            continue  # a line or a speck: nothing to touch
+        if ext[2] < tol:  # a flat sheet (say a table top in its own OBJ group): thicken it
+            pts = np.vstack([pts + tol * axes[2], pts - tol * axes[2]])
+        try:
+            hulls.append(convex_hull(pts))
+        except Exception:  # qhull on a near-degenerate part: leave the part out
+            continue
+    if not hulls:
+        raise MeshError(f"{path}: degenerate (no part with volume)")
+    return hulls
+
+
+def _cached_hulls(path: Path, decompose: str, cache_dir: Path) -> list[trimesh.Trimesh]:
+    """_file_hulls, cached in cache_dir as .npz keyed by sha256 of the file bytes and options."""
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise MeshError(f"{path}: cannot read ({e})") from e
+    method = decompose if decompose != "auto" else f"auto-coacd{bool(find_spec('coacd'))}"
+    key = hashlib.sha256(data + f"|{method}|{MAX_PART_VERTS}|v{CACHE_VERSION}".encode())
+    file = cache_dir / f"{key.hexdigest()}.npz"
+    if file.is_file():
+        try:
+            with np.load(file, allow_pickle=False) as z:
+                v = np.split(z["v"], np.cumsum(z["nv"])[:-1])
+                f = np.split(z["f"], np.cumsum(z["nf"])[:-1])
+            return [trimesh.Trimesh(vi, fi, process=False) for vi, fi in zip(v, f, strict=True)]
+        except Exception:
+            pass  # a damaged cache entry: rebuild it
+    hulls = _file_hulls(path, decompose)
+    tmp = None
+    try:  # atomic: write a temporary file beside the entry, then rename it
+        cache_dir.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=cache_dir, suffix=".tmp", delete=False) as tmp:
+            np.savez(tmp, v=np.vstack([h.vertices for h in hulls]),
+                     f=np.vstack([h.faces for h in hulls]),
+                     nv=[len(h.vertices) for h in hulls], nf=[len(h.faces) for h in hulls])
+        os.replace(tmp.name, file)
+    except OSError as e:
+        if tmp is not None:
+            Path(tmp.name).unlink(missing_ok=True)
+        warnings.warn(f"mesh cache not written in {cache_dir}: {e}", stacklevel=4)
+    return hulls
+
+
+def _merge_hulls(hulls: list[trimesh.Trimesh]) -> list[trimesh.Trimesh]:
+    """At most MAX_PARTS hulls: nearby parts merged by Ward clustering of their centroids."""
+    if len(hulls) <= MAX_PARTS:
+        return hulls
+    from scipy.cluster.hierarchy import fcluster, linkage
+
+    labels = fcluster(linkage(np.array([h.vertices.mean(axis=0) for h in hulls]), "ward"),
+                      MAX_PARTS, "maxclust")
+    return [convex_hull(np.vstack([h.vertices for h, lab in zip(hulls, labels, strict=True)
+                                   if lab == k]))
+            for k in np.unique(labels)]
+
+
+_Y_UP_TO_Z_UP = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # +90 deg about x
+
+
+def _folder_object(name: str, files: list[Path], *, split: str, decompose: str, cache_dir: Path,
+                   target_size: float, up: str) -> ObjectModel:
+    """One object from its mesh files: rotated +z up, scaled to target_size (m), centred."""
+    hulls = []
+    for f in files:
+        # up="auto": glTF and ShapeNet's model_normalized.* are y-up by convention, others z-up
+        y_up = up == "y" or (up == "auto" and (f.suffix.lower() in (".glb", ".gltf")
+                                               or f.stem == "model_normalized"))
+        hulls += [trimesh.Trimesh(h.vertices @ _Y_UP_TO_Z_UP.T, h.faces, process=False)
+                  if y_up else h for h in _cached_hulls(f, decompose, cache_dir)]
+    hulls = _merge_hulls(hulls)
+    scale = target_size / float(np.ptp(np.vstack([h.vertices for h in hulls]), axis=0).max())
+    hulls = [trimesh.Trimesh(h.vertices * scale, h.faces, process=False) for h in hulls]
+    hulls = [h for h in hulls if h.volume > MIN_PART_VOLUME]
+    if not hulls:
+        raise MeshError(f"{files[0]}: degenerate (no part above {MIN_PART_VOLUME} m^3)")
+    return make_object(name, split, re.sub(r"[_-]\d+$", "", name) or name, hulls)
+
+
+def _folder_entries(root: Path) -> list[tuple[str, list[Path]]]:
+    """(object name, mesh files) for each mesh file and each subfolder holding mesh files."""
+    def is_mesh(p: Path) -> bool:
+        return p.is_file() and p.suffix.lower() in MESH_SUFFIXES and not p.name.startswith(".")
+
+    entries = []
+    for p in sorted(root.iterdir()):
+        if is_mesh(p):
+            entries.append((p.stem, [p]))
+        elif p.is_dir() and not p.name.startswith(".") and (
+                files := sorted(f for f in p.rglob("*") if is_mesh(f))):
+            entries.append((p.name, files))
+    names = [n for n, _ in entries]  # a.obj beside a.stl or a/: name the files a.obj, a.stl
+    return sorted((fs[0].name if names.count(n) > 1 and fs[0].parent == root else n, fs)
+                  for n, fs in entries)
+
+
+def check_folder_options(**options: str) -> None:
+    """ValueError unless each of on_error, decompose, split and up given is an allowed value."""
+    for arg, allowed in FOLDER_OPTIONS:
+        if arg in options and options[arg] not in allowed:
+            raise ValueError(f"{arg} must be one of {allowed}, not {options[arg]!r}")
+
+
+def default_cache_dir() -> Path:
+    """Hull cache folder: $DARKDRAWER_CACHE/meshes, else ~/.cache/darkdrawer/meshes."""
+    env = os.environ.get("DARKDRAWER_CACHE")
+    return (Path(env) if env else Path.home() / ".cache" / "darkdrawer") / "meshes"
+
+
+def load_folder_set(root: Path, *, name: str | None = None, on_error: str = "raise",
+                    decompose: str = "auto", cache_dir: Path | None = None,
+                    target_size: float = TARGET_SIZE, split: str = "novel",
+                    up: str = "auto") -> ObjectSet:
+    """One object per mesh file or subfolder of root, scaled to target_size (m); set name name."""
+    check_folder_options(on_error=on_error, decompose=decompose, split=split, up=up)
+    root = Path(root).expanduser()
+    if not root.is_dir():
+        raise MeshError(f"{root}: folder not found")
+    if cache_dir is None:
+        cache_dir = default_cache_dir()
+    entries, objects = _folder_entries(root), []
+    if not entries:
+        raise MeshError(f"{root}: no mesh files ({', '.join(MESH_SUFFIXES)})")
+    for obj_name, files in entries:
+        try:
+            objects.append(_folder_object(obj_name, files, split=split, decompose=decompose,
+                                          cache_dir=Path(cache_dir).expanduser(),
+                                          target_size=target_size, up=up))
+        except MeshError as e:
+            if on_error == "raise":
+                raise
+            warnings.warn(str(e), stacklevel=3)
+    if not objects:
+        raise MeshError(f"{root}: no usable meshes ({len(entries)} skipped)")
+    return ObjectSet(name if name is not None else f"folder:{root}", tuple(objects))

@@ -1,0 +1,42 @@
+"""The one registry of object sets, picked by name: load_object_set(name, **options)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from darkdrawer.objects.default import default_object_set
+from darkdrawer.objects.meshes import TARGET_SIZE, check_folder_options, load_folder_set
+from darkdrawer.objects.types import ObjectSet
+
+
+def _procedural_set(name: str = "procedural") -> ObjectSet:
+    """The set "procedural[:N][:all]"; its module is imported on first use, not with objects."""
+    from darkdrawer.objects.procedural import load_procedural  # one way: it never imports this
+
+    return load_procedural(name)
+
+
+# Builtin sets by name; a factory takes no arguments. "procedural:N[:all]" and "folder:PATH"
+# take their parameters from the name, below.
+OBJECT_SETS: dict[str, Callable[..., ObjectSet]] = {"default": default_object_set,
+                                                    "procedural": _procedural_set}
+FOLDER_PREFIX = "folder:"
+
+
+def load_object_set(name: str = "default", *, on_error: str = "raise", decompose: str = "auto",
+                    cache_dir: Path | None = None, target_size: float = TARGET_SIZE,
+                    split: str = "novel", up: str = "auto") -> ObjectSet:
+    """Object set by name: "default", "procedural[:N][:all]" or "folder:PATH" (target_size m)."""
+    check_folder_options(on_error=on_error, decompose=decompose, split=split, up=up)
+    if name in OBJECT_SETS:
+        return OBJECT_SETS[name]()
+    if name.startswith("procedural:"):
+        return _procedural_set(name)
+    if not name.startswith(FOLDER_PREFIX):
+        raise ValueError(f"unknown object set {name!r}; valid: "
+                         f"{', '.join(map(repr, OBJECT_SETS))}, 'procedural:N[:all]', "
+                         "'folder:PATH'")
+    return load_folder_set(Path(name[len(FOLDER_PREFIX):]), name=name, on_error=on_error,
+                           decompose=decompose, cache_dir=cache_dir, target_size=target_size,
+                           split=split, up=up)

@@ -1,0 +1,137 @@
+"""The commands' work: ``reproduce`` (dataset, training, tables, report), ``train``, ``evaluate``.
+
+Every method is reached through the registry (darkdrawer.methods.registry): one code path for
+the paper's method and every other.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from darkdrawer.dataset.store import (
+    EpisodeData,
+    GenerateConfig,
+    generate,
+    load_episodes,
+    open_store,
+)
+from darkdrawer.methods.checkpoint import config_from_dict, save_checkpoint
+from darkdrawer.methods.compare import write_summary
+from darkdrawer.methods.protocol import ProtocolConfig, RunSettings, check_pool, pool_summary
+from darkdrawer.methods.registry import DEFAULT_METHOD, get_method, load_model, parse_methods
+from darkdrawer.methods.run import run_method, splits_of, tables
+from darkdrawer.methods.training import checkpoint_meta, torch_settings
+
+FULL_EPISODES = 500  # per object: the paper's dataset
+QUICK_EPISODES = 40  # per object: the quick profile
+
+
+def dataset_config(object_set: str = "default", quick: bool = False, seed: int = 0
+                   ) -> GenerateConfig:
+    """The dataset the protocol uses: the paper's (500 episodes per object) or the quick one."""
+    return GenerateConfig(object_set=object_set, seed=seed,
+                          episodes_per_object=QUICK_EPISODES if quick else FULL_EPISODES)
+
+
+def default_store(object_set: str, quick: bool) -> Path:
+    """Where ``reproduce`` keeps its dataset: data/<set>[-quick].zarr."""
+    name = object_set.replace(":", "_").replace("/", "_")
+    return Path("data") / f"{name}{'-quick' if quick else ''}.zarr"
+
+
+def ensure_dataset(cfg: GenerateConfig, store: Path, workers: int | None = None,
+                   progress: bool = True) -> EpisodeData:
+    """Load the store, generating (or resuming) it first when it is missing or unfinished."""
+    store = Path(store)
+    try:
+        open_store(store)
+    except RuntimeError:
+        generate(cfg, store, workers=workers, show_progress=progress)
+    return load_episodes(store)
+
+
+def store_object_set(store: Path) -> str | None:
+    """The object set name a store was generated from (its attributes)."""
+    return open_store(store).attrs.get("object_set", {}).get("name")
+
+
+def novel_pool(novel_set: str | None = None, novel_data: Path | None = None, quick: bool = False,
+               seed: int = 0, workers: int | None = None, progress: bool = True
+               ) -> tuple[EpisodeData | None, str | None]:
+    """Table 3's novel pool from another store (``novel_data``), or from an object set such as
+    "folder:PATH" whose store is generated when missing (data/<set>.zarr, every object of a
+    folder being novel); (None, None) when neither is given: the training store's own."""
+    if novel_data is not None:
+        return load_episodes(Path(novel_data)), store_object_set(Path(novel_data))
+    if novel_set is None:
+        return None, None
+    store = default_store(novel_set, quick)
+    return ensure_dataset(dataset_config(novel_set, quick, seed), store, workers, progress), \
+        novel_set
+
+
+def reproduce(out: Path, object_set: str = "default", settings: RunSettings | None = None,
+              method: str = DEFAULT_METHOD, data_path: Path | None = None,
+              workers: int | None = None, progress: bool = True, novel_set: str | None = None,
+              novel_data: Path | None = None) -> dict[str, Any]:
+    """Generate the dataset when missing, train ``method`` (a name, "a,b,c" or "all"), run its
+    tables, write the report. Several methods: each in out/<name>/, the comparison in out/."""
+    settings = settings or RunSettings()
+    settings.validate()
+    methods = parse_methods(method)
+    store = Path(data_path) if data_path else default_store(object_set, settings.quick)
+    data = ensure_dataset(dataset_config(object_set, settings.quick, settings.seed), store,
+                          workers, progress)
+    pool, pool_name = novel_pool(novel_set, novel_data, settings.quick, settings.seed, workers,
+                                 progress)
+    train_set = store_object_set(store)
+    options = {"protocol": ProtocolConfig(seed=settings.seed), "novel": pool,
+               "train_set": train_set, "novel_set": pool_name or train_set,
+               "progress": progress}
+    if len(methods) == 1:
+        return run_method(methods[0], data, out, settings, **options)
+    runs = {m.name: run_method(m, data, Path(out) / m.name, settings, **options)
+            for m in methods}
+    return write_summary(runs, Path(out))
+
+
+def train(store: Path, out: Path, method: str = DEFAULT_METHOD,
+          settings: RunSettings | None = None, progress: bool = True) -> Path:
+    """Train ``method`` on a store's train objects under the protocol; the checkpoint ``out``."""
+    settings = settings or RunSettings()
+    settings.validate()
+    found = get_method(method)
+    data = load_episodes(store)
+    protocol = ProtocolConfig(seed=settings.seed)
+    model, _ = found.train(data, splits_of(data, protocol), settings, progress)
+    return save_checkpoint(out, found.name, model.f1, model.f2,
+                           checkpoint_meta(data, protocol=asdict(protocol), **model.config))
+
+
+def evaluate(store: Path, checkpoint: Path, quick: bool = False, progress: bool = True, *,
+             method: str | None = None, novel_set: str | None = None,
+             novel_data: Path | None = None, workers: int | None = None,
+             threads: int = RunSettings.threads) -> dict[str, Any]:
+    """Tables 1 and 3 of a checkpoint (or run folder) under the protocol it was trained with:
+    Table 1 on the store's test poses, Table 3 on its novel objects or the novel pool's.
+
+    The store must hold the checkpoint's object set; ``method``, when given, must be its method.
+    """
+    data = load_episodes(store)
+    model = load_model(checkpoint, method=method, object_set_hash=data.object_set_hash,
+                       hand_hash=data.hand_hash, sensor_names=list(data.sensor_names))
+    saved = model.checkpoint.get("protocol")
+    protocol = config_from_dict(ProtocolConfig, saved) if saved else ProtocolConfig()
+    protocol = protocol.quick() if quick else protocol
+    pool, pool_name = novel_pool(novel_set, novel_data, quick, protocol.seed, workers, progress)
+    pool = check_pool(data, pool)
+    with torch_settings(threads):
+        results = tables(model, data, splits_of(data, protocol), pool, protocol, progress)
+    return {"method": model.method.name, **results,
+            "checkpoint": model.checkpoint["directory"],
+            "novel_pool": pool_summary(pool, protocol.n_templates,
+                                       pool_name or store_object_set(Path(store)),
+                                       pool is not data),
+            "config": {"protocol": asdict(protocol)}}
