@@ -23,7 +23,7 @@ demo: $(STAMP)
 	$(DD) show --object mug --out $(OUT)/show
 	$(DD) probe --episodes 20
 	$(DD) reproduce --quick --out $(OUT)/quick
-	$(DD) retrieve --checkpoint $(OUT)/quick/checkpoint --p 3 --trials 5 --video $(OUT)/drawer.mp4
+	$(DD) retrieve --checkpoint $(OUT)/quick --p 3 --trials 5 --video $(OUT)/drawer.mp4
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .

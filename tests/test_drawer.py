@@ -94,7 +94,7 @@ def test_scripted_retrieval_lifts_the_right_object(tmp_path):
     import imageio.v2 as imageio
 
     frames = imageio.mimread(result["video"], memtest=False)
-    assert len(frames) > 100 and frames[0].shape == (*drawer.VIDEO_SIZE[::-1], 3)
+    assert len(frames) > 100 and frames[0].shape == (*render.VIDEO_SIZE[::-1], 3)
     assert (frames[0][10:20, -20:-10] == frames[-1][10:20, -20:-10]).all()  # the inset
 
 

@@ -46,6 +46,7 @@ def _table(rows: list[list], header: list[str]) -> str:
 
 
 def cmd_hand(args) -> int:
+    """`darkdrawer hand`: the hand's joints, actuators, couplings and sensors; exit status."""
     from darkdrawer.sim.hand import hand_facts
 
     facts = hand_facts()
@@ -67,6 +68,7 @@ def cmd_hand(args) -> int:
 
 
 def cmd_objects(args) -> int:
+    """`darkdrawer objects`: list an object set; exit status."""
     from darkdrawer.objects import load_object_set
 
     objects = load_object_set(_set_name(args), on_error=args.on_error)
@@ -82,6 +84,7 @@ def cmd_objects(args) -> int:
 
 
 def cmd_show(args) -> int:
+    """`darkdrawer show`: pictures and a video of one episode; exit status."""
     from darkdrawer.objects import load_object_set
     from darkdrawer.sim.show import show
 
@@ -93,6 +96,7 @@ def cmd_show(args) -> int:
 
 
 def cmd_probe(args) -> int:
+    """`darkdrawer probe`: accuracy of an MLP on averaged touch; exit status."""
     from darkdrawer.objects import load_object_set
     from darkdrawer.sim.probe import probe
 
@@ -112,6 +116,7 @@ def cmd_probe(args) -> int:
 
 
 def cmd_generate(args) -> int:
+    """`darkdrawer generate`: generate (or resume) a dataset store; exit status."""
     from darkdrawer.dataset.store import generate
 
     cfg = GenerateConfig(object_set=_set_name(args), episodes_per_object=args.episodes_per_object,
@@ -123,6 +128,7 @@ def cmd_generate(args) -> int:
 
 
 def cmd_inspect(args) -> int:
+    """`darkdrawer inspect`: validate a store; exit status 1 when it has problems."""
     from darkdrawer.dataset.validate import image_grid, inspect_store
 
     report = inspect_store(Path(args.store))
@@ -143,6 +149,7 @@ def cmd_inspect(args) -> int:
 
 
 def cmd_bench(args) -> int:
+    """`darkdrawer bench`: generation speed against mujoco.rollout; exit status."""
     from darkdrawer.dataset.bench import bench
 
     result = bench(_set_name(args), episodes=args.episodes, steps=args.steps, workers=args.workers)
@@ -159,6 +166,7 @@ def _settings(args) -> RunSettings:
 
 
 def cmd_methods(args) -> int:
+    """`darkdrawer methods`: the registered methods; exit status."""
     from darkdrawer.methods.registry import DEFAULT_METHOD, METHODS
 
     rows = [{"name": name, "default": name == DEFAULT_METHOD, "kind": m.description.kind,
@@ -174,6 +182,7 @@ def cmd_methods(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
+    """`darkdrawer reproduce`: dataset, training, tables and report; exit status."""
     from darkdrawer.methods.registry import DEFAULT_METHOD
     from darkdrawer.methods.report import format_tables
     from darkdrawer.pipeline import reproduce
@@ -188,6 +197,7 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_train(args) -> int:
+    """`darkdrawer train`: train a method and save its checkpoint; exit status."""
     from darkdrawer.methods.registry import DEFAULT_METHOD
     from darkdrawer.pipeline import train
 
@@ -198,6 +208,7 @@ def cmd_train(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
+    """`darkdrawer evaluate`: Tables 1 and 3 of a checkpoint; exit status."""
     from darkdrawer.pipeline import evaluate
 
     results = evaluate(Path(args.data), Path(args.checkpoint), quick=args.quick,
@@ -221,6 +232,7 @@ def _novel_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_retrieve(args) -> int:
+    """`darkdrawer retrieve`: drawer trials with the oracle or a checkpoint; exit status."""
     from darkdrawer.drawer import retrieve
     from darkdrawer.methods.registry import load_model
     from darkdrawer.objects import load_object_set

@@ -38,7 +38,6 @@ from darkdrawer.objects import load_object_set
 from darkdrawer.sim import hand, render, routine, scene
 
 QPOS_MARGIN = 0.3  # rad or m beyond a joint's range that a qpos observation may reach
-RENDER_SIZE = (640, 480)  # px
 
 
 def _qpos_space(slide_range) -> spaces.Box:
@@ -67,7 +66,7 @@ def _unstable(data: mujoco.MjData) -> bool:
 class DrawerRetrievalEnv(gym.Env):
     """Retrieve the object shown in the query image from a dark drawer of ``p`` objects."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": drawer.VIDEO_FPS}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": render.VIDEO_FPS}
 
     def __init__(self, object_set: str = "default", split: str = "novel", p: int = 3,
                  seed: int | None = None, max_steps: int | None = None, shaping: float = 0.0,
@@ -169,7 +168,7 @@ class DrawerRetrievalEnv(gym.Env):
         if self.render_mode != "rgb_array" or self.drawer is None:
             return None
         if self._renderer is None:
-            self._renderer = render.FigureRenderer(self.drawer.model, *RENDER_SIZE,
+            self._renderer = render.FigureRenderer(self.drawer.model,
                                                    camera=drawer.DRAWER_CAMERA, show_sites=False)
         return drawer.inset_query(self._renderer.frame(self.data), self._query)
 
@@ -189,7 +188,7 @@ class ExploreEnv(gym.Env):
     pose.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": render.VIDEO_FPS}
 
     def __init__(self, object_set: str = "default", split: str = "all", obj: str | None = None,
                  seed: int | None = None, steps: int = routine.DEFAULT_STEPS, rotation: str = "z",
@@ -263,7 +262,7 @@ class ExploreEnv(gym.Env):
         if self.render_mode != "rgb_array" or self.data is None:
             return None
         if self._renderer is None:
-            self._renderer = render.FigureRenderer(self.model, *RENDER_SIZE, show_sites=False)
+            self._renderer = render.FigureRenderer(self.model, show_sites=False)
         return self._renderer.frame(self.data)
 
     def close(self):

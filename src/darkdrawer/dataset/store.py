@@ -34,7 +34,7 @@ import darkdrawer
 from darkdrawer.objects import ObjectSet, load_object_set
 from darkdrawer.progress import progress
 from darkdrawer.sim import hand, routine, scene, simulate
-from darkdrawer.sim.render import ObjectImager
+from darkdrawer.sim.render import IMAGE_SIZE, ObjectImager
 
 SCHEMA = "darkdrawer-episodes"
 SCHEMA_VERSION = 1
@@ -154,10 +154,10 @@ def _create(path: Path, cfg: GenerateConfig, objects: ObjectSet) -> zarr.Group:
     units = -(-n // cfg.unit_size)
     root = zarr.open_group(str(path), mode="w", zarr_format=3)
     blosc = (BloscCodec(cname="zstd", clevel=3, shuffle="bitshuffle"),)
-    c = cfg.unit_size
+    c, sensors, size = cfg.unit_size, len(hand.TOUCH_SENSORS), IMAGE_SIZE
     specs = {
-        "touch": ((n, cfg.steps, len(hand.TOUCH_SENSORS)), "float32", (c, cfg.steps, 19)),
-        "image": ((n, 64, 64), "uint8", (c, 64, 64)),
+        "touch": ((n, cfg.steps, sensors), "float32", (c, cfg.steps, sensors)),
+        "image": ((n, size, size), "uint8", (c, size, size)),
         "object": ((n,), "int32", (c,)),
         "pose": ((n, 4), "float64", (c, 4)),
         "seed": ((n,), "uint64", (c,)),

@@ -11,6 +11,7 @@ from PIL import Image
 from darkdrawer.dataset.store import ARRAYS, SCHEMA, SCHEMA_VERSION
 from darkdrawer.objects import load_object_set
 from darkdrawer.sim import hand
+from darkdrawer.sim.render import IMAGE_SIZE
 
 GRID_EXAMPLES = 6  # example images per object in the grid
 
@@ -51,7 +52,8 @@ def inspect_store(path: Path) -> dict:
     report.update(complete=bool(attrs.get("complete")), episodes=n, objects=len(names),
                   config=cfg, resimulated_episodes=attrs.get("resimulated_episodes"))
     expected = {
-        "touch": (n, cfg.get("steps"), len(hand.TOUCH_SENSORS)), "image": (n, 64, 64),
+        "touch": (n, cfg.get("steps"), len(hand.TOUCH_SENSORS)),
+        "image": (n, IMAGE_SIZE, IMAGE_SIZE),
         "object": (n,), "pose": (n, 4), "seed": (n,), "attempts": (n,),
     }
     arrays = {}
@@ -112,8 +114,9 @@ def image_grid(path: Path, out: Path, per_object: int = GRID_EXAMPLES) -> Path:
     e = root.attrs["config"]["episodes_per_object"]
     names = root.attrs["object_set"]["names"]
     k = min(per_object, e)
-    grid = np.zeros((64 * len(names), 64 * k), np.uint8)
+    size = IMAGE_SIZE
+    grid = np.zeros((size * len(names), size * k), np.uint8)
     for i in range(len(names)):
-        grid[64 * i:64 * (i + 1)] = np.concatenate(list(root["image"][i * e:i * e + k]), axis=1)
+        grid[size * i:size * (i + 1)] = np.concatenate(list(root["image"][i * e:i * e + k]), axis=1)
     Image.fromarray(grid).save(out)
     return Path(out)

@@ -14,8 +14,6 @@ from darkdrawer.drawer.identify import (
     choose,
 )
 from darkdrawer.drawer.retrieval import (
-    VIDEO_FPS,
-    VIDEO_SIZE,
     Trial,
     inset_query,
     query_image,
@@ -48,7 +46,7 @@ from darkdrawer.drawer.scene import (
 
 __all__ = [
     "DRAWER_CAMERA", "DRAWER_SLIDE_RANGE", "HOLDING", "LOWERING", "MAX_OBJECTS", "MIN_OBJECTS",
-    "OFF", "OUT_HEIGHT", "RAISING", "SLIDES", "VIDEO_FPS", "VIDEO_SIZE", "Drawer",
+    "OFF", "OUT_HEIGHT", "RAISING", "SLIDES", "Drawer",
     "DrawerConfig", "Identifier", "OracleIdentifier", "Segment", "Trial", "approach",
     "build_spec", "check_images", "check_p", "check_touch", "choose", "compartment_centres",
     "explore", "exploration", "grasp", "hand_home", "inset_query", "move", "path_order",

@@ -30,9 +30,7 @@ from darkdrawer.objects import ObjectModel
 from darkdrawer.progress import progress as progress_bar
 from darkdrawer.sim import render, routine, scene, simulate
 
-VIDEO_STRIDE = 8  # control steps per video frame
-VIDEO_FPS = 25  # frames / s: twice real time
-VIDEO_SIZE = (640, 480)  # px
+VIDEO_STRIDE = 8  # control steps per video frame: twice real time at render.VIDEO_FPS
 INSET = 128  # px, the query image in the video's top-right corner
 
 
@@ -104,7 +102,7 @@ def run_trial(objects, trial: Trial, query: np.ndarray, identifier: Identifier,
     drawer.reset(data)
     if frames is None:
         return _run_trial(drawer, data, trial, query, identifier, steps)
-    with render.FigureRenderer(drawer.model, *VIDEO_SIZE, camera=DRAWER_CAMERA,
+    with render.FigureRenderer(drawer.model, camera=DRAWER_CAMERA,
                                show_sites=False) as renderer:
         def on_step(data: mujoco.MjData) -> None:
             if round(data.time / drawer.model.opt.timestep) % VIDEO_STRIDE == 0:
@@ -200,5 +198,5 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
         "decisions": decisions, "video": None,
     }
     if video is not None:
-        result["video"] = str(render.write_video(frames, video, VIDEO_FPS))
+        result["video"] = str(render.write_video(frames, video))
     return result

@@ -184,7 +184,7 @@ def _link_site(body, sensor, length, radius, palmar, tip=False):
     _touch_site(body, sensor, center, half)
 
 
-def _chain(spec, parent, prefix, joints, lengths, radii, axis, palmar):
+def _chain(parent, prefix, joints, lengths, radii, axis, palmar):
     """Add flexion links along -y, one hinge each, with a touch site on the palmar side."""
     pos = (0.0, 0.0, 0.0)
     for seg, joint, length, radius in zip(
@@ -209,7 +209,7 @@ def _add_finger(spec, palm, finger):
     knuckle = base.add_body(name=f"{finger}_knuckle", pos=[0, -ABD_TO_MCP, 0])
     knuckle.gravcomp = 1.0
     radii = [radius * t for t in LINK_TAPER]
-    _chain(spec, knuckle, finger, ("MCP", "PIP", "DIP"), FINGER_LINKS[finger], radii,
+    _chain(knuckle, finger, ("MCP", "PIP", "DIP"), FINGER_LINKS[finger], radii,
            axis=(1, 0, 0), palmar=2)
     for (a, b), coef in ((("PIP", "MCP"), PIP_MCP_COEF), (("DIP", "PIP"), DIP_PIP_COEF)):
         tendon = spec.add_tendon(name=f"T_{finger}_{a}_{b}")
@@ -237,7 +237,7 @@ def _add_thumb(spec, palm):
     _capsule(base, THUMB_LINKS[0], THUMB_RADII[0], rgba=JOINT_RGBA, collide=False)
     knuckle = base.add_body(name="thumb_knuckle", pos=[0, -THUMB_LINKS[0], 0])
     knuckle.gravcomp = 1.0
-    _chain(spec, knuckle, "thumb", ("MCP", "PIP", "DIP"), THUMB_LINKS[1:], THUMB_RADII[1:],
+    _chain(knuckle, "thumb", ("MCP", "PIP", "DIP"), THUMB_LINKS[1:], THUMB_RADII[1:],
            axis=(0, 0, -1), palmar=0)
     spec.add_exclude(bodyname1="palm", bodyname2="thumb_base")
     spec.add_exclude(bodyname1="palm", bodyname2="thumb_proximal")

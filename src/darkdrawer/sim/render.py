@@ -11,6 +11,8 @@ import numpy as np
 from darkdrawer.sim import hand, scene
 
 IMAGE_SIZE = 64  # px, the dataset's grayscale object image
+VIDEO_SIZE = (640, 480)  # px, videos and env frames (width, height)
+VIDEO_FPS = 25  # frames / s of every video
 LUMA = np.array([0.299, 0.587, 0.114])  # ITU-R 601 grayscale weights
 
 
@@ -82,7 +84,8 @@ class ObjectImager:
 class FigureRenderer:
     """Renders RGB frames of the whole scene for figures and videos."""
 
-    def __init__(self, model: mujoco.MjModel, width: int = 640, height: int = 480,
+    def __init__(self, model: mujoco.MjModel, width: int = VIDEO_SIZE[0],
+                 height: int = VIDEO_SIZE[1],
                  camera: str = scene.SCENE_CAMERA, show_sites: bool = True):
         _check_gl()
         self._renderer = mujoco.Renderer(model, height, width)
@@ -105,7 +108,7 @@ class FigureRenderer:
         self.close()
 
 
-def write_video(frames: list[np.ndarray], path: Path, fps: int = 25) -> Path:
+def write_video(frames: list[np.ndarray], path: Path, fps: int = VIDEO_FPS) -> Path:
     """Write RGB frames (H, W, 3) uint8 to an MP4 (ffmpeg) or, failing that, a GIF; return it."""
     import imageio.v2 as imageio
 

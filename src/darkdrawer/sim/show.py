@@ -13,8 +13,7 @@ from darkdrawer.objects import ObjectModel
 from darkdrawer.sim import hand, routine, scene
 from darkdrawer.sim.render import FigureRenderer, ObjectImager, write_video
 
-VIDEO_STRIDE = 4  # control steps per video frame
-VIDEO_FPS = 25  # frames / s: with 0.01 s steps, 4 steps a frame plays in real time
+VIDEO_STRIDE = 4  # control steps per video frame: at 25 frames/s and 0.01 s steps, real time
 FIGURE_SIZE = (960, 720)  # px
 INSET = 128  # px, the object image drawn into the video's corner
 
@@ -68,7 +67,7 @@ def show(obj: ObjectModel, out: Path, pose_deg: float = 30.0,
     grasp_step = next(e for n, _, e in routine.phase_bounds(steps) if n == "grasp") - 1
     touch = np.empty((steps, model.nsensordata), np.float32)
     frames, figure = [], None
-    with FigureRenderer(model, *FIGURE_SIZE) as fig_r, FigureRenderer(model, 640, 480) as vid_r:
+    with FigureRenderer(model, *FIGURE_SIZE) as fig_r, FigureRenderer(model) as vid_r:
         for t, ctrl in enumerate(controls):
             data.ctrl[:] = ctrl
             mujoco.mj_step(model, data)
@@ -85,7 +84,7 @@ def show(obj: ObjectModel, out: Path, pose_deg: float = 30.0,
     Image.fromarray(figure).save(paths["scene"])
     Image.fromarray(image).save(paths["image"])
     plot_touch(touch, paths["touch_plot"], f"{obj.name}, z-rotation {pose_deg:g} deg")
-    paths["video"] = write_video(frames, out / "routine.mp4", VIDEO_FPS)
+    paths["video"] = write_video(frames, out / "routine.mp4")
     np.save(out / "touch.npy", touch)
     paths["touch"] = out / "touch.npy"
     return paths
