@@ -194,8 +194,8 @@ def test_cli_train_evaluate_and_reproduce_by_method(tmp_path, capsys, make_data,
     pool = write_store(tmp_path / "pool.zarr", make_data(episodes=6, seed=5,
                                                          object_set_hash="set-b"))
     ckpt = tmp_path / "ckpt"
-    assert main(["train", "--method", "contrastive-sequence", "--quick", "--data", str(store),
-                 "--out", str(ckpt)]) == 0
+    assert main(["train", "--method", "contrastive-sequence", "--quick", "--seed", "3",
+                 "--data", str(store), "--out", str(ckpt)]) == 0
     assert json.loads((ckpt / "config.json").read_text())["method"] == "contrastive-sequence"
     assert main(["evaluate", "--quick", "--data", str(store), "--checkpoint", str(ckpt),
                  "--method", "joint"]) == 2
@@ -204,6 +204,7 @@ def test_cli_train_evaluate_and_reproduce_by_method(tmp_path, capsys, make_data,
                  "--novel-data", str(pool), "--out", str(tmp_path / "eval.json")]) == 0
     result = json.loads((tmp_path / "eval.json").read_text())
     assert result["method"] == "contrastive-sequence" and result["novel_pool"]["name"] == "pool"
+    assert result["config"]["protocol"]["seed"] == 3  # the checkpoint's splits, not a new draw
     assert set(result["table3"]) == {"2", "3", "5"}
     capsys.readouterr()
     out = tmp_path / "runs"

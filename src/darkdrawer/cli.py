@@ -213,7 +213,7 @@ def cmd_evaluate(args) -> int:
 
     results = evaluate(Path(args.data), Path(args.checkpoint), quick=args.quick,
                        method=args.method, novel_set=args.novel_set, novel_data=args.novel_data,
-                       threads=args.threads)
+                       seed=args.seed, threads=args.threads)
     text = dumps_json(results)
     if args.out:
         Path(args.out).write_text(text + "\n")
@@ -403,6 +403,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", default=None, help="refuse a checkpoint of another method")
     _novel_arguments(p)
     p.add_argument("--quick", action="store_true", help="fewer Table 3 trials and queries")
+    _seed_argument(p, "a --novel-set store generated when missing; the splits are the "
+                      "checkpoint's own")
     _threads_argument(p)
     p.set_defaults(func=cmd_evaluate)
 

@@ -112,12 +112,13 @@ def train(store: Path, out: Path, method: str = DEFAULT_METHOD,
 
 def evaluate(store: Path, checkpoint: Path, quick: bool = False, progress: bool = True, *,
              method: str | None = None, novel_set: str | None = None,
-             novel_data: Path | None = None, workers: int | None = None,
+             novel_data: Path | None = None, workers: int | None = None, seed: int = 0,
              threads: int = RunSettings.threads) -> dict[str, Any]:
     """Tables 1 and 3 of a checkpoint (or run folder) under the protocol it was trained with:
     Table 1 on the store's test poses, Table 3 on its novel objects or the novel pool's.
 
     The store must hold the checkpoint's object set; ``method``, when given, must be its method.
+    ``seed`` seeds a ``novel_set`` store generated when missing.
     """
     data = load_episodes(store)
     model = load_model(checkpoint, method=method, object_set_hash=data.object_set_hash,
@@ -125,7 +126,7 @@ def evaluate(store: Path, checkpoint: Path, quick: bool = False, progress: bool 
     saved = model.checkpoint.get("protocol")
     protocol = config_from_dict(ProtocolConfig, saved) if saved else ProtocolConfig()
     protocol = protocol.quick() if quick else protocol
-    pool, pool_name = novel_pool(novel_set, novel_data, quick, protocol.seed, workers, progress)
+    pool, pool_name = novel_pool(novel_set, novel_data, quick, seed, workers, progress)
     pool = check_pool(data, pool)
     with torch_settings(threads):
         results = tables(model, data, splits_of(data, protocol), pool, protocol, progress)
