@@ -15,8 +15,10 @@ def synthetic_episodes(n_objects: int = 12, n_train: int = 6, episodes: int = 16
     Each object is an ellipse of its own axes and brightness, in random rotations and small
     shifts; its touch is a per-object profile that rises from zero (no contact in the first
     steps, as the routine's descent) plus noise. Sensor names and hand hash are the package's,
-    so that checkpoints trained on it serve the drawer; ``fields`` override any EpisodeData
-    field (hashes, names).
+    so that checkpoints trained on it serve the drawer. Episode seeds follow generate's rule,
+    so that a dataset with fewer episodes shares its episodes' identities with a larger one of
+    the same seed, as the quick store does with the full one. ``fields`` override any
+    EpisodeData field (hashes, names).
     """
     rng = np.random.default_rng(seed)
     protos = rng.gamma(2.0, 1.0, (n_objects, 19))
@@ -38,7 +40,9 @@ def synthetic_episodes(n_objects: int = 12, n_train: int = 6, episodes: int = 16
         object_names=tuple(f"obj{i:02d}" for i in range(n_objects)),
         object_splits=tuple("train" if i < n_train else "novel" for i in range(n_objects)),
         sensor_names=tuple(hand.TOUCH_SENSORS), object_set_hash="set-a",
-        hand_hash=hand.hand_hash())
+        hand_hash=hand.hand_hash(), pose=np.tile([1.0, 0, 0, 0], (len(obj), 1)),
+        seed=np.array([store.episode_seed(seed, o, e) for o in range(n_objects)
+                       for e in range(episodes)], np.uint64))
     return EpisodeData(**{**values, **fields})
 
 
@@ -47,7 +51,7 @@ def write_episodes(path, data: EpisodeData):
     root = zarr.open_group(str(path), mode="w", zarr_format=3)
     for name, array in (("touch", data.touch), ("image", data.image),
                         ("object", data.object.astype(np.int32)),
-                        ("pose", np.tile([1.0, 0, 0, 0], (len(data), 1)))):
+                        ("pose", data.pose), ("seed", data.seed)):
         root.create_array(name, shape=array.shape, dtype=array.dtype)[...] = array
     root.attrs.update({"schema": store.SCHEMA, "complete": True, "sensor_names":
                        list(data.sensor_names), "hand_hash": data.hand_hash,

@@ -20,15 +20,16 @@ def _set_name(args) -> str:
     """The object set a command names: ``--set``, with ``--count N`` for procedural sets."""
     if getattr(args, "count", None) is None:
         return args.set
-    if not args.set.startswith("procedural"):
+    if not (args.set or "").startswith("procedural"):
         raise ValueError("--count applies to the procedural set only (--set procedural)")
     return f"procedural:{args.count}" + (":all" if args.set.endswith(":all") else "")
 
 
-def _add_set(p) -> None:
+def _add_set(p, default: str | None = "default") -> None:
     """The --set and --count options."""
-    p.add_argument("--set", default="default",
-                   help="'default', 'procedural[:N][:all]' or 'folder:PATH'")
+    p.add_argument("--set", default=default,
+                   help="'default', 'procedural[:N][:all]' or 'folder:PATH'"
+                        + (" (default: default)" if default is None else ""))
     p.add_argument("--count", type=int, default=None,
                    help="number of procedural train objects (with --set procedural)")
 
@@ -373,12 +374,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("reproduce", help="the paper's three experiments, end to end")
     p.add_argument("--out", required=True, help="run folder: checkpoint, results.json, report")
-    _add_set(p)
+    _add_set(p, default=None)
     _quick_argument(p)
     p.add_argument("--method", default=None,
                    help=f"{METHOD_HELP}; a comma-separated list or 'all' compares them (one "
                         "folder each)")
-    p.add_argument("--data", default=None, help="dataset store (default data/<set>.zarr)")
+    p.add_argument("--data", default=None,
+                   help="dataset store (default data/<set>.zarr); generated when missing only "
+                        "if --set says what to generate")
     _novel_arguments(p)
     _threads_argument(p)
     _workers_argument(p)

@@ -19,7 +19,16 @@ from darkdrawer.dataset.store import (
 )
 from darkdrawer.methods.checkpoint import config_from_dict, save_checkpoint
 from darkdrawer.methods.compare import write_summary
-from darkdrawer.methods.protocol import ProtocolConfig, RunSettings, check_pool, pool_summary
+from darkdrawer.methods.protocol import (
+    ProtocolConfig,
+    RunSettings,
+    check_pool,
+    check_unseen,
+    checkpoint_splits,
+    novel_episodes,
+    pool_summary,
+    split_record,
+)
 from darkdrawer.methods.registry import DEFAULT_METHOD, get_method, load_model, parse_methods
 from darkdrawer.methods.run import run_method, splits_of, tables
 from darkdrawer.methods.training import checkpoint_meta, torch_settings
@@ -72,15 +81,24 @@ def novel_pool(novel_set: str | None = None, novel_data: Path | None = None, qui
         novel_set
 
 
-def reproduce(out: Path, object_set: str = "default", settings: RunSettings | None = None,
+def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | None = None,
               method: str = DEFAULT_METHOD, data_path: Path | None = None,
               workers: int | None = None, progress: bool = True, novel_set: str | None = None,
               novel_data: Path | None = None) -> dict[str, Any]:
     """Generate the dataset when missing, train ``method`` (a name, "a,b,c" or "all"), run its
-    tables, write the report. Several methods: each in out/<name>/, the comparison in out/."""
+    tables, write the report. Several methods: each in out/<name>/, the comparison in out/.
+
+    ``object_set`` (default "default") is what a missing store is generated from; a missing
+    ``data_path`` is refused unless ``object_set`` is given (a mistyped path is not a wish to
+    generate the default set there).
+    """
     settings = settings or RunSettings()
     settings.validate()
     methods = parse_methods(method)
+    if data_path is not None and object_set is None and not Path(data_path).exists():
+        raise FileNotFoundError(f"no dataset store at {data_path}; give --set NAME to generate "
+                                "one there, or check the path")
+    object_set = object_set or "default"
     store = Path(data_path) if data_path else default_store(object_set, settings.quick)
     data = ensure_dataset(dataset_config(object_set, settings.quick, settings.seed), store,
                           workers, progress)
@@ -105,9 +123,11 @@ def train(store: Path, out: Path, method: str = DEFAULT_METHOD,
     found = get_method(method)
     data = load_episodes(store)
     protocol = ProtocolConfig(seed=settings.seed)
-    model, _ = found.train(data, splits_of(data, protocol), settings, progress)
+    splits = splits_of(data, protocol)
+    model, _ = found.train(data, splits, settings, progress)
     return save_checkpoint(out, found.name, model.f1, model.f2,
-                           checkpoint_meta(data, protocol=asdict(protocol), **model.config))
+                           checkpoint_meta(data, split_record(data, splits),
+                                           protocol=asdict(protocol), **model.config))
 
 
 def evaluate(store: Path, checkpoint: Path, quick: bool = False, progress: bool = True, *,
@@ -128,8 +148,11 @@ def evaluate(store: Path, checkpoint: Path, quick: bool = False, progress: bool 
     protocol = protocol.quick() if quick else protocol
     pool, pool_name = novel_pool(novel_set, novel_data, quick, seed, workers, progress)
     pool = check_pool(data, pool)
+    splits = checkpoint_splits(model.checkpoint, data, protocol)
+    check_unseen(model.checkpoint, pool, novel_episodes(pool, protocol.n_templates)[0],
+                 "Table 3's novel pool")
     with torch_settings(threads):
-        results = tables(model, data, splits_of(data, protocol), pool, protocol, progress)
+        results = tables(model, data, splits, pool, protocol, progress)
     return {"method": model.method.name, **results,
             "checkpoint": model.checkpoint["directory"],
             "novel_pool": pool_summary(pool, protocol.n_templates,

@@ -61,6 +61,7 @@ class EpisodeData:
     object_set_hash: str = ""
     hand_hash: str = ""
     pose: np.ndarray | None = None  # (N, 4) quaternion (w, x, y, z)
+    seed: np.ndarray | None = None  # (N,) uint64, each episode's pose seed: its identity
 
     def __len__(self) -> int:
         return int(self.object.shape[0])
@@ -373,4 +374,5 @@ def load_episodes(path: Path) -> EpisodeData:
         object_set_hash=objset["content_hash"],
         hand_hash=attrs["hand_hash"],
         pose=root["pose"][:],
+        seed=root["seed"][:],
     )

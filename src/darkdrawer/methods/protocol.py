@@ -7,6 +7,7 @@ a pool: the training store's own, or another store's.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -155,3 +156,66 @@ def dataset_summary(data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[st
         "hand_hash": data.hand_hash,
         "sensor_names": list(data.sensor_names),
     }
+
+
+class LeakageError(ValueError):
+    """Evaluation episodes that the checkpoint was trained on."""
+
+
+def _name_key(name: str) -> int:
+    return int.from_bytes(hashlib.sha256(name.encode()).digest()[:8], "little")
+
+
+def episode_ids(data: EpisodeData, idx: np.ndarray | None = None) -> np.ndarray | None:
+    """Identities (n,) uint64 of episodes ``idx`` (all when None): pose seed and object name
+    mixed, equal for the same episode in any store; None for data without seeds."""
+    if data.seed is None:
+        return None
+    idx = np.arange(len(data)) if idx is None else np.asarray(idx, np.int64)
+    names = np.array([_name_key(n) for n in data.object_names], np.uint64)
+    return np.asarray(data.seed, np.uint64)[idx] ^ names[data.object[idx]]
+
+
+def store_fingerprint(data: EpisodeData) -> str | None:
+    """Content identity of a dataset (16 hex): object set, episode identities, lengths."""
+    ids = episode_ids(data)
+    if ids is None:
+        return None
+    digest = hashlib.sha256(f"{data.object_set_hash}:{data.touch.shape}".encode())
+    digest.update(ids.tobytes())
+    return digest.hexdigest()[:16]
+
+
+def split_record(data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[str, Any]:
+    """What a checkpoint keeps of its training data: the store's fingerprint, the exact split
+    indices and the identities of the episodes it trained (and validated) on."""
+    ids = episode_ids(data, np.concatenate([splits["train"], splits["val"]]))
+    return {"store": {"fingerprint": store_fingerprint(data), "n_episodes": len(data)},
+            "splits": {k: v.tolist() for k, v in splits.items()},
+            "trained_episodes": None if ids is None else np.sort(ids).tolist()}
+
+
+def check_unseen(record: dict[str, Any], data: EpisodeData, idx: np.ndarray, what: str) -> None:
+    """Raise LeakageError if any of episodes ``idx`` of ``data`` is one ``record`` trained on."""
+    trained, ids = record.get("trained_episodes"), episode_ids(data, idx)
+    if trained is None or ids is None:
+        return
+    seen = np.isin(ids, np.asarray(trained, np.uint64))
+    if seen.any():
+        raise LeakageError(
+            f"{int(seen.sum())} of the {len(ids)} episodes of {what} are episodes the checkpoint "
+            "was trained on (the same object in the same pose: this store shares episodes with "
+            "the training store, as the quick store does with the full one); evaluate on the "
+            "store it was trained on, or on one generated with another --seed")
+
+
+def checkpoint_splits(record: dict[str, Any], data: EpisodeData,
+                      protocol: ProtocolConfig) -> dict[str, np.ndarray]:
+    """Splits to evaluate a checkpoint on ``data``: its own ones on its own store; on another
+    store the protocol's, refused (LeakageError) when a test episode is one it trained on."""
+    fingerprint = (record.get("store") or {}).get("fingerprint")
+    if fingerprint and fingerprint == store_fingerprint(data) and "splits" in record:
+        return {k: np.asarray(v, np.int64) for k, v in record["splits"].items()}
+    splits = paper_splits(data, protocol.seed, protocol.n_train, protocol.n_val, protocol.n_test)
+    check_unseen(record, data, splits["test"], "Table 1's test split")
+    return splits

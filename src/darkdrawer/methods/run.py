@@ -21,11 +21,13 @@ from darkdrawer.methods.protocol import (
     ProtocolConfig,
     RunSettings,
     check_pool,
+    check_unseen,
     dataset_summary,
     novel_episodes,
     paper_splits,
     pool_ps,
     pool_summary,
+    split_record,
     train_object_ids,
 )
 from darkdrawer.methods.report import Embedding, QueryExamples, write_report
@@ -70,6 +72,9 @@ def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
     pool = check_pool(data, novel)
     pool_ps(pool, protocol)  # fail before training if the pool cannot fill Table 3
     splits = splits_of(data, protocol)
+    record = split_record(data, splits)
+    check_unseen(record, pool, novel_episodes(pool, protocol.n_templates)[0],
+                 "Table 3's novel pool")
     model, histories = method.train(data, splits, settings, progress)
     timing = {"train": time.perf_counter() - clock}
     mark = time.perf_counter()
@@ -81,7 +86,7 @@ def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
     timing["evaluate"] = time.perf_counter() - mark
     histories.update(extra_histories)
     ckpt = save_checkpoint(out_dir / "checkpoint", method.name, model.f1, model.f2,
-                           checkpoint_meta(data, protocol=asdict(protocol), **model.config))
+                           checkpoint_meta(data, record, protocol=asdict(protocol), **model.config))
     n_classes = len(train_object_ids(data))
     results.update(extra)
     results.update(

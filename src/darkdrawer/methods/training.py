@@ -107,10 +107,13 @@ def _evaluate(model: nn.Module, x: torch.Tensor, y: torch.Tensor, *, loss_fn: Ca
     return (loss_sum / len(x) if len(x) else float("nan")), correct
 
 
-def checkpoint_meta(data: EpisodeData, **extra: Any) -> dict[str, Any]:
-    """The dataset identity and training config a checkpoint of models trained on ``data`` holds."""
+def checkpoint_meta(data: EpisodeData, record: dict[str, Any] | None = None,
+                    **extra: Any) -> dict[str, Any]:
+    """What a checkpoint of models trained on ``data`` holds: the dataset's identity, the
+    split ``record`` (protocol.split_record) when given, and the training config ``extra``."""
     ids = train_object_ids(data)
     return {
+        **(record or {}),
         "object_names": list(data.object_names),
         "object_splits": list(data.object_splits),
         "object_set_hash": data.object_set_hash,
