@@ -127,3 +127,12 @@ def test_choice_is_the_nearest_embedded_touch():
     assert chosen == 2 and dist.shape == (3,) and dist[2] == pytest.approx(0.1)
     with pytest.raises(ValueError, match=r"per-step \(B, T, 19\)"):
         drawer.choose(ident, np.zeros((64, 64), np.uint8), touch.mean(axis=1))
+
+
+def test_ten_retrievals_by_touch_beat_chance_by_far():
+    """Ten drawers of two of three distinct objects: a random choice passes with p = 1 %."""
+    trio = ObjectSet("trio", tuple(OBJECTS[n] for n in ("can", "star", "bowl")))
+    oracle = drawer.OracleIdentifier(trio, episodes=2, gallery=12)
+    result = drawer.retrieve(trio, oracle, p=2, split="novel", trials=10, progress=False)
+    assert result["identification_accuracy"] >= 0.9, result["decisions"]
+    assert result["overall_success"] >= 0.8
