@@ -102,6 +102,20 @@ def test_run_paper_results_schema(run_dir):
     assert results["dataset"]["split_sizes"] == {"train": 110, "val": 11, "test": 11}
     assert results["config"]["train_config"]["lr"] == 1e-4
     assert results["description"]["kind"] == "baseline"
+    # the breakdowns: an image-only baseline (these synthetic objects differ in size and
+    # brightness: pixels alone go far above chance, 0.09), per-object accuracies, both draws
+    assert results["table1_baselines"]["image_nearest_neighbour"] > 0.5
+    per_object = results["table1_per_object"]
+    assert set(per_object) == {"ground_truth_haptics", "predicted_haptics",
+                               "image_nearest_neighbour"}
+    assert list(per_object["ground_truth_haptics"]) == [f"obj{i:02d}" for i in range(11)]
+    novel = results["novel_pool"]["objects"]
+    for p, row in results["table3"].items():
+        assert list(row["per_object"]["embedded"]) == novel
+        assert np.mean(list(row["per_object"]["touch_to_touch"].values())) == pytest.approx(
+            row["touch_to_touch"][0], abs=0.05)  # the draws spread queries evenly
+        assert set(results["table3_draws"]) == {"query", "trial"}
+        assert results["table3_draws"]["query"][p]["embedded"] == row["embedded"]
     assert json.loads((out / "results.json").read_text()) == results
 
 
@@ -114,6 +128,7 @@ def test_run_paper_writes_checkpoint_report_and_plots(run_dir, data):
         assert (out / name).stat().st_size > 1000, name
         assert f"({name})" in report
     assert "58.5 ± 0.7%" in report and "1/11 = 9.1%" in report
+    assert "Image only: nearest training image" in report and "## Per object" in report
     text = format_tables(results)
     assert "Table 1" in text and "Table 3" in text and "0.54" in text
 

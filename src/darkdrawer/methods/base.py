@@ -68,8 +68,9 @@ class Model(ABC):
         """Episode-averaged touch predicted from images (N, 64, 64) uint8: (N, 19) N."""
 
     @abstractmethod
-    def table1(self, data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[str, float]:
-        """Table 1: accuracy on test poses of the train objects from true and predicted touch."""
+    def classify(self, data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Table 1's guesses: the train-object class (n_test,) of each test episode from true
+        touch ("ground_truth_haptics") and from its image ("predicted_haptics")."""
 
     def table3_spaces(self, pool: EpisodeData, flat: np.ndarray
                       ) -> dict[str, tuple[np.ndarray, np.ndarray]]:

@@ -307,9 +307,9 @@ class EmbeddingModel(Model):
         with torch.no_grad():
             return self.f1.touch_target(torch.from_numpy(mean_touch(touch))).numpy()
 
-    def table1(self, data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[str, float]:
-        """Test poses of the train objects told apart by the nearest class centroid of the
-        training episodes' touch embeddings, from true touch and from images.
+    def classify(self, data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Classes of the test episodes by the nearest class centroid of the training episodes'
+        touch embeddings, from true touch and from images.
 
         Labels are read here, for evaluation only (never in a contrastive method's training).
         """
@@ -317,11 +317,10 @@ class EmbeddingModel(Model):
         train = self.f2.embed_prepared(prepare_touch(self.f2, data.touch, splits["train"]))
         centroids = class_centroids(train, class_labels(data, splits["train"]), n_classes)
         test = splits["test"]
-        labels = class_labels(data, test)
         truth = self.f2.embed_prepared(prepare_touch(self.f2, data.touch, test))
         image = self.f1.embed(data.image[test])
-        return {"ground_truth_haptics": float(((truth @ centroids.T).argmax(1) == labels).mean()),
-                "predicted_haptics": float(((image @ centroids.T).argmax(1) == labels).mean())}
+        return {"ground_truth_haptics": (truth @ centroids.T).argmax(1),
+                "predicted_haptics": (image @ centroids.T).argmax(1)}
 
 
 class EmbeddingMethod(Method):

@@ -174,14 +174,12 @@ class PaperModel(Model):
         """Averaged touch standardised by f2's input statistics: (N, T, 19) N -> (N, 19)."""
         return normalised_touch(self.f2, mean_touch(touch))
 
-    def table1(self, data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[str, float]:
-        """f2's test accuracy from true touch and from f1's touch predicted from the images."""
+    def classify(self, data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """f2's classes of the test episodes from true touch and from f1's predicted touch."""
         test = splits["test"]
-        labels = class_labels(data, test)
-        truth = predict_classes(self.f2, data.mean_touch()[test])
-        predicted = predict_classes(self.f2, self.predict_touch(data.image[test]))
-        return {"ground_truth_haptics": float((truth == labels).mean()),
-                "predicted_haptics": float((predicted == labels).mean())}
+        return {"ground_truth_haptics": predict_classes(self.f2, data.mean_touch()[test]),
+                "predicted_haptics": predict_classes(self.f2,
+                                                     self.predict_touch(data.image[test]))}
 
 
 class PaperMethod(Method):

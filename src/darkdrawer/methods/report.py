@@ -71,10 +71,13 @@ def _rows(results: dict[str, Any]) -> dict[str, list[list[str]]]:
                     f"{PAPER['table1']['ground_truth_haptics']:.2f}"],
                    ["Predicted haptics", f"{t1['predicted_haptics']:.2f}",
                     f"{PAPER['table1']['predicted_haptics']:.2f}"],
+                   *([["Image only: nearest training image (pixels)",
+                       f"{results['table1_baselines']['image_nearest_neighbour']:.2f}", "-"]]
+                     if "table1_baselines" in results else []),
                    [f"chance (1/K, K={k} / 11)", f"{1 / k:.2f}", f"{paper_chance:.2f}"]],
         "table2": [["Episode length", "steps used", "this run", "paper"]],
         "table3": [["# objects", "raw (this run)", "raw (paper)", "embedded (this run)",
-                    "embedded (paper)", "chance"]],
+                    "embedded (paper)", "embedded, one object set per trial", "chance"]],
     }
     steps = results.get("table2_steps", {})
     if "table2" not in results:  # an embedding method: no Table 2
@@ -86,12 +89,35 @@ def _rows(results: dict[str, Any]) -> dict[str, list[list[str]]]:
     if "table2" in tables:
         tables["table2"].append([f"chance (1/K, K={k} / 11)", "", _pct(1 / k),
                                  _pct(paper_chance)])
+    per_set = results.get("table3_draws", {}).get("trial", {})
     for p, row in results["table3"].items():
         paper = PAPER["table3"].get(p, {})
         tables["table3"].append([p, _pm(row["raw"]), _pm(paper["raw"]) if paper else "-",
                                  _pm(row["embedded"]), _pm(paper["embedded"]) if paper else "-",
+                                 _pm(per_set[p]["embedded"]) if p in per_set else "-",
                                  _pct(row["chance"])])
     return tables
+
+
+def _cell(x: float | None) -> str:
+    return "-" if x is None else f"{x:.2f}"
+
+
+def per_object_rows(results: dict[str, Any]) -> dict[str, list[list[str]]]:
+    """Per-object accuracies: Table 1 (by input) and Table 3 (embedded, by p), header first."""
+    out = {}
+    t1 = results.get("table1_per_object")
+    if t1:
+        kinds = list(t1)
+        out["table1"] = [["object", *kinds]] + [
+            [name, *(_cell(t1[k][name]) for k in kinds)] for name in t1[kinds[0]]]
+    t3 = {p: row["per_object"]["embedded"] for p, row in results["table3"].items()
+          if "per_object" in row}
+    if t3:
+        ps = list(t3)
+        out["table3"] = [["object", *(f"p={p}" for p in ps)]] + [
+            [name, *(_cell(t3[p][name]) for p in ps)] for name in t3[ps[0]]]
+    return out
 
 
 def _plain(rows: list[list[str]]) -> str:
@@ -380,6 +406,15 @@ def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
         lines += ["Touch queries instead of images (the same draws; what a perfect image "
                   "encoder would reach): " + ", ".join(f"p={p}: {_pm(v)}"
                                                        for p, v in ceiling.items()) + ".", ""]
+    per_object = per_object_rows(results)
+    if per_object:
+        lines += ["## Per object", ""]
+        if "table1" in per_object:
+            lines += ["Table 1, test accuracy of each train object by input:", "",
+                      markdown_table(per_object["table1"]), ""]
+        if "table3" in per_object:
+            lines += ["Table 3, embedded space: accuracy of the queries of each novel object:",
+                      "", markdown_table(per_object["table3"]), ""]
     if results.get("methods"):
         lines += ["## Methods", "", markdown_table(methods_rows(results["methods"])), "",
                   METHODS_NOTE, ""]

@@ -22,6 +22,7 @@ from darkdrawer.methods.protocol import (
     RunSettings,
     check_pool,
     check_unseen,
+    class_labels,
     dataset_summary,
     novel_episodes,
     paper_splits,
@@ -31,7 +32,7 @@ from darkdrawer.methods.protocol import (
     train_object_ids,
 )
 from darkdrawer.methods.report import Embedding, QueryExamples, write_report
-from darkdrawer.methods.tables import table3
+from darkdrawer.methods.tables import nearest_image_classes, per_class_accuracy, table3
 from darkdrawer.methods.training import checkpoint_meta, torch_settings
 
 PCA_PER_OBJECT = 100  # novel episodes per object in the report's embedding plot
@@ -43,15 +44,47 @@ def splits_of(data: EpisodeData, protocol: ProtocolConfig) -> dict[str, np.ndarr
     return paper_splits(data, protocol.seed, protocol.n_train, protocol.n_val, protocol.n_test)
 
 
+IMAGE_BASELINE = "image_nearest_neighbour"  # Table 1 from pixels alone
+
+
 def tables(model: Model, data: EpisodeData, splits: dict[str, np.ndarray], pool: EpisodeData,
            protocol: ProtocolConfig, progress: bool = True) -> dict[str, Any]:
-    """Tables 1 and 3 of a trained model: {"table1": ..., "table3": ...} (Table 3 on the pool)."""
+    """Tables 1 and 3 of a trained model with their baselines and breakdowns (JSON-ready).
+
+    "table1" (accuracy from true and predicted touch), "table1_baselines" (the nearest
+    training image by pixels), "table1_per_object"; "table3" on the pool's novel objects
+    (each row with "per_object" accuracies) and "table3_draws": mean and spread over new
+    objects and templates per query ("query") and over one object set per trial ("trial").
+    """
+    classes = [data.object_names[i] for i in train_object_ids(data)]
+    labels = class_labels(data, splits["test"])
+    guesses = model.classify(data, splits)
+    guesses[IMAGE_BASELINE] = nearest_image_classes(
+        data.image[splits["train"]], class_labels(data, splits["train"]),
+        data.image[splits["test"]])
+    accuracy = {k: float((g == labels).mean()) for k, g in guesses.items()}
     flat, counts = novel_episodes(pool, protocol.n_templates)
-    t3 = table3(model.table3_spaces(pool, flat), counts, ps=pool_ps(pool, protocol),
-                n_trials=protocol.n_trials, n_queries=protocol.n_queries,
-                n_templates=protocol.n_templates, k=protocol.k, seed=protocol.seed,
-                draw=protocol.draw, progress=progress)
-    return {"table1": model.table1(data, splits), "table3": t3}
+    names = pool_summary(pool, protocol.n_templates, None, False)["objects"]
+    spaces = model.table3_spaces(pool, flat)
+    draws = {}
+    for draw in dict.fromkeys((protocol.draw, "query", "trial")):
+        draws[draw] = table3(spaces, counts, ps=pool_ps(pool, protocol),
+                             n_trials=protocol.n_trials, n_queries=protocol.n_queries,
+                             n_templates=protocol.n_templates, k=protocol.k, seed=protocol.seed,
+                             draw=draw, progress=progress and draw == protocol.draw)
+    t3 = draws[protocol.draw]
+    for row in t3.values():
+        row["per_object"] = {s: dict(zip(names, v, strict=True))
+                             for s, v in row["per_object"].items()}
+    return {
+        "table1": {k: accuracy[k] for k in ("ground_truth_haptics", "predicted_haptics")},
+        "table1_baselines": {IMAGE_BASELINE: accuracy[IMAGE_BASELINE]},
+        "table1_per_object": {k: per_class_accuracy(g, labels, classes)
+                              for k, g in guesses.items()},
+        "table3": t3,
+        "table3_draws": {draw: {p: {s: row[s] for s in spaces} for p, row in rows.items()}
+                         for draw, rows in draws.items()},
+    }
 
 
 def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
@@ -134,7 +167,7 @@ def method_row(results: dict[str, Any]) -> dict[str, Any]:
     ds = results.get("dataset", {})
     return {
         "table1": results["table1"],
-        "table3": {p: {k: v for k, v in row.items() if k != "trials"}
+        "table3": {p: {k: v for k, v in row.items() if k not in ("trials", "per_object")}
                    for p, row in results["table3"].items()},
         "train_set": ds.get("object_set"),
         "n_train_objects": len(ds.get("train_objects", [])),

@@ -1,4 +1,5 @@
-"""Table 3's machinery: k-nearest-neighbour identification of novel objects from templates.
+"""The tables' machinery: Table 3's k-nearest-neighbour identification of novel objects from
+templates, per-object accuracies, and Table 1's image-only baseline.
 
 How Table 3 draws objects and templates: the paper says "We generate a subset of held-out
 objects as well as three haptics templates per object. We then classify 1 query image ...
@@ -91,6 +92,8 @@ def table3(spaces: dict[str, tuple[np.ndarray, np.ndarray]], counts: np.ndarray,
     for p in ps:
         rng = np.random.default_rng([seed, p])
         scores: dict[str, list[float]] = {name: [] for name in spaces}
+        asked = np.zeros(len(counts))  # queries per target object, over all trials
+        hits = {name: np.zeros(len(counts)) for name in spaces}
         for _ in progress_bar(range(n_trials), desc=f"table 3, p={p}", enabled=progress,
                               unit="trial"):
             correct = dict.fromkeys(scores, 0)
@@ -108,17 +111,44 @@ def table3(spaces: dict[str, tuple[np.ndarray, np.ndarray]], counts: np.ndarray,
                 t_rows = (offsets[objects][:, :, None] + templates).reshape(rows, -1)  # (R, p*n_t)
                 q_rows = offsets[objects[r, target]] + query  # (R,)
                 labels = np.repeat(np.arange(p), n_templates)
+                wanted = objects[r, target]
+                asked += np.bincount(wanted, minlength=len(counts))
                 for name, (t_feat, q_feat) in spaces.items():
                     dist = _sq_dist(t_feat[t_rows], q_feat[q_rows][:, None, :])[:, 0, :]
-                    correct[name] += int((_knn_vote(dist, labels, k) == target).sum())
+                    right = _knn_vote(dist, labels, k) == target
+                    correct[name] += int(right.sum())
+                    hits[name] += np.bincount(wanted, weights=right, minlength=len(counts))
             for name in scores:
                 scores[name].append(correct[name] / n_queries)
         results[str(p)] = {
             **{name: [float(np.mean(v)), float(np.std(v))] for name, v in scores.items()},
             "chance": 1.0 / p,
             "trials": {name: [float(x) for x in v] for name, v in scores.items()},
+            "per_object": {name: (h / np.maximum(asked, 1)).tolist() for name, h in hits.items()},
         }
     return results
+
+
+def per_class_accuracy(guesses: np.ndarray, labels: np.ndarray,
+                       names: list[str]) -> dict[str, float | None]:
+    """Accuracy of guesses (n,) against labels (n,) in 0..K-1, per class: name -> accuracy
+    (None for a class without examples)."""
+    total = np.bincount(labels, minlength=len(names))
+    right = np.bincount(labels, weights=guesses == labels, minlength=len(names))
+    return {n: float(r / t) if t else None for n, r, t in zip(names, right, total, strict=True)}
+
+
+def nearest_image_classes(train_images: np.ndarray, train_labels: np.ndarray,
+                          images: np.ndarray, chunk: int = 256) -> np.ndarray:
+    """Image-only baseline: the class (n,) of the nearest training image (pixel L2) of each
+    image (n, 64, 64) uint8 among training images (m, 64, 64) with labels (m,)."""
+    train = train_images.reshape(len(train_images), -1).astype(np.float32)
+    norms = (train ** 2).sum(1)
+    out = []
+    for i in range(0, len(images), chunk):
+        x = images[i:i + chunk].reshape(-1, train.shape[1]).astype(np.float32)
+        out.append(np.asarray(train_labels)[(norms[None] - 2.0 * x @ train.T).argmin(1)])
+    return np.concatenate(out) if out else np.zeros(0, np.int64)
 
 
 def confusion_matrix(labels: np.ndarray, guesses: np.ndarray, n_classes: int) -> np.ndarray:
