@@ -323,3 +323,14 @@ def test_coacd_failure(tmp_path, monkeypatch):
     with pytest.warns(UserWarning, match="coacd failed"):
         s = load_object_set(f"folder:{tmp_path}", cache_dir=tmp_path / "c")
     assert len(s["ring"].parts) == 1  # fell back to the hull
+
+
+def test_the_same_size_variant_scales_every_default_object_to_one_extent(default):
+    same = load_object_set("default:same-size")
+    assert same.name == "default:same-size" and same.names == default.names
+    assert [o.split for o in same.objects] == [o.split for o in default.objects]
+    assert np.allclose([o.size for o in same.objects], meshes.TARGET_SIZE)
+    for a, b in zip(default.objects, same.objects, strict=True):  # shape kept, centre at 0
+        np.testing.assert_allclose(b.extent / b.size, a.extent / a.size, rtol=1e-9)
+        np.testing.assert_allclose(_centroid(b), 0, atol=1e-9)
+    assert same.content_hash() != default.content_hash()

@@ -17,9 +17,16 @@ def _procedural_set(name: str = "procedural") -> ObjectSet:
     return load_procedural(name)
 
 
+def _same_size_default() -> ObjectSet:
+    """The default set with every object scaled to one largest extent, TARGET_SIZE (8 cm):
+    neither an image's area nor a touch's extent alone gives an object away."""
+    return default_object_set().same_size(TARGET_SIZE, "default:same-size")
+
+
 # Builtin sets by name; a factory takes no arguments. "procedural:N[:all]" and "folder:PATH"
 # take their parameters from the name, below.
 OBJECT_SETS: dict[str, Callable[..., ObjectSet]] = {"default": default_object_set,
+                                                    "default:same-size": _same_size_default,
                                                     "procedural": _procedural_set}
 FOLDER_PREFIX = "folder:"
 

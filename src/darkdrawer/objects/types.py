@@ -45,6 +45,15 @@ class ObjectModel:
         """Largest bounding-box extent, m."""
         return float(self.extent.max())
 
+    def scaled(self, factor: float) -> ObjectModel:
+        """The same object scaled by ``factor`` about its centroid (which stays at 0)."""
+        parts = []
+        for p in self.parts:
+            v = np.array(p.vertices * factor, np.float64)
+            v.setflags(write=False)
+            parts.append(MeshPart(v, p.faces))
+        return ObjectModel(self.name, self.split, tuple(parts), self.family)
+
 
 @dataclass(frozen=True)
 class ObjectSet:
@@ -86,6 +95,10 @@ class ObjectSet:
                 h.update((np.round(p.vertices, 6) + 0.0).astype("<f8").tobytes())
                 h.update(p.faces.astype("<i4").tobytes())
         return h.hexdigest()
+
+    def same_size(self, size: float, name: str) -> ObjectSet:
+        """The set ``name``: every object scaled to the largest extent ``size`` m."""
+        return ObjectSet(name, tuple(o.scaled(size / o.size) for o in self.objects))
 
     def describe(self) -> list[dict]:
         """One dict per object: name, split, family, size_m, extent_m [x, y, z], parts."""
