@@ -12,9 +12,9 @@ import pytest
 
 from darkdrawer import drawer
 from darkdrawer.methods.checkpoint import CheckpointError, save_checkpoint
-from darkdrawer.methods.protocol import ProtocolConfig, RunSettings
+from darkdrawer.methods.protocol import ProtocolConfig, RunSettings, protocol_splits
 from darkdrawer.methods.registry import METHODS, load_model
-from darkdrawer.methods.run import splits_of, tables
+from darkdrawer.methods.run import tables
 from darkdrawer.methods.training import checkpoint_meta
 from darkdrawer.objects import default_object_set
 
@@ -30,7 +30,7 @@ def data(make_data):
 def trained(request, data, tmp_path_factory):
     """Each registered method trained on the tiny store (quick profile), saved and reloaded."""
     method = METHODS[request.param]
-    splits = splits_of(data, PROTOCOL)
+    splits = protocol_splits(data, PROTOCOL, method.description.label_free)
     model, histories = method.train(data, splits, RunSettings(threads=1, quick=True),
                                     progress=False)
     assert histories and all(isinstance(h, dict) for h in histories.values())
@@ -56,7 +56,8 @@ def test_a_checkpoint_reloads_to_the_same_embeddings(trained, data):
 def test_tables_1_and_3_run_on_the_loaded_model(trained, data):
     method, _, out = trained
     model = load_model(out)
-    results = tables(model, data, splits_of(data, PROTOCOL), data, PROTOCOL, progress=False)
+    splits = protocol_splits(data, PROTOCOL, method.description.label_free)
+    results = tables(model, data, splits, data, PROTOCOL, progress=False)
     assert set(results["table1"]) == {"ground_truth_haptics", "predicted_haptics"}
     assert all(0 <= v <= 1 for v in results["table1"].values())
     assert list(results["table3"]) == ["2", "3", "5"]

@@ -12,7 +12,13 @@ from darkdrawer.methods.checkpoint import CheckpointError, save_checkpoint
 from darkdrawer.methods.compare import write_summary
 from darkdrawer.methods.embedding import EmbeddingMethod, MethodConfig
 from darkdrawer.methods.paper import METHOD as PAPER
-from darkdrawer.methods.protocol import ProtocolConfig, RunSettings, check_pool, paper_splits
+from darkdrawer.methods.protocol import (
+    ProtocolConfig,
+    RunSettings,
+    check_pool,
+    paper_splits,
+    protocol_splits,
+)
 from darkdrawer.methods.registry import METHODS, load_model, parse_methods
 from darkdrawer.methods.report import format_tables
 from darkdrawer.methods.run import run_method
@@ -95,6 +101,26 @@ def test_contrastive_never_reads_labels(data, splits, name):
         assert all(torch.equal(a, b) for a, b in zip(reference, got, strict=True))
     with pytest.raises(ValueError, match="novel"):  # the joint method does read them
         train("joint", data, {"train": np.flatnonzero(data.object >= 6), "val": splits["val"]})
+
+
+def test_label_free_methods_split_episodes_without_labels(data):
+    protocol = ProtocolConfig()
+    free = protocol_splits(data, protocol, label_free=True)
+    train_episodes = np.flatnonzero(data.object < 6)  # the store's train partition
+    everything = np.concatenate(list(free.values()))
+    assert np.array_equal(np.sort(everything), train_episodes)  # disjoint, and all of it
+    assert [len(free[k]) for k in ("train", "val", "test")] == [78, 9, 9]  # 96 x 400:50:50
+    # labels permuted within the partition: the same split (no label decides an episode's)
+    shuffled = dataclasses.replace(data, object=np.concatenate([
+        np.random.default_rng(2).permutation(data.object[train_episodes]),
+        data.object[len(train_episodes):]]))
+    again = protocol_splits(shuffled, protocol, label_free=True)
+    assert all(np.array_equal(free[k], again[k]) for k in free)
+    balanced = protocol_splits(shuffled, protocol)  # the paper's split balances per object
+    assert not all(np.array_equal(balanced[k], protocol_splits(data, protocol)[k])
+                   for k in balanced)
+    assert METHODS["contrastive"].description.label_free
+    assert not METHODS["joint"].description.label_free
 
 
 def test_same_seed_same_weights_other_seed_other_weights(data, splits):

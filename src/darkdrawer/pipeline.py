@@ -27,10 +27,11 @@ from darkdrawer.methods.protocol import (
     checkpoint_splits,
     novel_episodes,
     pool_summary,
+    protocol_splits,
     split_record,
 )
 from darkdrawer.methods.registry import DEFAULT_METHOD, get_method, load_model, parse_methods
-from darkdrawer.methods.run import run_method, splits_of, tables
+from darkdrawer.methods.run import run_method, tables
 from darkdrawer.methods.training import checkpoint_meta, torch_settings
 
 FULL_EPISODES = 500  # per object: the paper's dataset
@@ -123,7 +124,7 @@ def train(store: Path, out: Path, method: str = DEFAULT_METHOD,
     found = get_method(method)
     data = load_episodes(store)
     protocol = ProtocolConfig(seed=settings.seed)
-    splits = splits_of(data, protocol)
+    splits = protocol_splits(data, protocol, found.description.label_free)
     model, _ = found.train(data, splits, settings, progress)
     return save_checkpoint(out, found.name, model.f1, model.f2,
                            checkpoint_meta(data, split_record(data, splits),
@@ -148,7 +149,8 @@ def evaluate(store: Path, checkpoint: Path, quick: bool = False, progress: bool 
     protocol = protocol.quick() if quick else protocol
     pool, pool_name = novel_pool(novel_set, novel_data, quick, seed, workers, progress)
     pool = check_pool(data, pool)
-    splits = checkpoint_splits(model.checkpoint, data, protocol)
+    splits = checkpoint_splits(model.checkpoint, data, protocol,
+                               model.method.description.label_free)
     check_unseen(model.checkpoint, pool, novel_episodes(pool, protocol.n_templates)[0],
                  "Table 3's novel pool")
     with torch_settings(threads):

@@ -97,6 +97,35 @@ def paper_splits(data: EpisodeData, seed: int, n_train: int = 400, n_val: int = 
     return {k: np.sort(np.concatenate(v)).astype(np.int64) for k, v in parts.items()}
 
 
+def label_free_splits(data: EpisodeData, seed: int, n_train: int = 400, n_val: int = 50,
+                      n_test: int = 50) -> dict[str, np.ndarray]:
+    """Disjoint train/val/test indices (sorted int64) over the train objects' episodes taken as
+    one pool, not balanced per object: no episode's label decides its split. Sizes are the
+    protocol's proportions of the pool, at most K x n_train / n_val / n_test (K objects)."""
+    ids = train_object_ids(data)
+    if not len(ids):
+        raise ValueError("the dataset has no 'train' objects")
+    pool = np.flatnonzero(np.isin(data.object, ids))  # the store's train partition
+    total, n = n_train + n_val + n_test, len(pool)
+    val = min(max(1, n * n_val // total), len(ids) * n_val)
+    test = min(max(1, n * n_test // total), len(ids) * n_test)
+    train = min(n - val - test, len(ids) * n_train)
+    if train < 1:
+        raise ValueError(f"{n} episodes of train objects cannot fill a train/val/test split")
+    order = np.random.default_rng([seed, 1 << 20]).permutation(pool)
+    return {k: np.sort(order[a:b]).astype(np.int64) for k, (a, b) in (
+        ("train", (0, train)), ("val", (train, train + val)),
+        ("test", (train + val, train + val + test)))}
+
+
+def protocol_splits(data: EpisodeData, protocol: ProtocolConfig,
+                    label_free: bool = False) -> dict[str, np.ndarray]:
+    """The protocol's train/val/test episode indices over the train objects of ``data``:
+    balanced per object, or drawn from one pool without labels for a label-free method."""
+    split = label_free_splits if label_free else paper_splits
+    return split(data, protocol.seed, protocol.n_train, protocol.n_val, protocol.n_test)
+
+
 def novel_episodes(data: EpisodeData, n_templates: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """Episodes of the novel objects with more than n_templates episodes, object by object
     (flat (M,) int64), and their count per object (n_objects,)."""
@@ -209,13 +238,13 @@ def check_unseen(record: dict[str, Any], data: EpisodeData, idx: np.ndarray, wha
             "store it was trained on, or on one generated with another --seed")
 
 
-def checkpoint_splits(record: dict[str, Any], data: EpisodeData,
-                      protocol: ProtocolConfig) -> dict[str, np.ndarray]:
+def checkpoint_splits(record: dict[str, Any], data: EpisodeData, protocol: ProtocolConfig,
+                      label_free: bool = False) -> dict[str, np.ndarray]:
     """Splits to evaluate a checkpoint on ``data``: its own ones on its own store; on another
     store the protocol's, refused (LeakageError) when a test episode is one it trained on."""
     fingerprint = (record.get("store") or {}).get("fingerprint")
     if fingerprint and fingerprint == store_fingerprint(data) and "splits" in record:
         return {k: np.asarray(v, np.int64) for k, v in record["splits"].items()}
-    splits = paper_splits(data, protocol.seed, protocol.n_train, protocol.n_val, protocol.n_test)
+    splits = protocol_splits(data, protocol, label_free)
     check_unseen(record, data, splits["test"], "Table 1's test split")
     return splits

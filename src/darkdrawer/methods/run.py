@@ -25,9 +25,9 @@ from darkdrawer.methods.protocol import (
     class_labels,
     dataset_summary,
     novel_episodes,
-    paper_splits,
     pool_ps,
     pool_summary,
+    protocol_splits,
     split_record,
     train_object_ids,
 )
@@ -37,11 +37,6 @@ from darkdrawer.methods.training import checkpoint_meta, torch_settings
 
 PCA_PER_OBJECT = 100  # novel episodes per object in the report's embedding plot
 N_EXAMPLES = 6  # query examples in the report
-
-
-def splits_of(data: EpisodeData, protocol: ProtocolConfig) -> dict[str, np.ndarray]:
-    """The protocol's train/val/test episode indices over the train objects of ``data``."""
-    return paper_splits(data, protocol.seed, protocol.n_train, protocol.n_val, protocol.n_test)
 
 
 IMAGE_BASELINE = "image_nearest_neighbour"  # Table 1 from pixels alone
@@ -104,7 +99,7 @@ def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
     clock = time.perf_counter()
     pool = check_pool(data, novel)
     pool_ps(pool, protocol)  # fail before training if the pool cannot fill Table 3
-    splits = splits_of(data, protocol)
+    splits = protocol_splits(data, protocol, method.description.label_free)
     record = split_record(data, splits)
     check_unseen(record, pool, novel_episodes(pool, protocol.n_templates)[0],
                  "Table 3's novel pool")
