@@ -25,6 +25,7 @@ from darkdrawer.methods.run import run_method
 from darkdrawer.methods.training import checkpoint_meta
 
 EMBEDDING_METHODS = ("joint", "contrastive", "joint-sequence", "contrastive-sequence")
+ONE = RunSettings(threads=1)
 
 
 @pytest.fixture(scope="module")
@@ -263,3 +264,24 @@ def test_reproduce_with_a_folder_as_the_novel_pool(tmp_path, monkeypatch, make_d
     assert results["novel_pool"]["name"] == f"folder:{folder}"
     assert list(results["table3"]) == ["2", "3"]  # p=5 needs five novel objects
     assert next(iter((tmp_path / "data").glob("folder_*quick.zarr"))).is_dir()
+
+
+def test_settings_are_chosen_on_validation_objects_then_tested_once(tmp_path, data, make_data):
+    val = make_data(n_objects=6, n_train=0, episodes=8, seed=11,
+                    object_names=tuple(f"val{i}" for i in range(6)), object_set_hash="val")
+    results = run_method(fast("joint", epochs=1), data, tmp_path / "run", ONE, progress=False,
+                         protocol=ProtocolConfig(n_trials=2, n_queries=200), select_on=val,
+                         select_set="val-set")
+    selection = results["selection"]
+    tried = [c["settings"] for c in selection["candidates"]]
+    assert tried == [{"temperature": t, "lr": lr} for t in (0.1, 0.2) for lr in (1e-3, 2e-3)]
+    best = max(selection["candidates"], key=lambda c: c["score"])
+    assert selection["chosen"] == best["settings"] and selection["score"] == best["score"]
+    assert selection["validation_pool"]["objects"] == [f"val{i}" for i in range(6)]
+    assert selection["validation_pool"]["name"] == "val-set"
+    saved = load_model(tmp_path / "run").checkpoint["method_config"]
+    assert {k: saved[k] for k in best["settings"]} == best["settings"]  # the chosen one
+    assert "Settings chosen on validation objects" in (tmp_path / "run" / "report.md").read_text()
+    with pytest.raises(ValueError, match="holds test objects"):  # the test is never the judge
+        run_method(fast("joint", epochs=1), data, tmp_path / "again", ONE, progress=False,
+                   select_on=make_data(n_objects=12, n_train=6, seed=5))

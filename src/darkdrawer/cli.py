@@ -191,7 +191,7 @@ def cmd_reproduce(args) -> int:
     results = reproduce(Path(args.out), object_set=_set_name(args), settings=_settings(args),
                         method=args.method or DEFAULT_METHOD, data_path=args.data,
                         workers=args.workers, novel_set=args.novel_set,
-                        novel_data=args.novel_data)
+                        novel_data=args.novel_data, select_on=args.select_on)
     print(format_tables(results))
     print(f"\nreport: {Path(args.out) / 'report.md'}")
     return 0
@@ -382,6 +382,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", default=None,
                    help="dataset store (default data/<set>.zarr); generated when missing only "
                         "if --set says what to generate")
+    p.add_argument("--select-on", default=None,
+                   help="a store of validation objects (e.g. generated from procedural-val): "
+                        "each method's declared settings are chosen there first, never on "
+                        "the test objects")
     _novel_arguments(p)
     _threads_argument(p)
     _workers_argument(p)

@@ -85,9 +85,11 @@ def novel_pool(novel_set: str | None = None, novel_data: Path | None = None, qui
 def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | None = None,
               method: str = DEFAULT_METHOD, data_path: Path | None = None,
               workers: int | None = None, progress: bool = True, novel_set: str | None = None,
-              novel_data: Path | None = None) -> dict[str, Any]:
+              novel_data: Path | None = None, select_on: Path | None = None) -> dict[str, Any]:
     """Generate the dataset when missing, train ``method`` (a name, "a,b,c" or "all"), run its
     tables, write the report. Several methods: each in out/<name>/, the comparison in out/.
+    ``select_on``: a store of validation objects on which each method's settings are chosen
+    first (methods.select); Table 3 then runs once with the chosen ones.
 
     ``object_set`` (default "default") is what a missing store is generated from; a missing
     ``data_path`` is refused unless ``object_set`` is given (a mistyped path is not a wish to
@@ -109,6 +111,9 @@ def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | 
     options = {"protocol": ProtocolConfig(seed=settings.seed), "novel": pool,
                "train_set": train_set, "novel_set": pool_name or train_set,
                "progress": progress}
+    if select_on is not None:
+        options.update(select_on=load_episodes(Path(select_on)),
+                       select_set=store_object_set(Path(select_on)))
     if len(methods) == 1:
         return run_method(methods[0], data, out, settings, **options)
     runs = {m.name: run_method(m, data, Path(out) / m.name, settings, **options)

@@ -90,6 +90,14 @@ class Method(ABC):
 
     name: str
     description: Description
+    # The declared grid a selection tries (reproduce --select-on): (setting, values) pairs.
+    search_space: tuple[tuple[str, tuple[Any, ...]], ...] = ()
+
+    def variant(self, overrides: dict[str, Any]) -> Method:
+        """This method with ``overrides`` of its settings (a point of ``search_space``)."""
+        if overrides:
+            raise ValueError(f"method {self.name!r} has no settings to choose, got {overrides}")
+        return self
 
     @abstractmethod
     def train(self, data: EpisodeData, splits: dict[str, np.ndarray], settings: RunSettings,

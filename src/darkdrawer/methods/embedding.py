@@ -326,9 +326,16 @@ class EmbeddingModel(Model):
 class EmbeddingMethod(Method):
     """An image encoder and a touch encoder trained into one space under a MethodConfig."""
 
+    search_space = (("temperature", (0.1, 0.2)), ("lr", (1e-3, 2e-3)))
+
     def __init__(self, name: str, config: MethodConfig, description: Description):
         config.validate()
         self.name, self.method_config, self.description = name, config, description
+
+    def variant(self, overrides: dict[str, Any]) -> EmbeddingMethod:
+        """This method with ``overrides`` of its MethodConfig fields."""
+        return EmbeddingMethod(self.name, replace(self.method_config, **overrides),
+                               self.description)
 
     def config(self, settings: RunSettings) -> MethodConfig:
         """The training config of a run: this method's, with the run's seed, threads, profile."""

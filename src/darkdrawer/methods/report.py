@@ -415,6 +415,19 @@ def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
         if "table3" in per_object:
             lines += ["Table 3, embedded space: accuracy of the queries of each novel object:",
                       "", markdown_table(per_object["table3"]), ""]
+    chosen = results.get("selection")
+    if chosen:
+        pool = chosen["validation_pool"]
+        rows = [["settings", *(f"p={p}" for p in chosen["candidates"][0]["table3"]), "score"]]
+        rows += [[", ".join(f"{k}={v}" for k, v in c["settings"].items()) or "(none)",
+                  *(_pct(a) for a in c["table3"].values()), _pct(c["score"])]
+                 for c in chosen["candidates"]]
+        lines += ["## Settings chosen on validation objects", "",
+                  f"Each candidate trained as above and scored by Table 3 ({chosen['space']}, "
+                  f"mean over p) on the {len(pool['objects'])} validation objects of "
+                  f"`{pool.get('name') or pool.get('object_set_hash')}`, never on the test "
+                  f"objects; chosen: {chosen['chosen'] or '(nothing to choose)'}.", "",
+                  markdown_table(rows), ""]
     if results.get("methods"):
         lines += ["## Methods", "", markdown_table(methods_rows(results["methods"])), "",
                   METHODS_NOTE, ""]

@@ -32,6 +32,7 @@ from darkdrawer.methods.protocol import (
     train_object_ids,
 )
 from darkdrawer.methods.report import Embedding, QueryExamples, write_report
+from darkdrawer.methods.select import check_validation, select
 from darkdrawer.methods.tables import nearest_image_classes, per_class_accuracy, table3
 from darkdrawer.methods.training import checkpoint_meta, torch_settings
 
@@ -85,10 +86,16 @@ def tables(model: Model, data: EpisodeData, splits: dict[str, np.ndarray], pool:
 def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
                settings: RunSettings | None = None, *, protocol: ProtocolConfig | None = None,
                novel: EpisodeData | None = None, train_set: str | None = None,
-               novel_set: str | None = None, progress: bool = True) -> dict[str, Any]:
+               novel_set: str | None = None, select_on: EpisodeData | None = None,
+               select_set: str | None = None, progress: bool = True) -> dict[str, Any]:
     """Train ``method`` on the train objects of ``data``, run its tables (Table 3 on the novel
     objects of ``novel`` when given, else of ``data``), write checkpoint/, results.json and
-    report.md into ``out_dir``; the results (JSON types)."""
+    report.md into ``out_dir``; the results (JSON types).
+
+    With ``select_on`` (a validation pool, named ``select_set``), the method's settings are
+    first chosen on that pool's objects over its declared grid (methods.select); Table 3 on
+    the novel pool then runs once, with the chosen model.
+    """
     settings = settings or RunSettings()
     settings.validate()
     protocol = protocol or ProtocolConfig()
@@ -103,7 +110,13 @@ def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
     record = split_record(data, splits)
     check_unseen(record, pool, novel_episodes(pool, protocol.n_templates)[0],
                  "Table 3's novel pool")
-    model, histories = method.train(data, splits, settings, progress)
+    selection = None
+    if select_on is None:
+        model, histories = method.train(data, splits, settings, progress)
+    else:
+        val = check_validation(data, select_on, splits, pool, protocol.n_templates)
+        method, model, histories, selection = select(method, data, splits, val, settings,
+                                                     protocol, select_set, progress)
     timing = {"train": time.perf_counter() - clock}
     mark = time.perf_counter()
     with torch_settings(settings.threads):
@@ -128,6 +141,8 @@ def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
         dataset={**dataset_summary(data, splits), "object_set": train_set},
         novel_pool=pool_summary(pool, protocol.n_templates, novel_set, novel is not None),
         checkpoint=str(ckpt))
+    if selection is not None:
+        results["selection"] = selection
     results = finish_results(results, timing, clock, out_dir)
     write_report(results, out_dir, histories, **artifacts)
     return results

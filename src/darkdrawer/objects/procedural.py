@@ -5,10 +5,15 @@ also draws from the families that imitate a novel object (held out by default, a
 when not). Object i is ``proc_<family>_<i:04d>``: its family is train_families()[i % len], its
 parameters come from an RNG seeded by (SEED, i), so a set is a prefix of every larger one.
 Builders work in cm; each object is then scaled so that its largest extent is its drawn size.
+
+"procedural-val[:V]" is the validation pool for choosing settings: V shapes of the training
+families with indices from VAL_START on, beyond any training set, every one of them "novel";
+never the default set's novel objects (the test).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import numbers
 import re
@@ -40,6 +45,9 @@ from darkdrawer.objects.types import MAX_PARTS, ObjectModel, ObjectSet, convex_h
 SEED = 20240601  # base seed; object i draws from np.random.default_rng([SEED, i])
 DEFAULT_COUNT = 200  # train objects of "procedural"
 MAX_COUNT = 5000  # train objects at most (names keep four digits)
+VAL_START = MAX_COUNT  # index of the first validation object: no training set reaches it
+MAX_VAL_COUNT = 1000
+DEFAULT_VAL_COUNT = 100
 SIZE_RANGE_CM = (4.5, 11.5)  # cm, largest extent drawn per object (inside the 4-12 cm contract)
 
 Build = Callable[[np.random.Generator, float], list[np.ndarray]]
@@ -376,8 +384,9 @@ OBJECT_CACHE_SIZE = 1024
 @functools.lru_cache(maxsize=OBJECT_CACHE_SIZE)
 def procedural_object(index: int, include_novel_families: bool = False) -> ObjectModel:
     """Train object number index (0-based), from RNG (SEED, index); size 4.5-11.5 cm."""
-    if not 0 <= index < MAX_COUNT:
-        raise ValueError(f"procedural object index must be in 0..{MAX_COUNT - 1}, not {index}")
+    if not 0 <= index < VAL_START + MAX_VAL_COUNT:
+        raise ValueError(f"procedural object index must be in 0..{VAL_START + MAX_VAL_COUNT - 1}"
+                         f", not {index}")
     families = train_families(include_novel_families)
     family = families[index % len(families)]
     rng = np.random.default_rng([SEED, index])
@@ -414,6 +423,29 @@ def procedural_object_set(count: int = DEFAULT_COUNT, *,
                           include_novel_families: bool = False) -> ObjectSet:
     """count procedural train objects (4.5-11.5 cm) + default's 14 novel objects, cached."""
     return _procedural_set(_check_count(count), bool(include_novel_families))
+
+
+@functools.lru_cache(maxsize=4)
+def validation_object_set(count: int = DEFAULT_VAL_COUNT) -> ObjectSet:
+    """The validation pool "procedural-val:count": shapes VAL_START.. of the training
+    families, all "novel" (held out of every training set and disjoint from the test)."""
+    if isinstance(count, bool) or not isinstance(count, numbers.Integral) \
+            or not 1 <= count <= MAX_VAL_COUNT:
+        raise ValueError(f"validation object count must be a whole number from 1 to "
+                         f"{MAX_VAL_COUNT}, not {count!r}")
+    objects = tuple(dataclasses.replace(procedural_object(VAL_START + i), split="novel")
+                    for i in range(count))
+    return ObjectSet(f"procedural-val:{count}", objects)
+
+
+def load_validation(name: str) -> ObjectSet:
+    """The set named "procedural-val" or "procedural-val:V"."""
+    fields = name.split(":")
+    if fields[0] != "procedural-val" or len(fields) > 2 or (
+            len(fields) == 2 and not re.fullmatch(r"\d+", fields[1].strip())):
+        raise ValueError(f"bad object set name {name!r}; use 'procedural-val' or "
+                         "'procedural-val:V' (V validation objects)")
+    return validation_object_set(int(fields[1]) if len(fields) == 2 else DEFAULT_VAL_COUNT)
 
 
 def load_procedural(name: str) -> ObjectSet:

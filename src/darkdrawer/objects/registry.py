@@ -17,6 +17,13 @@ def _procedural_set(name: str = "procedural") -> ObjectSet:
     return load_procedural(name)
 
 
+def _validation_set(name: str = "procedural-val") -> ObjectSet:
+    """The validation pool "procedural-val[:V]" (procedural shapes beyond any training set)."""
+    from darkdrawer.objects.procedural import load_validation
+
+    return load_validation(name)
+
+
 def _same_size_default() -> ObjectSet:
     """The default set with every object scaled to one largest extent, TARGET_SIZE (8 cm):
     neither an image's area nor a touch's extent alone gives an object away."""
@@ -27,7 +34,8 @@ def _same_size_default() -> ObjectSet:
 # take their parameters from the name, below.
 OBJECT_SETS: dict[str, Callable[..., ObjectSet]] = {"default": default_object_set,
                                                     "default:same-size": _same_size_default,
-                                                    "procedural": _procedural_set}
+                                                    "procedural": _procedural_set,
+                                                    "procedural-val": _validation_set}
 FOLDER_PREFIX = "folder:"
 
 
@@ -40,10 +48,12 @@ def load_object_set(name: str = "default", *, on_error: str = "raise", decompose
         return OBJECT_SETS[name]()
     if name.startswith("procedural:"):
         return _procedural_set(name)
+    if name.startswith("procedural-val:"):
+        return _validation_set(name)
     if not name.startswith(FOLDER_PREFIX):
         raise ValueError(f"unknown object set {name!r}; valid: "
                          f"{', '.join(map(repr, OBJECT_SETS))}, 'procedural:N[:all]', "
-                         "'folder:PATH'")
+                         "'procedural-val:V', 'folder:PATH'")
     return load_folder_set(Path(name[len(FOLDER_PREFIX):]), name=name, on_error=on_error,
                            decompose=decompose, cache_dir=cache_dir, target_size=target_size,
                            split=split, up=up)

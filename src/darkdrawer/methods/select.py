@@ -1,0 +1,83 @@
+"""Settings chosen without the test objects: each method's declared grid, scored on a
+validation pool of held-out objects (e.g. "procedural-val"), never on Table 3's novel pool."""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import numpy as np
+
+from darkdrawer.dataset.store import EpisodeData
+from darkdrawer.methods.base import Method, Model
+from darkdrawer.methods.protocol import (
+    ProtocolConfig,
+    RunSettings,
+    check_pool,
+    check_unseen,
+    novel_episodes,
+    pool_ps,
+    pool_summary,
+    split_record,
+)
+from darkdrawer.methods.tables import table3
+from darkdrawer.methods.training import torch_settings
+
+SCORE = "embedded"  # the space a candidate is scored in: Table 3's, mean over the pool's p
+
+
+def candidates(method: Method) -> list[dict[str, Any]]:
+    """Every point of the method's declared grid (one empty point when it declares none)."""
+    names = [name for name, _ in method.search_space]
+    return [dict(zip(names, values, strict=True))
+            for values in itertools.product(*(v for _, v in method.search_space))]
+
+
+def check_validation(data: EpisodeData, val: EpisodeData, splits: dict[str, np.ndarray],
+                     test: EpisodeData, n_templates: int) -> EpisodeData:
+    """``val`` if it is a usable validation pool: same sensors and hand, novel objects none of
+    which is a test object or holds a training episode (ValueError or LeakageError)."""
+    val = check_pool(data, val)
+    flat, _ = novel_episodes(val, n_templates)
+    check_unseen(split_record(data, splits), val, flat, "the validation pool")
+    names = set(pool_summary(val, n_templates, None, False)["objects"])
+    shared = names & set(pool_summary(test, n_templates, None, False)["objects"])
+    if shared:
+        raise ValueError(f"the validation pool holds test objects ({', '.join(sorted(shared))}); "
+                         "choose settings on objects the test never sees, e.g. procedural-val")
+    return val
+
+
+def validation_score(model: Model, val: EpisodeData, protocol: ProtocolConfig,
+                     threads: int) -> dict[str, Any]:
+    """Table 3 of ``model`` on the validation pool: embedded accuracy by p and their mean."""
+    flat, counts = novel_episodes(val, protocol.n_templates)
+    with torch_settings(threads):
+        rows = table3(model.table3_spaces(val, flat), counts, ps=pool_ps(val, protocol),
+                      n_trials=protocol.n_trials, n_queries=protocol.n_queries,
+                      n_templates=protocol.n_templates, k=protocol.k, seed=protocol.seed,
+                      draw=protocol.draw, progress=False)
+    by_p = {p: row[SCORE][0] for p, row in rows.items()}
+    return {"score": float(np.mean(list(by_p.values()))), "table3": by_p}
+
+
+def select(method: Method, data: EpisodeData, splits: dict[str, np.ndarray], val: EpisodeData,
+           settings: RunSettings, protocol: ProtocolConfig, val_name: str | None = None,
+           progress: bool = True) -> tuple[Method, Model, dict[str, dict], dict[str, Any]]:
+    """Train every candidate of the grid on ``splits``, score each on the validation pool
+    (named ``val_name``): the best variant, its trained model and histories, and the record
+    of the search."""
+    rows, best = [], None
+    for overrides in candidates(method):
+        variant = method.variant(overrides)
+        model, histories = variant.train(data, splits, settings, progress)
+        rows.append({"settings": overrides,
+                     **validation_score(model, val, protocol, settings.threads)})
+        if best is None or rows[-1]["score"] > best[0]["score"]:
+            best = (rows[-1], variant, model, histories)
+    chosen, variant, model, histories = best
+    record = {"space": SCORE, "grid": [{"setting": n, "values": list(v)}
+                                       for n, v in method.search_space],
+              "candidates": rows, "chosen": chosen["settings"], "score": chosen["score"],
+              "validation_pool": pool_summary(val, protocol.n_templates, val_name, True)}
+    return variant, model, histories, record
