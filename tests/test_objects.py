@@ -188,6 +188,33 @@ def test_concave_single_part_is_decomposed(tmp_path):
     assert len(hull["ring"].parts) == 1
 
 
+def test_a_torus_that_is_not_watertight_keeps_its_hole(tmp_path):
+    """Real meshes are seldom watertight: concavity is read from surfaces, not volumes."""
+    pytest.importorskip("coacd")
+    from darkdrawer.sim import scene, simulate
+
+    torus = trimesh.creation.torus(1.0, 0.3, major_sections=24, minor_sections=12)
+    torus.update_faces(np.arange(len(torus.faces)) >= 6)  # six faces gone: a leaky mesh
+    assert not torus.is_watertight
+    torus.export(tmp_path / "leaky_torus.stl")
+    cache = tmp_path / "cache"
+    kept = load_object_set(f"folder:{tmp_path}", cache_dir=cache)["leaky_torus"]
+    hull = load_object_set(f"folder:{tmp_path}", cache_dir=cache,
+                           decompose="none")["leaky_torus"]
+    assert len(kept.parts) > 1 and len(hull.parts) == 1
+    poses = scene.random_poses(np.random.default_rng(0), 2)
+    felt = [simulate.run_episodes(o, poses).touch.mean(axis=(0, 1)) for o in (kept, hull)]
+    assert np.linalg.norm(felt[0] - felt[1]) > 0.2 * np.linalg.norm(felt[1])  # the hole is felt
+
+
+def test_a_convex_mesh_with_missing_faces_stays_one_part(tmp_path):
+    ball = trimesh.creation.icosphere(3)
+    ball.update_faces(np.arange(len(ball.faces)) >= 10)
+    assert meshes.concavity(ball) < meshes.CONCAVE_DEPTH
+    ball.export(tmp_path / "ball.stl")
+    assert len(load_object_set(f"folder:{tmp_path}", cache_dir=tmp_path / "c")["ball"].parts) == 1
+
+
 # --- bad meshes --------------------------------------------------------------------------
 
 BAD_MESHES = {

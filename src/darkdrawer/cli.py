@@ -32,6 +32,9 @@ def _add_set(p, default: str | None = "default") -> None:
                         + (" (default: default)" if default is None else ""))
     p.add_argument("--count", type=int, default=None,
                    help="number of procedural train objects (with --set procedural)")
+    p.add_argument("--decompose", choices=("auto", "coacd", "none"), default="auto",
+                   help="a folder set's meshes into convex parts: coacd where concave (auto, "
+                        "the default), always, or never (convex hulls)")
 
 
 def _print_json(obj) -> None:
@@ -72,7 +75,8 @@ def cmd_objects(args) -> int:
     """`darkdrawer objects`: list an object set; exit status."""
     from darkdrawer.objects import load_object_set
 
-    objects = load_object_set(_set_name(args), on_error=args.on_error)
+    objects = load_object_set(_set_name(args), on_error=args.on_error,
+                              decompose=args.decompose)
     rows = objects.describe()
     if args.json:
         _print_json({"set": objects.name, "content_hash": objects.content_hash(),
@@ -89,7 +93,7 @@ def cmd_show(args) -> int:
     from darkdrawer.objects import load_object_set
     from darkdrawer.sim.show import show
 
-    obj = load_object_set(_set_name(args))[args.object]
+    obj = load_object_set(_set_name(args), decompose=args.decompose)[args.object]
     paths = show(obj, Path(args.out), pose_deg=args.pose, steps=args.steps)
     for kind, path in paths.items():
         print(f"{kind:10s} {path}")
@@ -101,7 +105,7 @@ def cmd_probe(args) -> int:
     from darkdrawer.objects import load_object_set
     from darkdrawer.sim.probe import probe
 
-    objects = load_object_set(_set_name(args))
+    objects = load_object_set(_set_name(args), decompose=args.decompose)
     result = probe(objects, episodes=args.episodes, seed=args.seed, steps=args.steps,
                    rotation=args.rotation, nthread=args.workers, progress=not args.json)
     if args.json:
@@ -122,7 +126,7 @@ def cmd_generate(args) -> int:
 
     cfg = GenerateConfig(object_set=_set_name(args), episodes_per_object=args.episodes_per_object,
                          steps=args.steps, seed=args.seed, rotation=args.rotation,
-                         unit_size=args.unit_size)
+                         unit_size=args.unit_size, decompose=args.decompose)
     out = generate(cfg, Path(args.out), workers=args.workers, overwrite=args.overwrite)
     print(f"wrote {out}")
     return 0
@@ -153,7 +157,8 @@ def cmd_bench(args) -> int:
     """`darkdrawer bench`: generation speed against mujoco.rollout; exit status."""
     from darkdrawer.dataset.bench import bench
 
-    result = bench(_set_name(args), episodes=args.episodes, steps=args.steps, workers=args.workers)
+    result = bench(_set_name(args), episodes=args.episodes, steps=args.steps, workers=args.workers,
+                   decompose=args.decompose)
     if args.json:
         _print_json(result)
     else:
@@ -191,7 +196,8 @@ def cmd_reproduce(args) -> int:
     results = reproduce(Path(args.out), object_set=_set_name(args), settings=_settings(args),
                         method=args.method or DEFAULT_METHOD, data_path=args.data,
                         workers=args.workers, novel_set=args.novel_set,
-                        novel_data=args.novel_data, select_on=args.select_on)
+                        novel_data=args.novel_data, select_on=args.select_on,
+                        decompose=args.decompose)
     print(format_tables(results))
     print(f"\nreport: {Path(args.out) / 'report.md'}")
     return 0
@@ -238,7 +244,7 @@ def cmd_retrieve(args) -> int:
     from darkdrawer.methods.registry import load_model
     from darkdrawer.objects import load_object_set
 
-    objects = load_object_set(_set_name(args))
+    objects = load_object_set(_set_name(args), decompose=args.decompose)
     identifier = load_model(args.checkpoint) if args.checkpoint else None
     query = None
     if args.query:

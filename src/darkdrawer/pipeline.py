@@ -38,10 +38,10 @@ FULL_EPISODES = 500  # per object: the paper's dataset
 QUICK_EPISODES = 40  # per object: the quick profile
 
 
-def dataset_config(object_set: str = "default", quick: bool = False, seed: int = 0
-                   ) -> GenerateConfig:
+def dataset_config(object_set: str = "default", quick: bool = False, seed: int = 0,
+                   decompose: str = "auto") -> GenerateConfig:
     """The dataset the protocol uses: the paper's (500 episodes per object) or the quick one."""
-    return GenerateConfig(object_set=object_set, seed=seed,
+    return GenerateConfig(object_set=object_set, seed=seed, decompose=decompose,
                           episodes_per_object=QUICK_EPISODES if quick else FULL_EPISODES)
 
 
@@ -68,8 +68,8 @@ def store_object_set(store: Path) -> str | None:
 
 
 def novel_pool(novel_set: str | None = None, novel_data: Path | None = None, quick: bool = False,
-               seed: int = 0, workers: int | None = None, progress: bool = True
-               ) -> tuple[EpisodeData | None, str | None]:
+               seed: int = 0, workers: int | None = None, progress: bool = True,
+               decompose: str = "auto") -> tuple[EpisodeData | None, str | None]:
     """Table 3's novel pool from another store (``novel_data``), or from an object set such as
     "folder:PATH" whose store is generated when missing (data/<set>.zarr, every object of a
     folder being novel); (None, None) when neither is given: the training store's own."""
@@ -78,18 +78,20 @@ def novel_pool(novel_set: str | None = None, novel_data: Path | None = None, qui
     if novel_set is None:
         return None, None
     store = default_store(novel_set, quick)
-    return ensure_dataset(dataset_config(novel_set, quick, seed), store, workers, progress), \
-        novel_set
+    return ensure_dataset(dataset_config(novel_set, quick, seed, decompose), store, workers,
+                          progress), novel_set
 
 
 def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | None = None,
               method: str = DEFAULT_METHOD, data_path: Path | None = None,
               workers: int | None = None, progress: bool = True, novel_set: str | None = None,
-              novel_data: Path | None = None, select_on: Path | None = None) -> dict[str, Any]:
+              novel_data: Path | None = None, select_on: Path | None = None,
+              decompose: str = "auto") -> dict[str, Any]:
     """Generate the dataset when missing, train ``method`` (a name, "a,b,c" or "all"), run its
     tables, write the report. Several methods: each in out/<name>/, the comparison in out/.
     ``select_on``: a store of validation objects on which each method's settings are chosen
-    first (methods.select); Table 3 then runs once with the chosen ones.
+    first (methods.select); Table 3 then runs once with the chosen ones. ``decompose``: how
+    the meshes of a folder set to generate become convex parts.
 
     ``object_set`` (default "default") is what a missing store is generated from; a missing
     ``data_path`` is refused unless ``object_set`` is given (a mistyped path is not a wish to
@@ -103,10 +105,10 @@ def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | 
                                 "one there, or check the path")
     object_set = object_set or "default"
     store = Path(data_path) if data_path else default_store(object_set, settings.quick)
-    data = ensure_dataset(dataset_config(object_set, settings.quick, settings.seed), store,
-                          workers, progress)
+    data = ensure_dataset(dataset_config(object_set, settings.quick, settings.seed, decompose),
+                          store, workers, progress)
     pool, pool_name = novel_pool(novel_set, novel_data, settings.quick, settings.seed, workers,
-                                 progress)
+                                 progress, decompose)
     train_set = store_object_set(store)
     options = {"protocol": ProtocolConfig(seed=settings.seed), "novel": pool,
                "train_set": train_set, "novel_set": pool_name or train_set,

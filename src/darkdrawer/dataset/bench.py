@@ -43,15 +43,16 @@ def _python_loop_rate(objects, episodes: int, steps: int) -> float:
 
 
 def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.DEFAULT_STEPS,
-          workers: int | None = None, loop_episodes: int = 1, seed: int = 0) -> dict:
+          workers: int | None = None, loop_episodes: int = 1, seed: int = 0,
+          decompose: str = "auto") -> dict:
     """Steps/s of rollout alone, of end-to-end generation and of a Python loop, and ratios."""
     workers = workers or simulate.default_threads()
-    objects = load_object_set(object_set)
+    objects = load_object_set(object_set, decompose=decompose)
     for obj in objects.objects:  # compile (and cache) the models outside the timings
         scene.build_model(obj)
     rollout_rate = _rollout_rate(objects, episodes, steps, workers, seed)
     cfg = GenerateConfig(object_set=object_set, episodes_per_object=episodes, steps=steps,
-                         seed=seed, unit_size=episodes)
+                         seed=seed, unit_size=episodes, decompose=decompose)
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         generate(cfg, Path(tmp) / "bench.zarr", workers=workers, show_progress=False)

@@ -31,7 +31,7 @@ import zarr
 from zarr.codecs import BloscCodec
 
 import darkdrawer
-from darkdrawer.objects import ObjectSet, load_object_set
+from darkdrawer.objects import ObjectSet, check_folder_options, load_object_set
 from darkdrawer.progress import progress
 from darkdrawer.sim import hand, routine, scene, simulate
 from darkdrawer.sim.render import IMAGE_SIZE, ObjectImager
@@ -83,6 +83,7 @@ class GenerateConfig:
     rotation: str = "z"  # "z" (the paper) or "full"
     unit_size: int = 50  # episodes per unit of work and per chunk
     max_force: float = FORCE_LIMIT  # N
+    decompose: str = "auto"  # how a folder set's meshes become convex parts (auto|coacd|none)
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
@@ -96,6 +97,7 @@ class GenerateConfig:
             raise ValueError(f"unit_size must be >= 1, got {self.unit_size}")
         if not self.max_force > 0:
             raise ValueError(f"max_force must be > 0, got {self.max_force}")
+        check_folder_options(decompose=self.decompose)
 
 
 def episode_seed(seed: int, obj: int, episode: int, attempt: int = 0) -> int:
@@ -281,7 +283,7 @@ def generate(cfg: GenerateConfig, out: Path, workers: int | None = None, overwri
              show_progress: bool = True) -> Path:
     """Generate (or resume) the dataset ``cfg`` into the Zarr store ``out``; return its path."""
     cfg.validate()
-    objects = load_object_set(cfg.object_set)
+    objects = load_object_set(cfg.object_set, decompose=cfg.decompose)
     out = Path(out)
     nthread = workers or simulate.default_threads()
     lock = _lock(out)

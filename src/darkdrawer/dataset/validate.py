@@ -76,7 +76,8 @@ def inspect_store(path: Path) -> dict:
         problems.append(f"hand layout hash {attrs.get('hand_hash')} differs from this "
                         f"darkdrawer's {hand.hand_hash()}")
     try:
-        current = load_object_set(objset.get("name", "?")).content_hash()
+        current = load_object_set(objset.get("name", "?"), decompose=attrs.get(
+            "config", {}).get("decompose", "auto")).content_hash()
         if current != objset.get("content_hash"):
             problems.append(f"object set {objset.get('name')!r} hash {objset.get('content_hash')}"
                             f" differs from the current set's {current}")

@@ -6,7 +6,12 @@ builders) -> default (the 25-object set) -> procedural, meshes (user files) -> r
 """
 
 from darkdrawer.objects.default import DEFAULT_TRAIN, default_object_set
-from darkdrawer.objects.meshes import TARGET_SIZE, load_folder_set, load_mesh_file
+from darkdrawer.objects.meshes import (
+    TARGET_SIZE,
+    check_folder_options,
+    load_folder_set,
+    load_mesh_file,
+)
 from darkdrawer.objects.registry import OBJECT_SETS, load_object_set
 from darkdrawer.objects.types import (
     MAX_PART_VERTS,
@@ -20,4 +25,5 @@ from darkdrawer.objects.types import (
 
 __all__ = ["DEFAULT_TRAIN", "MAX_PARTS", "MAX_PART_VERTS", "MIN_PART_VOLUME", "OBJECT_SETS",
            "TARGET_SIZE", "MeshError", "MeshPart", "ObjectModel", "ObjectSet",
-           "default_object_set", "load_folder_set", "load_mesh_file", "load_object_set"]
+           "check_folder_options", "default_object_set", "load_folder_set", "load_mesh_file",
+           "load_object_set"]

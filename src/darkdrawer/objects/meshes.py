@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+from scipy.spatial import cKDTree
 
 from darkdrawer.objects.types import (
     MAX_PART_VERTS,
@@ -25,9 +26,15 @@ from darkdrawer.objects.types import (
 )
 
 TARGET_SIZE = 0.08  # m, largest extent of a user mesh after normalising
-CONCAVE_RATIO = 1.5  # hull volume / mesh volume above which a single-part mesh is decomposed
+# A single-part mesh is decomposed when its convex hull's surface lies this far (a fraction of
+# its largest extent, 95th percentile over samples of the hull's surface) from the mesh's own
+# surface: a cavity, a hole or a bend. Measured from surface samples, it needs no watertight
+# mesh (real meshes seldom are): a torus or an open cup gives 0.2-0.25, a sphere or a cylinder
+# with a few faces missing 0.02-0.03.
+CONCAVE_DEPTH = 0.1
+SURFACE_SAMPLES = 4000  # points sampled on the mesh (a quarter as many on its hull)
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf")
-CACHE_VERSION = 1  # bump when cached hulls change; part of every cache key
+CACHE_VERSION = 2  # bump when cached hulls change; part of every cache key
 FOLDER_OPTIONS = (("on_error", ("raise", "skip")), ("decompose", ("auto", "coacd", "none")),
                   ("split", ("train", "novel")), ("up", ("auto", "y", "z")))  # allowed values
 
@@ -85,18 +92,24 @@ def _coacd_parts(mesh: trimesh.Trimesh) -> list[np.ndarray]:
     return [np.asarray(v, float) for v, _ in parts]
 
 
-def _is_concave(mesh: trimesh.Trimesh) -> bool:
-    """True for a watertight mesh whose hull is more than CONCAVE_RATIO times its volume."""
-    vol = abs(mesh.volume) if mesh.is_watertight else 0.0
-    return vol > 0 and mesh.convex_hull.volume > CONCAVE_RATIO * vol
+def concavity(mesh: trimesh.Trimesh) -> float:
+    """How far the convex hull's surface lies from the mesh's (95th percentile of sampled
+    distances, over the largest extent): 0 for a convex shape; no watertightness needed."""
+    on_mesh, _ = trimesh.sample.sample_surface(mesh, SURFACE_SAMPLES, seed=0)
+    on_hull, _ = trimesh.sample.sample_surface(mesh.convex_hull, SURFACE_SAMPLES // 4, seed=1)
+    dist, _ = cKDTree(on_mesh).query(on_hull)
+    return float(np.quantile(dist, 0.95) / np.ptp(mesh.vertices, axis=0).max())
 
 
 def _file_hulls(path: Path, decompose: str) -> list[trimesh.Trimesh]:
     """Convex hulls (file units) of one file's parts; flat parts thickened, lines dropped."""
     meshes = load_mesh_file(path)
     point_sets = [m.vertices[np.unique(m.faces)] for m in meshes]
-    if decompose == "coacd" or (decompose == "auto" and len(meshes) == 1
-                                and find_spec("coacd") and _is_concave(meshes[0])):
+    concave = decompose == "auto" and len(meshes) == 1 and concavity(meshes[0]) > CONCAVE_DEPTH
+    if concave and not find_spec("coacd"):
+        warnings.warn(f"{path}: concave, but coacd is not installed: its convex hull stands in "
+                      "(pip install darkdrawer[coacd] keeps its shape)", stacklevel=5)
+    if decompose == "coacd" or (concave and find_spec("coacd")):
         try:
             point_sets = _coacd_parts(trimesh.util.concatenate(meshes))
         except ImportError:
@@ -107,16 +120,19 @@ def _file_hulls(path: Path, decompose: str) -> list[trimesh.Trimesh]:
             warnings.warn(f"{path}: coacd failed ({e}); using the convex hull", stacklevel=5)
     tol = 1e-3 * float(np.ptp(np.vstack(point_sets), axis=0).max())
     hulls = []
-    for pts in point_sets:
+    for i, pts in enumerate(point_sets):
         ext, axes = _principal_extents(pts) if len(pts) >= 4 else (np.zeros(3), None)
         if ext[1] < tol:
-            continue  # a line or a speck: nothing to touch
+            warnings.warn(f"{path}: part {i} dropped: a line or a speck, nothing to touch",
+                          stacklevel=5)
+            continue
         if ext[2] < tol:  # a flat sheet (say a table top in its own OBJ group): thicken it
             pts = np.vstack([pts + tol * axes[2], pts - tol * axes[2]])
         try:
             hulls.append(convex_hull(pts))
-        except Exception:  # qhull on a near-degenerate part: leave the part out
-            continue
+        except Exception as e:  # qhull on a near-degenerate part: leave the part out
+            warnings.warn(f"{path}: part {i} dropped: no convex hull ({type(e).__name__}: {e})",
+                          stacklevel=5)
     if not hulls:
         raise MeshError(f"{path}: degenerate (no part with volume)")
     return hulls
