@@ -60,3 +60,20 @@ def test_unknown_object_is_a_clear_error(tmp_path, capsys):
 def test_bad_values_are_clear_errors(argv, capsys):
     assert main(argv) == 2
     assert "error:" in capsys.readouterr().err
+
+
+def test_objects_out_draws_each_objects_collision_parts(tmp_path, capsys, monkeypatch):
+    import trimesh
+
+    monkeypatch.setenv("DARKDRAWER_CACHE", str(tmp_path / "cache"))
+    folder = tmp_path / "meshes"
+    folder.mkdir()
+    trimesh.creation.box((0.05, 0.04, 0.03)).export(folder / "block.stl")
+    trimesh.creation.icosphere(2).export(folder / "ball.stl")
+    out = tmp_path / "parts"
+    assert main(["objects", "--set", f"folder:{folder}", "--json", "--out", str(out)]) == 0
+    rows = json.loads(capsys.readouterr().out)["objects"]
+    assert [r["name"] for r in rows] == ["ball", "block"]
+    for row in rows:
+        assert row["parts_png"] == str(out / f"{row['name']}_parts.png")
+        assert (out / f"{row['name']}_parts.png").stat().st_size > 5000

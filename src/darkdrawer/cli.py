@@ -78,6 +78,13 @@ def cmd_objects(args) -> int:
     objects = load_object_set(_set_name(args), on_error=args.on_error,
                               decompose=args.decompose)
     rows = objects.describe()
+    if args.out:
+        from darkdrawer.sim.show import draw_parts
+
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        for obj, row in zip(objects.objects, rows, strict=True):
+            row["parts_png"] = str(draw_parts(obj, out / f"{obj.name}_parts.png"))
     if args.json:
         _print_json({"set": objects.name, "content_hash": objects.content_hash(),
                      "objects": rows})
@@ -322,6 +329,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_set(p)
     p.add_argument("--on-error", choices=("raise", "skip"), default="raise",
                    help="a bad mesh in a folder: fail, or report and skip it")
+    p.add_argument("--out", default=None,
+                   help="draw each object's convex collision parts into DIR/<name>_parts.png")
     _json_argument(p)
     p.set_defaults(func=cmd_objects)
 

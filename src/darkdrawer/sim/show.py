@@ -1,4 +1,5 @@
-"""Pictures of one exploration episode: scene figure, object image, touch traces, video."""
+"""Pictures of one exploration episode (scene figure, object image, touch traces, video) and
+of an object's collision parts."""
 
 from __future__ import annotations
 
@@ -51,6 +52,36 @@ def plot_touch(touch: np.ndarray, path: Path, title: str = "") -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     return path
+
+
+PART_VIEWS = ((20, -60), (90, -90))  # (elevation, azimuth) deg: a side view and the top
+
+
+def draw_parts(obj: ObjectModel, path: Path) -> Path:
+    """PNG of ``obj``'s convex collision parts, one colour each, from the side and the top."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    fig = Figure(figsize=(8, 4))
+    cm = 100 * np.vstack([p.vertices for p in obj.parts])
+    lo, hi = cm.min(axis=0), cm.max(axis=0)
+    centre, half = (lo + hi) / 2, (hi - lo).max() / 2
+    for k, (elev, azim) in enumerate(PART_VIEWS):
+        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+        for i, part in enumerate(obj.parts):
+            ax.add_collection3d(Poly3DCollection(100 * part.vertices[part.faces], alpha=0.85,
+                                                 facecolor=f"C{i % 10}", edgecolor="0.3",
+                                                 linewidth=0.2))
+        for axis, c in zip("xyz", centre, strict=True):
+            getattr(ax, f"set_{axis}lim")(c - half, c + half)
+        ax.set_box_aspect((1, 1, 1))
+        ax.view_init(elev=elev, azim=azim)
+        ax.set_xlabel("x (cm)")
+        ax.set_ylabel("y (cm)")
+        ax.set_zlabel("z (cm)")
+    fig.suptitle(f"{obj.name}: {len(obj.parts)} convex parts, {100 * obj.size:.1f} cm")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    return Path(path)
 
 
 def show(obj: ObjectModel, out: Path, pose_deg: float = 30.0,
