@@ -114,7 +114,7 @@ def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
     if select_on is None:
         model, histories = method.train(data, splits, settings, progress)
     else:
-        val = check_validation(data, select_on, splits, pool, protocol.n_templates)
+        val = check_validation(data, select_on, record, pool, protocol.n_templates)
         method, model, histories, selection = select(method, data, splits, val, settings,
                                                      protocol, select_set, progress)
     timing = {"train": time.perf_counter() - clock}

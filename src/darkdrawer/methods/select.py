@@ -18,7 +18,6 @@ from darkdrawer.methods.protocol import (
     novel_episodes,
     pool_ps,
     pool_summary,
-    split_record,
 )
 from darkdrawer.methods.tables import table3
 from darkdrawer.methods.training import torch_settings
@@ -33,13 +32,14 @@ def candidates(method: Method) -> list[dict[str, Any]]:
             for values in itertools.product(*(v for _, v in method.search_space))]
 
 
-def check_validation(data: EpisodeData, val: EpisodeData, splits: dict[str, np.ndarray],
+def check_validation(data: EpisodeData, val: EpisodeData, record: dict[str, Any],
                      test: EpisodeData, n_templates: int) -> EpisodeData:
     """``val`` if it is a usable validation pool: same sensors and hand, novel objects none of
-    which is a test object or holds a training episode (ValueError or LeakageError)."""
+    which is a test object or holds a training episode of the split ``record`` (ValueError or
+    LeakageError)."""
     val = check_pool(data, val)
     flat, _ = novel_episodes(val, n_templates)
-    check_unseen(split_record(data, splits), val, flat, "the validation pool")
+    check_unseen(record, val, flat, "the validation pool")
     names = set(pool_summary(val, n_templates, None, False)["objects"])
     shared = names & set(pool_summary(test, n_templates, None, False)["objects"])
     if shared:
