@@ -388,20 +388,25 @@ def _describe(summary: str, label_free: bool) -> Description:
                        table3=_TABLE3, figures=_FIGURES, label_free=label_free)
 
 
-# The contrastive methods use a softer softmax (0.2): without labels, poses of one object
-# compete as negatives.
+# Defaults: the settings `reproduce --select-on` chose on the validation pool procedural-val:100
+# (15 episodes each) for training on procedural:1200 (15 episodes each), over the declared grid
+# temperature {0.1, 0.2} x lr {1e-3, 2e-3}: a softmax temperature of 0.2 for every method, the
+# higher peak learning rate (MethodConfig's 2e-3) for all but contrastive-sequence.
+SELECTED_TEMPERATURE = 0.2
 METHODS = (
-    EmbeddingMethod("joint", MethodConfig(objective="joint"), _describe(
-        "Both encoders trained together with labels: identification on both branches and "
-        "image-touch InfoNCE; averaged touch.", False)),
-    EmbeddingMethod("contrastive", MethodConfig(objective="contrastive", temperature=0.2),
+    EmbeddingMethod("joint", MethodConfig(objective="joint", temperature=SELECTED_TEMPERATURE),
+                    _describe("Both encoders trained together with labels: identification on "
+                              "both branches and image-touch InfoNCE; averaged touch.", False)),
+    EmbeddingMethod("contrastive", MethodConfig(objective="contrastive",
+                                                temperature=SELECTED_TEMPERATURE),
                     _describe("Self-supervised image-touch InfoNCE, no labels; averaged touch.",
                               True)),
-    EmbeddingMethod("joint-sequence", MethodConfig(objective="joint", touch_input="sequence"),
+    EmbeddingMethod("joint-sequence", MethodConfig(objective="joint", touch_input="sequence",
+                                                   temperature=SELECTED_TEMPERATURE),
                     _describe("As joint, with a 1-D convolutional encoder over the whole touch "
                               "sequence.", False)),
-    EmbeddingMethod("contrastive-sequence", MethodConfig(objective="contrastive",
-                                                         touch_input="sequence", temperature=0.2),
-                    _describe("As contrastive, with a 1-D convolutional encoder over the whole "
-                              "touch sequence.", True)),
+    EmbeddingMethod("contrastive-sequence", MethodConfig(
+        objective="contrastive", touch_input="sequence", temperature=SELECTED_TEMPERATURE,
+        lr=1e-3), _describe("As contrastive, with a 1-D convolutional encoder over the whole "
+                            "touch sequence.", True)),
 )
