@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from darkdrawer.methods.paper_networks import N_TOUCH, safe_std
+from darkdrawer.methods.paper_networks import N_TOUCH, relu_layers, safe_std
 from darkdrawer.sim.render import IMAGE_SIZE
 
 EMBED_DIM = 64  # values of the shared image-touch embedding
@@ -144,10 +144,7 @@ class TouchEncoder(nn.Module):
         super().__init__()
         self.config = config = config or TouchEncoderConfig()
         widths = [config.n_touch, *config.hidden]
-        layers: list[nn.Module] = []
-        for a, b in zip(widths[:-1], widths[1:], strict=True):
-            layers += [nn.Linear(a, b), nn.ReLU()]
-        self.body = nn.Sequential(*layers, nn.Linear(widths[-1], config.embed_dim))
+        self.body = nn.Sequential(*relu_layers(widths), nn.Linear(widths[-1], config.embed_dim))
         self.register_buffer("touch_mean", torch.zeros(config.n_touch))  # of log-touch
         self.register_buffer("touch_std", torch.ones(config.n_touch))
 

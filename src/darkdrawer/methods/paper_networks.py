@@ -59,6 +59,14 @@ class F2Config:
     n_classes: int = 11
 
 
+def relu_layers(widths: list[int]) -> list[nn.Module]:
+    """Linear + ReLU for each consecutive pair of ``widths``: [Linear, ReLU, Linear, ReLU, ...]."""
+    layers: list[nn.Module] = []
+    for a, b in zip(widths[:-1], widths[1:], strict=True):
+        layers += [nn.Linear(a, b), nn.ReLU()]
+    return layers
+
+
 def safe_std(std: np.ndarray) -> np.ndarray:
     """Per-channel std with constant channels (std below STD_FLOOR) replaced by 1: same shape."""
     return np.where(std > STD_FLOOR, std, 1.0)
@@ -81,11 +89,8 @@ class F1(nn.Module):
             channels = out
         self.features = nn.Sequential(*layers)
         widths = [channels * size * size, *config.hidden]
-        head: list[nn.Module] = [nn.Flatten()]
-        for a, b in zip(widths[:-1], widths[1:], strict=True):
-            head += [nn.Linear(a, b), nn.ReLU()]
-        head += [nn.Linear(widths[-1], config.n_touch), nn.Tanh()]
-        self.head = nn.Sequential(*head)
+        self.head = nn.Sequential(nn.Flatten(), *relu_layers(widths),
+                                  nn.Linear(widths[-1], config.n_touch), nn.Tanh())
         self.register_buffer("image_mean", torch.zeros(1))
         self.register_buffer("image_std", torch.ones(1))
         self.register_buffer("touch_mean", torch.zeros(config.n_touch))
@@ -139,10 +144,7 @@ class F2(nn.Module):
         super().__init__()
         self.config = config = config or F2Config()
         widths = [config.n_touch, *config.hidden]
-        body: list[nn.Module] = []
-        for a, b in zip(widths[:-1], widths[1:], strict=True):
-            body += [nn.Linear(a, b), nn.ReLU()]
-        self.body = nn.Sequential(*body)
+        self.body = nn.Sequential(*relu_layers(widths))
         self.classifier = nn.Linear(widths[-1], config.n_classes)
         self.register_buffer("input_mean", torch.zeros(config.n_touch))
         self.register_buffer("input_std", torch.ones(config.n_touch))
