@@ -51,12 +51,29 @@ def to_gray(rgb: np.ndarray) -> np.ndarray:
     )
 
 
-class ObjectImager:
+class _Renderer:
+    """A MuJoCo renderer of ``height`` x ``width`` px; close() or a ``with`` block frees its GL."""
+
+    def __init__(self, model: mujoco.MjModel, height: int, width: int):
+        _check_gl()
+        self._renderer = mujoco.Renderer(model, height, width)
+
+    def close(self) -> None:
+        """Release the GL context."""
+        self._renderer.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class ObjectImager(_Renderer):
     """Renders the 64x64 grayscale image of the object alone from the fixed image camera."""
 
     def __init__(self, model: mujoco.MjModel, size: int = IMAGE_SIZE):
-        _check_gl()
-        self._renderer = mujoco.Renderer(model, size, size)
+        super().__init__(model, size, size)
         self._option = object_only_option()
         self._data = mujoco.MjData(model)
         self._model = model
@@ -70,25 +87,14 @@ class ObjectImager:
         self._renderer.update_scene(self._data, scene.IMAGE_CAMERA, scene_option=self._option)
         return to_gray(self._renderer.render())
 
-    def close(self) -> None:
-        """Release the GL context."""
-        self._renderer.close()
 
-    def __enter__(self) -> ObjectImager:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-
-class FigureRenderer:
+class FigureRenderer(_Renderer):
     """Renders RGB frames of the whole scene for figures and videos."""
 
     def __init__(self, model: mujoco.MjModel, width: int = VIDEO_SIZE[0],
                  height: int = VIDEO_SIZE[1],
                  camera: str = scene.SCENE_CAMERA, show_sites: bool = True):
-        _check_gl()
-        self._renderer = mujoco.Renderer(model, height, width)
+        super().__init__(model, height, width)
         self._option = figure_option(show_sites)
         self._camera = camera
 
@@ -96,16 +102,6 @@ class FigureRenderer:
         """One frame of ``data``: (height, width, 3) uint8."""
         self._renderer.update_scene(data, self._camera, scene_option=self._option)
         return self._renderer.render().copy()
-
-    def close(self) -> None:
-        """Release the GL context."""
-        self._renderer.close()
-
-    def __enter__(self) -> FigureRenderer:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
 
 def write_video(frames: list[np.ndarray], path: Path, fps: int = VIDEO_FPS) -> Path:
