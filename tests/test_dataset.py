@@ -157,9 +157,31 @@ def test_damaged_store_is_reported(reference, tmp_path):
     assert not inspect_store(tmp_path / "nothing")["ok"]
 
 
+def test_free_drawer_scene_store_is_valid_faithful_and_worker_invariant(tmp_path):
+    """The drawer-free scene: a store that inspect accepts, its scene recorded, each episode
+    exactly the agent's free-mode visit for the stored seed, whatever the number of workers."""
+    from darkdrawer.drawer.episodes import draw_placement, free_episode
+    from darkdrawer.objects import load_object_set
+
+    cfg = GenerateConfig(episodes_per_object=1, steps=60, seed=2, unit_size=5,
+                         scene="drawer-free")
+    one, two = generate(cfg, tmp_path / "one.zarr", workers=1, show_progress=False), generate(
+        cfg, tmp_path / "two.zarr", workers=2, show_progress=False)
+    a, b = _arrays(one), _arrays(two)
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    report = inspect_store(one)
+    assert report["ok"], report["problems"]
+    assert zarr.open_group(str(one), mode="r").attrs["scene"] == "drawer-free"
+    obj = load_object_set("default").objects[7]
+    placement = draw_placement(np.random.default_rng(a["seed"][7]))
+    touch, pose, stable = free_episode(obj, *placement, steps=60)
+    assert stable and np.array_equal(a["touch"][7], touch) and np.allclose(a["pose"][7], pose)
+    assert (a["touch"].sum(axis=(1, 2)) > 0).mean() > 0.5  # most objects are felt
+
+
 def test_bad_config_is_refused(tmp_path):
     for bad in (GenerateConfig(episodes_per_object=0), GenerateConfig(rotation="y"),
-                GenerateConfig(steps=3)):
+                GenerateConfig(steps=3), GenerateConfig(scene="floating")):
         with pytest.raises(ValueError):
             generate(bad, tmp_path / "bad.zarr", show_progress=False)
     assert not Path(tmp_path / "bad.zarr").exists()

@@ -25,16 +25,35 @@ class TemplateIdentifier:
         return touch.mean(axis=1)  # (B, T, 19) -> (B, 19)
 
 
-def test_every_compartment_is_reachable_with_the_routine_and_the_grasp():
-    lo = np.array([drawer.DRAWER_SLIDE_RANGE[s][0] for s, _ in hand.SLIDES])
-    hi = np.array([drawer.DRAWER_SLIDE_RANGE[s][1] for s, _ in hand.SLIDES])
-    d = drawer.Drawer([OBJECTS["cube"]] * 6, list(range(6)), scene.random_poses(
-        np.random.default_rng(0), 6))
-    for i in range(6):
-        for seg in drawer.explore(d, i, drawer.rest_pose()) + drawer.grasp(
-                d, i, drawer.rest_pose()):
-            slides = seg.ctrl[:, drawer.SLIDES]
-            assert (slides >= lo - 1e-9).all() and (slides <= hi + 1e-9).all(), (i, seg.name)
+class CheckedHand(drawer.Hand):
+    """The agent's hand, asserting that every target stays inside the drawer's slide travel."""
+
+    LO = np.array([drawer.DRAWER_SLIDE_RANGE[s][0] for s, _ in hand.SLIDES]) - 1e-9
+    HI = np.array([drawer.DRAWER_SLIDE_RANGE[s][1] for s, _ in hand.SLIDES]) + 1e-9
+
+    def step(self, ctrl):
+        slides = ctrl[drawer.SLIDES]
+        assert (slides >= self.LO).all() and (slides <= self.HI).all(), slides
+        return super().step(ctrl)
+
+
+@pytest.mark.parametrize("mode", drawer.MODES)
+def test_every_compartment_is_searched_and_empty_ones_are_felt_empty(mode):
+    """Two objects in six compartments: the agent explores both, feels the other four empty by
+    touch alone, and can grasp in every compartment without leaving its slides' travel."""
+    cfg = drawer.DrawerConfig(mode=mode)
+    d = drawer.Drawer([OBJECTS["cube"], OBJECTS["remote"]], [5, 0],
+                      scene.random_poses(np.random.default_rng(0), 2), cfg,
+                      offsets=np.array([[0.02, -0.02], [-0.025, 0.015]]))
+    data = mujoco.MjData(d.model)
+    d.reset(data)
+    agent = drawer.Agent(CheckedHand(d, data), cfg)
+    found = agent.search()
+    assert [f.compartment for f in found] == drawer.path_order()
+    assert sorted(f.compartment for f in found if f.touch is not None) == [0, 5]
+    assert all(f.touch.shape == (routine.DEFAULT_STEPS, 19) for f in found if f.touch is not None)
+    for f in found:
+        agent.retrieve(f)  # every compartment's grasp stays reachable
     assert drawer.path_order([5, 0, 3, 2]) == [0, 2, 5, 3]
     assert len(set(map(tuple, drawer.compartment_centres()))) == drawer.MAX_OBJECTS
 
@@ -48,33 +67,38 @@ def test_clamped_exploration_reproduces_the_dataset():
                       scene.random_poses(np.random.default_rng(4), 6))
     data = mujoco.MjData(d.model)
     d.reset(data)
-    m, cur, errors = d.model, drawer.rest_pose(), []
+    m, errors = d.model, []
+    agent = drawer.Agent(drawer.Hand(d, data))
     for i in range(6):
         others = np.isin(m.geom_bodyid, [b for j in range(6) if j != i
                                          for b in (d.bodies[j], d.twins[j])]
                          + [m.body("drawer").id])
-        path = drawer.explore(d, i, cur)
-        drawer.run(d, data, path[:-1])
-        cur = path[-1].ctrl[-1]
+        dock = drawer.dock_slides(i)
+        agent.above(dock[:2] + agent.hand.home[:2], drawer.rest_pose())
+        agent.go(dock, 0.25)
+        agent.rest(drawer.agent.DOCK_STEPS)
         pose = data.joint(f"held_{i}_ball").qpos.copy()
         assert d.state[i] == drawer.HOLDING and (np.delete(d.state, i) != drawer.HOLDING).all()
+        ctrl = routine.controls()
+        ctrl[:, drawer.SLIDES] += dock
         total, foreign, felt = np.zeros(19), 0, 0
-        for ctrl in path[-1].ctrl:
-            d.step(data, ctrl)
+        for c in ctrl:
+            d.step(data, c)
             assert d.state[i] == drawer.HOLDING
             total += data.sensordata
             g1, g2 = data.contact.geom1[:data.ncon], data.contact.geom2[:data.ncon]
             with_hand = d._hand_geom[g1] | d._hand_geom[g2]
             foreign += int((with_hand & (others[g1] | others[g2])).sum())
             felt += int(with_hand.sum())
+        agent.cur = ctrl[-1]
         assert felt > 100 and foreign == 0, f"{names[i]}: the hand touched something else"
         ref = simulate.touch_loop(scene.build_model(d.objects[i]), pose[None],
                                   routine.controls())[0].mean(axis=0)
-        errors.append(np.linalg.norm(total / len(path[-1].ctrl) - ref) / np.linalg.norm(ref))
+        errors.append(np.linalg.norm(total / len(ctrl) - ref) / np.linalg.norm(ref))
     assert np.mean(errors) < 0.1 and max(errors) < 0.3, errors
     # the hand leaving lowers the last object back where it rested, then lets go
-    drawer.run(d, data, [drawer.move("up", cur, (0, 0, 0), 0.25),
-                         drawer.Segment("wait", np.repeat(drawer.rest_pose()[None], 80, 0))])
+    agent.go((0, 0, 0), 0.25, drawer.rest_pose())
+    agent.rest(80)
     assert (d.state == drawer.OFF).all() and not data.eq_active[d.eqs].any()
     assert all(d.in_drawer(data, i) and d.lowest_point(data, i) < 0.01 for i in range(6))
 
@@ -89,13 +113,42 @@ def test_scripted_retrieval_lifts_the_right_object(tmp_path):
     (decision,) = result["decisions"]
     assert decision["target"] == "star" and decision["chosen"] == "star"
     assert decision["identified"] and decision["grasped"] and decision["success"]
+    assert decision["empty_correct"] and len(decision["felt_empty"]) == 4
     assert result["identification_accuracy"] == 1.0 and result["overall_success"] == 1.0
     assert result["video"].endswith((".mp4", ".gif"))
     import imageio.v2 as imageio
 
     frames = imageio.mimread(result["video"], memtest=False)
     assert len(frames) > 100 and frames[0].shape == (*render.VIDEO_SIZE[::-1], 3)
-    assert (frames[0][10:20, -20:-10] == frames[-1][10:20, -20:-10]).all()  # the inset
+    inset = [f[10:20, -20:-10].astype(int) for f in (frames[0], frames[-1])]
+    assert np.abs(inset[0] - inset[1]).max() < 12 and frames[-1][7, -100:-10].min() > 200  # inset
+    top, left, width, height = drawer.retrieval.BARS  # the distances' chart, once decided
+    bar = frames[-1][top:top + 2 * (height + 4), left:left + width].astype(int)
+    assert (bar[..., 1] - bar[..., 0] > 80).any() and not frames[0][top:top + height, left].any()
+
+
+def test_the_decision_reads_no_object_identity_or_pose():
+    """The agent decides the same with the simulator's object names, compartments and poses
+    scrambled after setup: it senses only through its hand."""
+    trio = ObjectSet("trio", tuple(OBJECTS[n] for n in ("can", "star", "bowl")))
+    ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
+    trial = drawer.sample_trial(trio.names, 3, np.random.default_rng(3))
+
+    def decision(scramble: bool):
+        d = drawer.Drawer([trio[n] for n in trial.objects], list(trial.compartments),
+                          trial.poses)
+        data = mujoco.MjData(d.model)
+        d.reset(data)
+        if scramble:
+            rng = np.random.default_rng(9)
+            d.objects, d.compartments = d.objects[::-1], list(rng.permutation(6)[:3])
+            d.model.body_quat[d.bodies] = scene.random_poses(rng, 3)
+            d.model.body_pos[d.bodies] += rng.normal(0, 0.05, (3, 3))
+        _, pick, dist = drawer.decide(drawer.Agent(drawer.Hand(d, data)), ident,
+                                      np.zeros((64, 64), np.uint8))
+        return pick.compartment, dist
+
+    assert decision(False) == decision(True)
 
 
 def test_bad_inputs_fail_clearly():
@@ -135,4 +188,48 @@ def test_ten_retrievals_by_touch_beat_chance_by_far():
     oracle = drawer.OracleIdentifier(trio, episodes=2, gallery=12)
     result = drawer.retrieve(trio, oracle, p=2, split="novel", trials=10, progress=False)
     assert result["identification_accuracy"] >= 0.9, result["decisions"]
-    assert result["overall_success"] >= 0.8
+    assert result["overall_success"] >= 0.8 and result["empty_recognised"] == 1.0
+
+
+def test_trials_in_parallel_decide_as_one_process():
+    ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
+    runs = [drawer.retrieve(PAIR, ident, p=2, trials=3, seed=4, progress=False, workers=w,
+                            cfg=drawer.DrawerConfig(mode="free")) for w in (1, 2)]
+    strip = [[{k: v for k, v in d.items() if k != "sim_steps"} for d in r["decisions"]]
+             for r in runs]
+    assert strip[0] == strip[1] and runs[0]["mode"] == "free"
+
+
+def test_grasps_are_tuned_on_training_objects_by_a_command(tmp_path):
+    out = tmp_path / "grasp.json"
+    from darkdrawer.cli import main
+
+    assert main(["tune-grasp", "--kind", "free-low", "--candidates", "2", "--trials", "1",
+                 "--confirm", "1", "--workers", "1", "--out", str(out), "--json"]) == 0
+    import json
+
+    result = json.loads(out.read_text())
+    train = OBJECTS.split("train").names
+    assert set(result["objects"]) == set(train) and set(result["targets"]) < set(train)
+    assert "box" in result["targets"] and "mug" not in result["targets"]
+    assert drawer.load_grasp(out) == ("free-low", drawer.Grasp(**result["grasp"]))
+    with pytest.raises(ValueError, match="not a grasp"):
+        (tmp_path / "bad.json").write_text("{}")
+        drawer.load_grasp(tmp_path / "bad.json")
+    with pytest.raises(ValueError, match="mode must be one of"):
+        drawer.retrieve(PAIR, cfg=drawer.DrawerConfig(mode="loose"), progress=False)
+
+
+def test_the_claws_tips_are_where_the_agent_believes():
+    """CLAW_TIPS, the agent's knowledge of its own locating pose, matches the hand's kinematics."""
+    d = drawer.Drawer([OBJECTS["cube"]], [0], scene.random_poses(np.random.default_rng(0), 1),
+                      drawer.DrawerConfig(mode="free"))
+    data = mujoco.MjData(d.model)
+    d.reset(data)
+    body = drawer.Hand(d, data)
+    agent = drawer.Agent(body)
+    agent.rest(1)
+    agent.play(np.repeat(agent._claw[None], 150, axis=0))
+    tips = [hand.TOUCH_SENSORS.index(f"S_{f}_distal") for f in ("thumb", *hand.FINGERS)]
+    offset = body.sensor_positions()[tips].mean(axis=0) - body.mount()
+    assert np.abs(offset - drawer.agent.CLAW_TIPS).max() < 0.01, offset

@@ -10,6 +10,7 @@ from gymnasium.utils.env_checker import check_env
 
 import darkdrawer  # noqa: F401  (registers the environments)
 from darkdrawer import drawer, envs
+from darkdrawer.sim import hand
 
 IDS = ("darkdrawer/DrawerRetrieval-v0", "darkdrawer/Explore-v0")
 KWARGS = {"darkdrawer/DrawerRetrieval-v0": {"p": 2}, "darkdrawer/Explore-v0": {}}
@@ -61,34 +62,63 @@ def test_same_seed_same_episode(env_id):
     assert not all(_same(x, y) for x, y in zip(a, c, strict=True))
 
 
-def test_scripted_path_solves_the_retrieval_env():
-    """The scripted agent's path, replayed as actions, lifts the target: reward 1, terminated."""
-    env = envs.DrawerRetrievalEnv(object_set="default", split="novel", p=2)
-    _, info = env.reset(seed=0, options={"target": "star"})
-    objects = info["objects"]
-    path = drawer.exploration(env.drawer)
-    path += drawer.grasp(env.drawer, objects.index("star"), path[-1].ctrl[-1])
-    total, done = 0.0, False
-    for ctrl in np.concatenate([seg.ctrl for seg in path]):
-        _, reward, terminated, truncated, info = env.step(ctrl.astype(np.float32))
-        total += reward
-        assert not truncated
-        if terminated:
-            done = True
-            break
-    assert done and info["success"] and total == 1.0
+class EnvHand:
+    """The scripted agent's hand driving the env through its actions: touch and the env's own
+    qpos observation, nothing else."""
+
+    def __init__(self, env):
+        self.env, self.home, self.steps = env, drawer.hand_home(), 0
+        self.obs, self.reward, self.done, self.info = None, 0.0, False, {}
+
+    def step(self, ctrl):
+        if not self.done:
+            self.obs, reward, terminated, truncated, self.info = self.env.step(
+                ctrl.astype(np.float32))
+            self.reward += reward
+            self.done = terminated or truncated
+        self.steps += 1
+        return self.obs["touch"]
+
+    def mount(self):
+        return self.home + self.obs["qpos"][-3:]
+
+    def sensor_positions(self):  # the hand's own kinematics (its touch sites), nothing else
+        d = self.env.drawer
+        sites = d.model.sensor_objid[[d.model.sensor(s).id for s in hand.TOUCH_SENSORS]]
+        return self.env.data.site_xpos[sites].copy()
+
+
+@pytest.mark.parametrize("mode", drawer.MODES)
+def test_scripted_agent_solves_the_retrieval_env(mode):
+    """The scripted agent, acting through the env, searches all six compartments (the search
+    shaping counts them), picks the target's and, in the clamped mode, lifts it: reward 1,
+    terminated. (The free mode's grasp fails more often than not: README.)"""
+    env = envs.DrawerRetrievalEnv(object_set="default", split="novel", p=2, mode=mode,
+                                  shaping=1.0)
+    obs, info = env.reset(seed=0, options={"target": "can"})
+    assert obs["query"].shape == (64, 64, 1) and obs["query"].dtype == np.uint8
+    assert info["docks"].shape == (drawer.MAX_OBJECTS, 3)
+    body = EnvHand(env)
+    body.obs = obs
+    ident = drawer.OracleIdentifier(env.pool.split("novel"), episodes=2, gallery=12, mode=mode)
+    agent = drawer.Agent(body, env.cfg)
+    _, pick, _ = drawer.decide(agent, ident, obs["query"][..., 0])
+    assert body.info["searched"] == drawer.MAX_OBJECTS and body.reward == drawer.MAX_OBJECTS
+    assert pick.compartment == info["compartments"][info["objects"].index("can")]
+    if mode == "clamped":
+        agent.retrieve(pick)
+        assert body.done and body.info["success"] and body.reward == drawer.MAX_OBJECTS + 1
 
 
 def test_wrong_object_lifted_out_fails():
     env = envs.DrawerRetrievalEnv(p=2)
-    _, info = env.reset(seed=1)
-    wrong = 1 - info["objects"].index(info["target"])
-    path = drawer.grasp(env.drawer, wrong, drawer.rest_pose())
-    for ctrl in np.concatenate([seg.ctrl for seg in path]):
-        _, reward, terminated, _, info = env.step(ctrl)
-        if terminated:
-            break
-    assert terminated and reward == 0.0 and not info["success"]
+    obs, info = env.reset(seed=1)
+    wrong = info["compartments"][1 - info["objects"].index(info["target"])]
+    body = EnvHand(env)
+    body.obs = obs
+    agent = drawer.Agent(body, env.cfg)
+    agent.retrieve(drawer.Found(wrong, None))
+    assert body.done and body.reward == 0.0 and not body.info["success"]
 
 
 def test_explore_env_length_reward_hook_and_errors():

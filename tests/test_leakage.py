@@ -64,3 +64,16 @@ def test_a_mistyped_store_path_is_refused_not_generated(tmp_path, capsys):
     assert main(["reproduce", "--quick", "--data", str(missing), "--out",
                  str(tmp_path / "run")]) == 2
     assert "no dataset store at" in capsys.readouterr().err and not missing.exists()
+
+
+def test_a_novel_pool_from_another_scene_is_refused(make_data):
+    """Touch from the free drawer's scene is not the paper scene's: never mixed in one table."""
+    import dataclasses
+
+    from darkdrawer.methods.protocol import check_pool
+
+    data = make_data(episodes=6)
+    free = dataclasses.replace(make_data(episodes=6, seed=1), scene="drawer-free")
+    assert check_pool(data, dataclasses.replace(free, scene="fixed")) is not None
+    with pytest.raises(ValueError, match="'drawer-free' scene"):
+        check_pool(data, free)

@@ -10,10 +10,11 @@ from pathlib import Path
 import numpy as np
 
 import darkdrawer  # noqa: F401  (chooses the GL backend before mujoco is imported)
-from darkdrawer.dataset.store import GenerateConfig
+from darkdrawer.dataset.store import SCENES, GenerateConfig
 from darkdrawer.jsonio import dumps_json
 from darkdrawer.methods.protocol import RunSettings
 from darkdrawer.sim import routine
+from darkdrawer.sim.simulate import default_threads
 
 
 def _set_name(args) -> str:
@@ -133,7 +134,7 @@ def cmd_generate(args) -> int:
 
     cfg = GenerateConfig(object_set=_set_name(args), episodes_per_object=args.episodes_per_object,
                          steps=args.steps, seed=args.seed, rotation=args.rotation,
-                         unit_size=args.unit_size, decompose=args.decompose)
+                         unit_size=args.unit_size, decompose=args.decompose, scene=args.scene)
     out = generate(cfg, Path(args.out), workers=args.workers, overwrite=args.overwrite)
     print(f"wrote {out}")
     return 0
@@ -161,11 +162,11 @@ def cmd_inspect(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    """`darkdrawer bench`: generation speed against mujoco.rollout; exit status."""
-    from darkdrawer.dataset.bench import bench
+    """`darkdrawer bench`: generation and env speed against MuJoCo's limits; exit status."""
+    from darkdrawer.bench import bench
 
     result = bench(_set_name(args), episodes=args.episodes, steps=args.steps, workers=args.workers,
-                   decompose=args.decompose)
+                   decompose=args.decompose, env_steps=args.env_steps)
     if args.json:
         _print_json(result)
     else:
@@ -247,12 +248,19 @@ def _novel_arguments(p: argparse.ArgumentParser) -> None:
 
 def cmd_retrieve(args) -> int:
     """`darkdrawer retrieve`: drawer trials with the oracle or a checkpoint; exit status."""
-    from darkdrawer.drawer import retrieve
+    from darkdrawer.drawer import DrawerConfig, load_grasp, retrieve
+    from darkdrawer.drawer.scene import DATA_SCENE
     from darkdrawer.methods.registry import load_model
     from darkdrawer.objects import load_object_set
 
     objects = load_object_set(_set_name(args), decompose=args.decompose)
     identifier = load_model(args.checkpoint) if args.checkpoint else None
+    grasps = dict(load_grasp(path) for path in args.grasp or ())
+    trained = (identifier.checkpoint or {}).get("scene", "fixed") if identifier else None
+    if trained is not None and trained != DATA_SCENE[args.mode]:
+        print(f"darkdrawer retrieve: warning: the checkpoint was trained on the {trained!r} "
+              f"scene; the {args.mode} mode explores as the {DATA_SCENE[args.mode]!r} scene "
+              "does (generate --scene)", file=sys.stderr)
     query = None
     if args.query:
         from PIL import Image
@@ -260,7 +268,8 @@ def cmd_retrieve(args) -> int:
         query = np.asarray(Image.open(args.query).convert("L"))
     result = retrieve(objects, identifier, p=args.p, split=args.split, target=args.target,
                       query=query, trials=args.trials, seed=args.seed, video=args.video,
-                      progress=not args.json)
+                      progress=not args.json, cfg=DrawerConfig(mode=args.mode),
+                      workers=args.workers or default_threads(), grasps=grasps)
     if args.json:
         _print_json(result)
         return 0
@@ -269,17 +278,44 @@ def cmd_retrieve(args) -> int:
     print(_table(rows, ["trial", "drawer", "target", "chosen", "identified", "grasped"]))
     who = (f"method {identifier.method.name}, checkpoint {identifier.checkpoint['directory']}"
            if identifier else "oracle identifier")
-    print(f"\n{args.trials} trials, p={args.p}, {args.split} objects of {objects.name!r} "
-          f"({who}; chance {1 / args.p:.3f}):")
+    print(f"\n{args.trials} trials, p={args.p}, {args.mode} mode, {args.split} objects of "
+          f"{objects.name!r} ({who}; chance {1 / args.p:.3f}):")
     for key, label in (("identification_accuracy", "identification accuracy"),
                        ("grasp_success_given_identified",
                         "grasp success given correct identification"),
-                       ("overall_success", "overall success")):
+                       ("overall_success", "overall success"),
+                       ("empty_recognised", "empty compartments recognised (all, per trial)")):
         value = result[key]
         print(f"  {label:44s} {'n/a' if value is None else f'{value:.3f}'}")
     print(f"  {result['seconds_per_trial']:.2f} s per trial")
     if result["video"]:
         print(f"video: {result['video']}")
+    return 0
+
+
+def cmd_tune_grasp(args) -> int:
+    """`darkdrawer tune-grasp`: choose a grasp on training objects; exit status."""
+    from darkdrawer.drawer.tune import tune_grasp
+    from darkdrawer.objects import load_object_set
+
+    objects = load_object_set(_set_name(args), decompose=args.decompose)
+    result = tune_grasp(objects, args.kind, args.candidates, args.trials, args.confirm,
+                        args.seed, args.workers or default_threads(), args.rounds,
+                        progress=not args.json)
+    if args.out:
+        Path(args.out).write_text(dumps_json(result))
+    if args.json:
+        _print_json(result)
+        return 0
+    ranked = sorted(result["candidates"], key=lambda c: -c["success"])[:args.show]
+    rows = [[f"{c['success']:.3f}", "-" if c["confirm_success"] is None
+             else f"{c['confirm_success']:.3f}", " ".join(f"{v:g}" for v in c["grasp"].values())]
+            for c in ranked]
+    print(_table(rows, ["search", "confirm", " ".join(result["grasp"])]))
+    print(f"\nchosen as the {args.kind} grasp on {len(result['targets'])} training objects of "
+          f"{objects.name!r}: success {result['confirm_success']:.3f} over {args.confirm} fresh "
+          f"placements\n{json.dumps(result['grasp'])}" + (f"\nwrote {args.out}" if args.out
+                                                           else ""))
     return 0
 
 
@@ -304,7 +340,7 @@ def _seed_argument(p: argparse.ArgumentParser, what: str) -> None:
 
 def _workers_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=None,
-                   help="physics threads (default: all cores)")
+                   help="parallel workers: physics threads or processes (default: all cores)")
 
 
 def _quick_argument(p: argparse.ArgumentParser) -> None:
@@ -361,6 +397,10 @@ def build_parser() -> argparse.ArgumentParser:
     _seed_argument(p, "the poses")
     p.add_argument("--rotation", choices=("z", "full"), default=GenerateConfig.rotation,
                    help="random z-rotations as the paper, or full 3-D rotations")
+    p.add_argument("--scene", choices=SCENES, default=GenerateConfig.scene,
+                   help="fixed: the paper's (the object on a ball joint, the hand at home); "
+                        "drawer-free: the free drawer's (the object resting free in a "
+                        "compartment, found and explored as in `retrieve --mode free`)")
     p.add_argument("--out", required=True, help="the store, e.g. data/default.zarr")
     _workers_argument(p)
     p.add_argument("--overwrite", action="store_true", help="replace an existing store")
@@ -375,9 +415,12 @@ def build_parser() -> argparse.ArgumentParser:
     _json_argument(p)
     p.set_defaults(func=cmd_inspect)
 
-    p = sub.add_parser("bench", help="generation speed against mujoco.rollout, in one run")
+    p = sub.add_parser("bench", help="generation and env speed against MuJoCo's own limits, "
+                                     "in one run")
     _add_set(p)
     p.add_argument("--episodes", type=int, default=20, help="episodes per object")
+    p.add_argument("--env-steps", type=int, default=5000,
+                   help="random-action steps per Gymnasium env (0: skip the envs; default 5000)")
     _steps_argument(p)
     _workers_argument(p)
     _json_argument(p)
@@ -444,9 +487,40 @@ def build_parser() -> argparse.ArgumentParser:
     _seed_argument(p, "the drawers")
     p.add_argument("--video", default=None, help="MP4 of the first trial")
     p.add_argument("--show", type=int, default=10, help="trials listed in the table")
+    _mode_argument(p)
+    p.add_argument("--grasp", action="append", default=None,
+                   help="a grasp JSON of `tune-grasp --out`, for its kind (repeatable; "
+                        "default: the kinds' chosen grasps)")
+    _workers_argument(p)
     _json_argument(p)
     p.set_defaults(func=cmd_retrieve)
+
+    p = sub.add_parser("tune-grasp", help="choose a grasp on training objects")
+    _add_set(p)
+    p.add_argument("--kind", choices=("clamped", "free", "free-low"), default="clamped",
+                   help="which grasp: the clamped mode's, or the free mode's for tall or low "
+                        "objects (default clamped)")
+    p.add_argument("--candidates", type=int, default=48, help="random grasps tried (default 48)")
+    p.add_argument("--trials", type=int, default=16,
+                   help="placements each candidate is scored on (default 16)")
+    p.add_argument("--rounds", type=int, default=0,
+                   help="refinement rounds: perturbations of the best four (default 0)")
+    p.add_argument("--confirm", type=int, default=48,
+                   help="fresh placements the best five are scored on again (default 48)")
+    _seed_argument(p, "the candidates and placements")
+    p.add_argument("--out", default=None, help="write the result (and the grasp) as JSON here")
+    p.add_argument("--show", type=int, default=10, help="candidates listed in the table")
+    _workers_argument(p)
+    _json_argument(p)
+    p.set_defaults(func=cmd_tune_grasp)
     return parser
+
+
+def _mode_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--mode", choices=("clamped", "free"), default="clamped",
+                   help="clamped: each object is held at its compartment's clamp point while "
+                        "explored (the paper's conditions); free: objects lie where they fell "
+                        "(default clamped)")
 
 
 def main(argv: list[str] | None = None) -> int:

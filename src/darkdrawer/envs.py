@@ -11,17 +11,24 @@ within their ctrlrange) at 0.01 s a step and observe the 19 touch forces (N) and
 the hand's 22 joint angles then its 3 slides (m, relative to home), clipped to the joint
 ranges padded by QPOS_MARGIN. Both are deterministic: the same seed gives the same episode.
 
-Retrieval semantics (see drawer.py for the clamp rule that holds an object for exploration):
-the agent declares its choice by lifting an object out. The episode terminates with reward 1
-as soon as the target is held by the hand, unclamped, its lowest point above
-drawer.OUT_HEIGHT, while every other object is still in the drawer; it terminates with reward
-0 if another object is lifted out or any object leaves the drawer. It truncates at
-``max_steps`` or if the physics becomes unstable (``info["unstable"]``). ``shaping`` > 0 adds
-a potential-based term, shaping * (phi(s') - phi(s)), phi = -(distance of the mount to the
-target's dock, m) + (the target's lowest point, m, up to OUT_HEIGHT). The agent knows the
-compartments' docks as fixture geometry: ``info["docks"]`` (p, 3) slide targets. The rest of
-``info`` (the objects, where they are, the target) is ground truth for evaluation: an agent
-that identifies by touch must not read it.
+Retrieval semantics (drawer/scene.py: the modes, the clamp rule of the clamped mode): the
+agent declares its choice by lifting an object out. The episode terminates with reward 1 as
+soon as the target is held by the hand, unclamped, its lowest point above drawer.OUT_HEIGHT,
+while every other object is still in the drawer; it terminates with reward 0 if another object
+is lifted out or any object leaves the drawer. It truncates at ``max_steps`` or if the physics
+becomes unstable (``info["unstable"]``). ``mode`` is "clamped" (objects held at their
+compartment's clamp point while the hand rests at its dock) or "free" (objects lie where they
+fell, offset and rotated at random).
+
+No observation is privileged: the query image (64, 64, 1) uint8, the touch and the hand's own
+joints are what a robot would have. ``shaping`` > 0 adds a potential-based term (which leaves
+the optimal policy unchanged), shaping * (phi(s') - phi(s)), phi = the number of compartments
+searched so far, a compartment counting as searched once the mount has been lowered within
+SEARCH_RADIUS of its dock (horizontally) and below SEARCH_HEIGHT: computed from the hand's
+own slides and the fixed geometry alone. ``info["docks"]`` (6, 3) are the six compartments'
+dock slide targets in the clamped mode, fixture geometry an agent may use. The rest of
+``info`` (the objects, their compartments, the target, the clamps) is ground truth for
+evaluation: an agent that identifies by touch must not read it.
 """
 
 from __future__ import annotations
@@ -36,8 +43,11 @@ from gymnasium import spaces
 from darkdrawer import drawer
 from darkdrawer.objects import load_object_set
 from darkdrawer.sim import hand, render, routine, scene
+from darkdrawer.sim.render import inset_image
 
 QPOS_MARGIN = 0.3  # rad or m beyond a joint's range that a qpos observation may reach
+SEARCH_RADIUS = 0.04  # m, mount to a dock (horizontally) for a compartment to count as searched
+SEARCH_HEIGHT = 0.03  # m, the mount at most this far above the clamped dock's height
 
 
 def _qpos_space(slide_range) -> spaces.Box:
@@ -70,18 +80,21 @@ class DrawerRetrievalEnv(gym.Env):
 
     def __init__(self, object_set: str = "default", split: str = "novel", p: int = 3,
                  seed: int | None = None, max_steps: int | None = None, shaping: float = 0.0,
-                 render_mode: str | None = None, cfg: drawer.DrawerConfig | None = None):
+                 render_mode: str | None = None, mode: str = "clamped",
+                 cfg: drawer.DrawerConfig | None = None):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.objects = load_object_set(object_set)
         self.pool = self.objects.split(split)
         drawer.check_p(p, len(self.pool))
         self.p, self.split, self.shaping = p, split, float(shaping)
-        self.cfg = cfg or drawer.DrawerConfig()
-        self.max_steps = max_steps or 1000 * p + 1000
+        self.cfg = cfg or drawer.DrawerConfig(mode=mode)
+        self.cfg.validate()
+        self.max_steps = max_steps or 1200 * drawer.MAX_OBJECTS + 1000
+        self._docks = np.stack([drawer.dock_slides(c, self.cfg) for c in range(drawer.MAX_OBJECTS)])
         self.render_mode = render_mode
         self.observation_space = spaces.Dict({
-            "query": spaces.Box(0, 255, (render.IMAGE_SIZE,) * 2, np.uint8),
+            "query": spaces.Box(0, 255, (render.IMAGE_SIZE, render.IMAGE_SIZE, 1), np.uint8),
             "touch": _touch_space(),
             "qpos": _qpos_space(drawer.DRAWER_SLIDE_RANGE),
         })
@@ -94,8 +107,9 @@ class DrawerRetrievalEnv(gym.Env):
         self.data: mujoco.MjData | None = None
         self.trial: drawer.Trial | None = None
         self._renderer: render.FigureRenderer | None = None
-        self._query = np.zeros((render.IMAGE_SIZE,) * 2, np.uint8)
+        self._query = np.zeros((render.IMAGE_SIZE, render.IMAGE_SIZE, 1), np.uint8)
         self._steps, self._phi, self._seed = 0, 0.0, seed
+        self._searched = np.zeros(drawer.MAX_OBJECTS, bool)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Draw a drawer (options: ``target`` name), settle it, render the query image."""
@@ -105,15 +119,22 @@ class DrawerRetrievalEnv(gym.Env):
         target = options.get("target")
         drawer.split_objects(self.objects, self.split, target)
         self.trial = drawer.sample_trial(self.pool.names, self.p, self.np_random, target)
-        self.drawer = drawer.Drawer([self.pool[n] for n in self.trial.objects],
-                                    list(self.trial.compartments), self.trial.poses, self.cfg)
-        self.data = mujoco.MjData(self.drawer.model)
-        self.drawer.reset(self.data)
+        d = self.drawer = drawer.Drawer([self.pool[n] for n in self.trial.objects],
+                                        list(self.trial.compartments), self.trial.poses,
+                                        self.cfg, self.trial.offsets)
+        self.data = mujoco.MjData(d.model)
+        d.reset(self.data)
         self._query = drawer.query_image(self.pool[self.trial.objects[self.trial.target]],
-                                         self.trial.query_pose)
+                                         self.trial.query_pose)[..., None]
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        self._obs_qpos = np.concatenate([d.hand_qpos, d.slide_qpos])
+        self._others = [j for j in range(self.p) if j != self.trial.target]
+        self._static = {"objects": list(self.trial.objects),
+                        "compartments": list(self.trial.compartments),
+                        "target": self.trial.objects[self.trial.target], "docks": self._docks}
+        self._searched[:] = False
         self._steps, self._phi = 0, self._potential()
         return self._obs(), self._info()
 
@@ -127,12 +148,14 @@ class DrawerRetrievalEnv(gym.Env):
         self._steps += 1
         d, data, target = self.drawer, self.data, self.trial.target
         unstable = _unstable(data)
-        others = [j for j in range(self.p) if j != target]
-        success = (not unstable and d.lifted(data, target)
-                   and all(d.in_drawer(data, j) for j in others))
-        failed = not unstable and not success and any(
-            d.lifted(data, j) or not (d.in_drawer(data, j) or d.touches_hand(data, j))
-            for j in others)
+        above = data.xpos[d.bodies, 2] > drawer.RIM_HEIGHT  # the cheap test first
+        success = failed = False
+        if above.any() and not unstable:
+            success = bool(above[target] and d.lifted(data, target)
+                           and all(d.in_drawer(data, j) for j in self._others))
+            failed = not success and any(
+                d.lifted(data, j) or not (d.in_drawer(data, j) or d.touches_hand(data, j))
+                for j in self._others if above[j])
         reward = float(success)
         if self.shaping:
             phi = self._potential()
@@ -141,27 +164,30 @@ class DrawerRetrievalEnv(gym.Env):
         terminated = bool(success or failed)
         truncated = bool(unstable or (not terminated and self._steps >= self.max_steps))
         info = self._info()
-        info.update(success=bool(success), unstable=bool(unstable))
+        info.update(success=success, unstable=bool(unstable))
         return self._obs(), reward, terminated, truncated, info
 
     def _potential(self) -> float:
-        d, i = self.drawer, self.trial.target
-        dist = float(np.linalg.norm(d.mount(self.data) - (d.dock(i) + d.home)))
-        return -dist + min(d.lowest_point(self.data, i), drawer.OUT_HEIGHT)
+        """Compartments searched so far, from the hand's own slides and the fixed docks."""
+        slides = self.data.qpos[self.drawer.slide_qpos]
+        off = slides - self._docks
+        near = (np.hypot(off[:, 0], off[:, 1]) < SEARCH_RADIUS) & (off[:, 2] < SEARCH_HEIGHT)
+        self._searched |= near
+        return float(self._searched.sum())
 
     def _obs(self) -> dict:
-        d, data = self.drawer, self.data
-        qpos = np.concatenate([data.qpos[d.hand_qpos], data.qpos[d.slide_qpos]])
         space = self.observation_space["qpos"]
         return {"query": self._query.copy(),
-                "touch": data.sensordata.astype(np.float32),
-                "qpos": np.clip(qpos, space.low, space.high).astype(np.float32)}
+                "touch": self.data.sensordata.astype(np.float32),
+                "qpos": np.clip(self.data.qpos[self._obs_qpos], space.low, space.high
+                                ).astype(np.float32)}
 
     def _info(self) -> dict:
-        return {"objects": list(self.trial.objects), "compartments": list(self.trial.compartments),
-                "target": self.trial.objects[self.trial.target],
-                "docks": np.stack([self.drawer.dock(i) for i in range(self.p)]),
-                "clamps": self.drawer.state.copy(), "steps": self._steps}
+        s = self._static  # copied: a user may keep and change what a call returns
+        return {"objects": list(s["objects"]), "compartments": list(s["compartments"]),
+                "target": s["target"], "docks": s["docks"].copy(),
+                "clamps": self.drawer.state.copy(), "steps": self._steps,
+                "searched": int(self._searched.sum())}
 
     def render(self):
         """RGB frame (480, 640, 3) uint8 of the drawer with the query image inset."""
@@ -170,7 +196,7 @@ class DrawerRetrievalEnv(gym.Env):
         if self._renderer is None:
             self._renderer = render.FigureRenderer(self.drawer.model,
                                                    camera=drawer.DRAWER_CAMERA, show_sites=False)
-        return drawer.inset_query(self._renderer.frame(self.data), self._query)
+        return inset_image(self._renderer.frame(self.data), self._query[..., 0])
 
     def close(self):
         """Release the renderer."""

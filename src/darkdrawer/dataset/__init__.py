@@ -1,5 +1,4 @@
-"""Datasets: generation into a Zarr store (deterministic, resumable), inspection, speed.
+"""Datasets: generation into a Zarr store (deterministic, resumable) and its inspection.
 
-store (GenerateConfig, generate, load_episodes) -> validate (`darkdrawer inspect`) -> bench
-(`darkdrawer bench`: generation against mujoco.rollout's own rate).
+store (GenerateConfig, generate, load_episodes) -> validate (`darkdrawer inspect`).
 """

@@ -6,9 +6,11 @@ Layout (plain Zarr; read it with ``zarr`` and numpy alone):
   ``pose`` (N, 4) float64 quaternion (w, x, y, z); ``seed`` (N,) uint64, the seed of the pose;
   ``attempts`` (N,) uint8, simulations it took (> 1: re-simulated after an unstable run);
   ``done`` (U,) bool, one flag per unit of ``unit_size`` episodes (generation progress).
-- Attributes: schema and version, object set (names, splits, families, content hash), sensor
-  names, hand layout hash, routine name and version, the generation config, the package
-  version, ``complete`` and, once complete, per-sensor statistics.
+- Attributes: schema and version, the scene (``fixed``: the paper's, the object on a ball
+  joint; ``drawer-free``: the free drawer's, drawer/episodes.py), object set (names, splits,
+  families, content hash), sensor names, hand layout hash, routine name and version, the
+  generation config, the package version, ``complete`` and, once complete, per-sensor
+  statistics.
 
 Episode ``i`` is object ``i // E``'s episode ``i % E``; its pose comes from a seed derived from
 (seed, object, episode, attempt) alone, so the arrays do not depend on the number of workers or
@@ -31,6 +33,7 @@ import zarr
 from zarr.codecs import BloscCodec
 
 import darkdrawer
+from darkdrawer.drawer.episodes import draw_placement, free_episode
 from darkdrawer.objects import ObjectSet, check_folder_options, load_object_set
 from darkdrawer.progress import progress
 from darkdrawer.sim import hand, routine, scene, simulate
@@ -42,6 +45,7 @@ FORCE_LIMIT = 1000.0  # N: a touch force beyond this is a simulation blow-up, no
 MAX_ATTEMPTS = 8  # simulations of one episode before generation gives up
 ARRAYS = ("touch", "image", "object", "pose", "seed", "attempts")
 LOCK_SUFFIX = ".lock"  # the lock file sits beside the store: .<name>.lock
+SCENES = ("fixed", "drawer-free")  # the paper's exploration scene; the free drawer's
 
 
 class StoreError(RuntimeError):
@@ -62,6 +66,7 @@ class EpisodeData:
     hand_hash: str = ""
     pose: np.ndarray | None = None  # (N, 4) quaternion (w, x, y, z)
     seed: np.ndarray | None = None  # (N,) uint64, each episode's pose seed: its identity
+    scene: str = "fixed"  # the exploration scene the episodes come from (SCENES)
 
     def __len__(self) -> int:
         return int(self.object.shape[0])
@@ -84,6 +89,7 @@ class GenerateConfig:
     unit_size: int = 50  # episodes per unit of work and per chunk
     max_force: float = FORCE_LIMIT  # N
     decompose: str = "auto"  # how a folder set's meshes become convex parts (auto|coacd|none)
+    scene: str = "fixed"  # one of SCENES: "fixed" (the paper's) or "drawer-free"
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
@@ -98,6 +104,8 @@ class GenerateConfig:
         if not self.max_force > 0:
             raise ValueError(f"max_force must be > 0, got {self.max_force}")
         check_folder_options(decompose=self.decompose)
+        if self.scene not in SCENES:
+            raise ValueError(f"scene must be one of {', '.join(SCENES)}, got {self.scene!r}")
 
 
 def episode_seed(seed: int, obj: int, episode: int, attempt: int = 0) -> int:
@@ -142,6 +150,7 @@ def _store_attrs(cfg: GenerateConfig, objects: ObjectSet) -> dict:
         "routine": {"name": routine.ROUTINE_NAME, "version": routine.ROUTINE_VERSION,
                     "phases": routine.phase_bounds(cfg.steps)},
         "timestep_s": scene.TIMESTEP,
+        "scene": cfg.scene,
         "complete": False,
     }
 
@@ -234,6 +243,59 @@ def _simulate_object(obj_index: int, episodes: range, model, controls, cfg: Gene
     return touch, poses, seeds, attempts
 
 
+def _simulate_free(obj_index: int, episodes: range, obj, cfg: GenerateConfig,
+                   pool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The drawer-free scene's episodes of one object (in ``pool``'s processes), re-simulating
+    unstable ones with derived seeds; poses are those at the routine's start."""
+    count = len(episodes)
+    attempts = np.zeros(count, np.uint8)
+    seeds = np.zeros(count, np.uint64)
+    poses = np.zeros((count, 4))
+    touch = np.zeros((count, cfg.steps, len(hand.TOUCH_SENSORS)), np.float32)
+    todo = np.arange(count)
+    while len(todo):
+        if attempts[todo].max() >= MAX_ATTEMPTS:
+            raise StoreError(f"object {obj_index}: episodes {[episodes[i] for i in todo]} stayed "
+                             f"unstable after {MAX_ATTEMPTS} attempts")
+        tasks = []
+        for i in todo:
+            seeds[i] = episode_seed(cfg.seed, obj_index, episodes[i], int(attempts[i]))
+            tasks.append((obj, *draw_placement(np.random.default_rng(seeds[i]), cfg.rotation),
+                          cfg.steps))
+        ok = np.zeros(len(todo), bool)
+        for k, (i, (t, pose, stable)) in enumerate(zip(todo, pool.map(_free_task, tasks),
+                                                       strict=True)):
+            ok[k] = stable and t.max(initial=0.0) <= cfg.max_force
+            touch[i], poses[i] = t, pose
+        attempts[todo] += 1
+        todo = todo[~ok]
+    return touch, poses, seeds, attempts
+
+
+def _free_task(task):
+    return free_episode(*task)
+
+
+class _SerialPool:
+    """A pool of one: map in this process."""
+
+    def map(self, fn, items):
+        return map(fn, items)
+
+    def shutdown(self) -> None:
+        pass
+
+
+def _free_pool(workers: int):
+    """Processes for the drawer-free scene's Python-stepped episodes (one: this process)."""
+    if workers < 2:
+        return _SerialPool()
+    import multiprocessing  # noqa: PLC0415
+    from concurrent.futures import ProcessPoolExecutor  # noqa: PLC0415
+
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+
+
 class _Writer(threading.Thread):
     """Renders the images of simulated units and writes them to the store, beside the physics.
 
@@ -293,6 +355,7 @@ def generate(cfg: GenerateConfig, out: Path, workers: int | None = None, overwri
         e, c = cfg.episodes_per_object, cfg.unit_size
         n = len(objects.objects) * e
         controls = routine.controls(cfg.steps)
+        pool = _free_pool(nthread) if cfg.scene == "drawer-free" else None
         with progress(n, "generate", "episode", initial=int(min(done.sum() * c, n)),
                       enabled=show_progress) as bar:
             writer = _Writer(root, bar)
@@ -305,8 +368,12 @@ def generate(cfg: GenerateConfig, out: Path, workers: int | None = None, overwri
                         lo, hi = max(start, obj_index * e), min(stop, (obj_index + 1) * e)
                         model = scene.build_model(objects.objects[obj_index])
                         episodes = range(lo - obj_index * e, hi - obj_index * e)
-                        touch, poses, seeds, attempts = _simulate_object(
-                            obj_index, episodes, model, controls, cfg, nthread)
+                        if pool is None:
+                            touch, poses, seeds, attempts = _simulate_object(
+                                obj_index, episodes, model, controls, cfg, nthread)
+                        else:
+                            touch, poses, seeds, attempts = _simulate_free(
+                                obj_index, episodes, objects.objects[obj_index], cfg, pool)
                         blocks.append({"model": model, "touch": touch, "pose": poses,
                                        "seed": seeds, "attempts": attempts,
                                        "object": np.full(hi - lo, obj_index, np.int32)})
@@ -314,6 +381,8 @@ def generate(cfg: GenerateConfig, out: Path, workers: int | None = None, overwri
             finally:
                 writer.queue.put(None)
                 writer.join()
+                if pool is not None:
+                    pool.shutdown()
             if writer.error is not None:
                 raise writer.error
         _finalize(root)
@@ -377,4 +446,5 @@ def load_episodes(path: Path) -> EpisodeData:
         hand_hash=attrs["hand_hash"],
         pose=root["pose"][:],
         seed=root["seed"][:],
+        scene=attrs.get("scene", "fixed"),
     )

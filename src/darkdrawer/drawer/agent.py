@@ -1,10 +1,31 @@
-"""The scripted agent's path: segments of actuator targets, and their execution in a drawer.
+"""The scripted agent: search every compartment by touch, explore what it finds, grasp, lift out.
 
-From rest at home the agent visits the compartments in a snake (lift to travel height, travel,
-descend to the dock, rest while the clamp raises the object) and runs the exploration routine
-(routine.controls) from each dock, recording the 19 touch forces at every step. To retrieve the
-chosen object it docks at that compartment, grasps the held object (GRASP), lifts it out and
-holds it up.
+The agent knows the drawer's fixed geometry alone (scene.py: compartment centres, heights,
+docks) and senses only through its own hand (Hand): the 19 touch forces, its slide positions
+and where its own touch sensors are (proprioception). It never reads which compartments are
+occupied, which object lies where, or any object pose.
+
+From rest at home it visits all six compartments along a snake (``search``):
+
+- clamped: lift to travel height, travel, descend to the compartment's dock, rest while the
+  clamp (if there is an object) raises it, then run the routine (routine.controls). Nothing
+  felt during the whole routine: the compartment is empty. (The routine's palm press alone
+  would miss an object that rolled out of its clamp's reach and lies low on the floor.)
+- free: travel above the compartment with the fingers half curled (CLAW, the five tips
+  pointing down) and descend the tips over its centre until the first touch (``locate``),
+  then, if nothing was felt, beside it (LOCATE_ROWS). Nothing felt down to LOCATE_CLEARANCE
+  above the floor in any descent: the compartment is empty. Otherwise the hand lifts, opens
+  and runs the routine about the compartment's centre, the object's centre taken at
+  FREE_CENTRE_HEIGHT. (Where the touched sensors lie does not place the object better than
+  the compartment's centre does: measured 2.1 cm mean error for both on the default objects,
+  so the agent does not use it; the free-mode training data has the same offsets.)
+
+To retrieve the chosen compartment's object it returns to that compartment's dock (free mode:
+exploring may have pushed the object a few centimetres, so the claw probes a 3 x 3 grid about
+the centre (``feel``) and the grasp's base is the dock above the probes' height-weighted
+centroid, the palm at the exploration's home height above the highest touch), runs the grasp
+of the object's kind (grasping.kind_for: in the free mode, by the height felt), lifts it out
+and holds it up.
 """
 
 from __future__ import annotations
@@ -15,41 +36,80 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from darkdrawer.drawer.scene import LIFT_INTENT, RAISE_STEPS, SLIDE_Z, SLIDES, Drawer, rest_pose
+from darkdrawer.drawer.grasping import Grasp, default_grasps, kind_for
+from darkdrawer.drawer.scene import (
+    HOME_OFFSET,
+    LIFT_INTENT,
+    MAX_OBJECTS,
+    RAISE_STEPS,
+    SLIDE_Z,
+    SLIDES,
+    Drawer,
+    DrawerConfig,
+    compartment_centres,
+    dock_slides,
+    hand_home,
+    path_order,
+    rest_pose,
+)
 from darkdrawer.sim import hand, routine, scene
 
 TRAVEL_SPEED = 0.35  # m/s, horizontal travel between compartments
 VERTICAL_SPEED = 0.25  # m/s, lifting and descending
+LOCATE_SPEED = 0.12  # m/s, the free mode's descent onto an object
 DOCK_STEPS = RAISE_STEPS + 20  # control steps at a dock: the clamp raises, the object settles
-# The grasp, tuned by random search over its 12 numbers on drawers of two novel objects after
-# both were explored (grasp success 0.98 over 280 held-out placements): the thumb swings under
-# the palm, the fingers curl onto the far side, then wrist flexion and pronation wedge the
-# object between them.
-_THUMB_PRE = {"thumb_ABD": 1.46, "thumb_MCP": 0.27, "thumb_PIP": 0.27, "thumb_DIP": 0.0}
-_GRIP = {"thumb_ABD": 1.71, "thumb_MCP": 0.77, "thumb_PIP": 0.99, "thumb_DIP": -0.8,
-         **{f"{f}_MCP": 1.47 for f in hand.FINGERS}}
-_GRASP_AT = {"slide_y": 0.043}  # m, the grasp's offset from the dock
-GRASP_Z = -0.052  # m, slide target below the dock at which the hand closes
-GRASP = (  # keyframes of the grasp from the dock (slides relative to the dock)
-    routine.Keyframe("preshape", 2, {**_THUMB_PRE, **_GRASP_AT}),
-    routine.Keyframe("lower", 4, {"slide_z": GRASP_Z, **_THUMB_PRE, **_GRASP_AT}),
-    routine.Keyframe("close", 5, {"slide_z": GRASP_Z, **_GRIP, **_GRASP_AT}),
-    routine.Keyframe("wedge", 2, {"slide_z": GRASP_Z, **_GRIP, **_GRASP_AT,
-                                  "wrist_FLEX": 0.37, "wrist_PRO": 0.68}),
-)
-GRASP_STEPS = 200  # control steps of the grasp keyframes
-LIFT_Z = 0.10  # m, slide_z target of the lift: the mount 10 cm above travel height
+EMPTY_FORCE = 0.05  # N, total touch never above this: nothing there
+CONTACT_FORCE = 0.05  # N, total touch above this stops the free mode's descent
+# the locating hand: fingers half curled, thumb opposed, so that the five tips point down
+CLAW = {f"{f}_MCP": 0.8 for f in hand.FINGERS} | {"thumb_ABD": 1.45, "thumb_MCP": 0.75,
+                                                  "thumb_PIP": 0.75}
+CLAW_TIPS = (-0.024, -0.201, -0.062)  # m, the claw's fingertips' centre from the mount (kinematics)
+LOCATE_ROWS = (0.0, 0.025, -0.025)  # m, y offsets of successive descents over a compartment
+LOCATE_CLEARANCE = 0.006  # m, the tips above the floor at a descent's end
+FREE_CENTRE_HEIGHT = 0.065  # m, free mode: height of the object centre the routine is run about
+HOVER = 0.04  # m, lift above the first contact before moving to the dock
+FEEL_GRID = tuple((dx, dy) for dy in (-0.03, 0.0, 0.03) for dx in (-0.04, 0.0, 0.04))  # m
+FEEL_START = 0.15  # m above the floor: each probe of ``feel`` starts above every object
+LIFT_Z = 0.20  # m, slide_z target of the lift: the mount 20 cm above travel height
 LIFT_STEPS = 80  # control steps of the lift
 HOLD_STEPS = 100  # control steps the object is held up before success is judged
 
 
-@dataclass(frozen=True)
-class Segment:
-    """A stretch of the agent's path: its name and actuator targets (n, 16)."""
+class Hand:
+    """The agent's body in a drawer: actuator targets in, touch and proprioception out."""
 
-    name: str
-    ctrl: np.ndarray
-    explores: int = -1  # object whose touch this segment records (-1: none)
+    def __init__(self, drawer: Drawer, data: mujoco.MjData,
+                 on_step: Callable[[mujoco.MjData], None] | None = None):
+        self._drawer, self._data, self._on_step = drawer, data, on_step
+        self._slides = drawer.slide_qpos
+        touch = [drawer.model.sensor(name).id for name in hand.TOUCH_SENSORS]
+        self._sites = drawer.model.sensor_objid[touch]
+        self.home = hand_home()
+        self.steps = 0
+
+    def step(self, ctrl: np.ndarray) -> np.ndarray:
+        """One control step with targets ``ctrl`` (16,): the touch forces after it (19,) N."""
+        self._drawer.step(self._data, ctrl)
+        self.steps += 1
+        if self._on_step is not None:
+            self._on_step(self._data)
+        return self._data.sensordata.astype(np.float32)
+
+    def mount(self) -> np.ndarray:
+        """Where the hand's mount is, from its slide joints: (3,) m, world frame."""
+        return self.home + self._data.qpos[self._slides]
+
+    def sensor_positions(self) -> np.ndarray:
+        """Where the 19 touch sensors are, from the hand's own kinematics: (19, 3) m."""
+        return self._data.site_xpos[self._sites].copy()
+
+
+@dataclass
+class Found:
+    """What the agent learnt at one compartment."""
+
+    compartment: int
+    touch: np.ndarray | None  # (T, 19) N of the exploration; None: felt empty
 
 
 def ramp(start: np.ndarray, stop: np.ndarray, steps: int) -> np.ndarray:
@@ -58,69 +118,152 @@ def ramp(start: np.ndarray, stop: np.ndarray, steps: int) -> np.ndarray:
     return start + w * (stop - start)
 
 
-def move(name: str, cur: np.ndarray, slides, speed: float,
-         pose: np.ndarray | None = None) -> Segment:
+def move_ctrl(cur: np.ndarray, slides, speed: float,
+              pose: np.ndarray | None = None) -> np.ndarray:
     """Ramp the targets ``cur`` (16,) to ``slides`` (3,) m at ``speed`` m/s (joints to ``pose``)."""
     stop = (cur if pose is None else pose).copy()
     stop[SLIDES] = slides
     dist = float(np.abs(stop[SLIDES] - cur[SLIDES]).max())
-    return Segment(name, ramp(cur, stop, max(1, int(np.ceil(dist / speed / scene.TIMESTEP)))))
+    return ramp(cur, stop, max(1, int(np.ceil(dist / speed / scene.TIMESTEP))))
 
 
-def approach(drawer: Drawer, i: int, cur: np.ndarray) -> list[Segment]:
-    """Lift to travel height (the hand relaxing to rest), travel above compartment ``i``'s
-    dock, descend, and rest there: segments of (n, 16) targets from ``cur`` (16,)."""
-    dock = drawer.dock(i)
-    segs = [move(f"lift_{i}", cur, (*cur[SLIDES][:2], 0.0), VERTICAL_SPEED, rest_pose())]
-    segs.append(move(f"travel_{i}", segs[-1].ctrl[-1], (*dock[:2], 0.0), TRAVEL_SPEED))
-    segs.append(move(f"descend_{i}", segs[-1].ctrl[-1], dock, VERTICAL_SPEED))
-    segs.append(Segment(f"dock_{i}", np.repeat(segs[-1].ctrl[-1:], DOCK_STEPS, axis=0)))
-    return segs
+class Agent:
+    """The scripted searcher: ``search`` every compartment, then ``retrieve`` one."""
 
+    def __init__(self, body: Hand, cfg: DrawerConfig | None = None,
+                 grasps: dict[str, Grasp] | None = None, steps: int = routine.DEFAULT_STEPS):
+        self.hand, self.cfg, self.steps = body, cfg or DrawerConfig(), steps
+        self.grasps = {**default_grasps(self.cfg.mode), **(grasps or {})}
+        self.cur = rest_pose()
+        self._claw = rest_pose()
+        self._claw[[hand.ACTUATOR_NAMES.index(f"A_{k}") for k in CLAW]] = list(CLAW.values())
 
-def explore(drawer: Drawer, i: int, cur: np.ndarray,
-            steps: int = routine.DEFAULT_STEPS) -> list[Segment]:
-    """Approach object ``i`` and run the ``steps``-step routine from its dock (touch recorded)."""
-    ctrl = routine.controls(steps)
-    ctrl[:, SLIDES] += drawer.dock(i)
-    return approach(drawer, i, cur) + [Segment(f"explore_{i}", ctrl, explores=i)]
+    # -- motion ---------------------------------------------------------------------------
+    def play(self, ctrl: np.ndarray, record: bool = False,
+             stop: Callable[[np.ndarray], bool] | None = None) -> np.ndarray | None:
+        """Execute targets (n, 16); the touch of each step (n, 19) when ``record``. With
+        ``stop``, end after the first step whose touch (19,) it accepts."""
+        out = np.empty((len(ctrl), len(hand.TOUCH_SENSORS)), np.float32) if record else None
+        for t, c in enumerate(ctrl):
+            touch = self.hand.step(c)
+            self.cur = c
+            if out is not None:
+                out[t] = touch
+            if stop is not None and stop(touch):
+                return out[:t + 1] if out is not None else None
+        return out
 
+    def go(self, slides, speed: float, pose: np.ndarray | None = None, **kw):
+        """Move the slide targets to ``slides`` (3,) m at ``speed`` m/s (joints to ``pose``)."""
+        return self.play(move_ctrl(self.cur, slides, speed, pose), **kw)
 
-def exploration(drawer: Drawer, steps: int = routine.DEFAULT_STEPS) -> list[Segment]:
-    """The path that explores every object in turn from the hand's rest at home."""
-    segs, cur = [], rest_pose()
-    for i in range(len(drawer.objects)):
-        segs += explore(drawer, i, cur, steps)
-        cur = segs[-1].ctrl[-1]
-    return segs
+    def rest(self, steps: int) -> None:
+        """Hold the current targets for ``steps`` control steps."""
+        self.play(np.repeat(self.cur[None], steps, axis=0))
 
+    def above(self, xy, pose: np.ndarray) -> None:
+        """Lift to travel height (joints to ``pose``), travel until the mount is above ``xy``."""
+        self.go((*self.cur[SLIDES][:2], 0.0), VERTICAL_SPEED, pose)
+        self.go((*np.subtract(xy, self.hand.home[:2]), 0.0), TRAVEL_SPEED)
 
-def grasp(drawer: Drawer, i: int, cur: np.ndarray) -> list[Segment]:
-    """Approach object ``i``, grasp it in its clamp, lift it out of the drawer, hold it."""
-    ctrl = routine.controls(GRASP_STEPS, GRASP)
-    ctrl[:, SLIDES] += drawer.dock(i)
-    up = ctrl[-1].copy()
-    up[SLIDE_Z] = LIFT_Z
-    lift = ramp(ctrl[-1], up, LIFT_STEPS)
-    lift[:, SLIDE_Z] = np.maximum(lift[:, SLIDE_Z], ctrl[-1, SLIDE_Z] + 2 * LIFT_INTENT)
-    return approach(drawer, i, cur) + [
-        Segment(f"grasp_{i}", ctrl), Segment(f"lift_out_{i}", lift),
-        Segment(f"hold_{i}", np.repeat(up[None], HOLD_STEPS, axis=0))]
+    # -- search ---------------------------------------------------------------------------
+    def search(self) -> list[Found]:
+        """Visit every compartment in path order; what was felt at each."""
+        return [self.visit(c) for c in path_order(range(MAX_OBJECTS))]
 
+    def visit(self, c: int) -> Found:
+        """Explore compartment ``c`` (or find it empty) by touch."""
+        if self.cfg.mode == "clamped":
+            dock = dock_slides(c, self.cfg)
+            self.above(dock[:2] + self.hand.home[:2], rest_pose())
+            self.go(dock, VERTICAL_SPEED)
+            self.rest(DOCK_STEPS)
+            ctrl = routine.controls(self.steps)
+            ctrl[:, SLIDES] += dock
+            felt = self.play(ctrl, record=True)
+            return Found(c, None if felt.sum(axis=1).max() <= EMPTY_FORCE else felt)
+        return Found(c, None if self.locate(c) is None else self.explore_free(c))
 
-def run(drawer: Drawer, data: mujoco.MjData, segments: list[Segment],
-        on_step: Callable[[mujoco.MjData], None] | None = None) -> dict[int, np.ndarray]:
-    """Execute ``segments``; return each explored object's per-step touch (T, 19) float32 N."""
-    touch = {}
-    for seg in segments:
-        record = None
-        if seg.explores >= 0:
-            record = touch[seg.explores] = np.empty((len(seg.ctrl), drawer.model.nsensordata),
-                                                    np.float32)
-        for t, ctrl in enumerate(seg.ctrl):
-            drawer.step(data, ctrl)
-            if record is not None:
-                record[t] = data.sensordata
-            if on_step is not None:
-                on_step(data)
-    return touch
+    def locate(self, c: int) -> float | None:
+        """Free mode: descend the claw's tips over compartment ``c``'s centre (then beside it,
+        LOCATE_ROWS) until they touch something: the tips' height then (m above the floor,
+        about the object's top), or None (nothing there)."""
+        centre = compartment_centres()[c]
+        low = LOCATE_CLEARANCE - CLAW_TIPS[2] - self.hand.home[2]
+        for dy in LOCATE_ROWS:
+            self.above(centre + (0.0, dy) - CLAW_TIPS[:2], self._claw)
+            felt = self.go((*self.cur[SLIDES][:2], low), LOCATE_SPEED, record=True,
+                           stop=lambda touch: touch.sum() > CONTACT_FORCE)
+            if felt[-1].sum() > CONTACT_FORCE:
+                top = float(self.hand.mount()[2] + CLAW_TIPS[2])
+                up = self.cur[SLIDES].copy()
+                up[2] += HOVER
+                self.go(up, VERTICAL_SPEED)
+                return top
+        return None
+
+    def free_dock(self, c: int, height: float = FREE_CENTRE_HEIGHT,
+                  at: np.ndarray | None = None) -> np.ndarray:
+        """Free mode: slide targets (3,) m of the routine's home about a point ``height`` m
+        above compartment ``c``'s centre (or above ``at`` (2,) m)."""
+        xy = compartment_centres()[c] if at is None else at
+        return np.array([*xy, height]) + HOME_OFFSET - self.hand.home
+
+    def feel(self, c: int, start: float) -> tuple[np.ndarray, float] | None:
+        """Free mode: where the object in compartment ``c`` lies now, by claw descents on a
+        FEEL_GRID about its centre, each from ``start`` m above the floor until the first
+        touch: the centroid (2,) m of where they touched (each probe's force-weighted sensor
+        position), and the highest touch (m above the floor); None if nothing was touched."""
+        centre = compartment_centres()[c]
+        low = LOCATE_CLEARANCE - CLAW_TIPS[2] - self.hand.home[2]
+        high = start - CLAW_TIPS[2] - self.hand.home[2]
+        self.above(centre - CLAW_TIPS[:2], self._claw)
+        points, heights = [], []
+        for dx, dy in FEEL_GRID:
+            xy = centre + (dx, dy) - CLAW_TIPS[:2] - self.hand.home[:2]
+            self.go((*self.cur[SLIDES][:2], high), VERTICAL_SPEED)
+            self.go((*xy, high), TRAVEL_SPEED)
+            felt = self.go((*xy, low), LOCATE_SPEED, record=True,
+                           stop=lambda touch: touch.sum() > CONTACT_FORCE)
+            force = felt[-1]
+            if force.sum() > CONTACT_FORCE:
+                points.append(force @ self.hand.sensor_positions()[:, :2] / force.sum())
+                heights.append(float(self.hand.mount()[2] + CLAW_TIPS[2]))
+        self.go((*self.cur[SLIDES][:2], high), VERTICAL_SPEED)
+        if not points:
+            return None
+        return np.mean(points, axis=0), max(heights)
+
+    def explore_free(self, c: int) -> np.ndarray:
+        """Free mode: open the hand, move to compartment ``c``'s dock, run the routine: its
+        touch (T, 19) N."""
+        dock = self.free_dock(c)
+        self.go((*dock[:2], self.cur[SLIDES][2]), TRAVEL_SPEED, rest_pose())
+        self.go(dock, VERTICAL_SPEED)
+        ctrl = routine.controls(self.steps)
+        ctrl[:, SLIDES] += dock
+        return self.play(ctrl, record=True)
+
+    # -- retrieval ------------------------------------------------------------------------
+    def retrieve(self, found: Found) -> None:
+        """Return to ``found``'s compartment, grasp its object, lift it out, hold it up."""
+        if self.cfg.mode == "clamped":
+            base, top = dock_slides(found.compartment, self.cfg), None
+            self.above(base[:2] + self.hand.home[:2], rest_pose())
+            self.go(base, VERTICAL_SPEED)
+            self.rest(DOCK_STEPS)
+        else:  # feel where the object is now (exploring may have moved it); grasp from there
+            felt = self.feel(found.compartment, FEEL_START)
+            at, top = felt if felt is not None else (None, None)
+            base = self.free_dock(found.compartment, FREE_CENTRE_HEIGHT if top is None else top,
+                                  at)
+            self.go((*base[:2], self.cur[SLIDES][2]), TRAVEL_SPEED, rest_pose())
+            self.go(base, VERTICAL_SPEED)
+        ctrl = self.grasps[kind_for(self.cfg.mode, top)].controls(base)
+        self.play(ctrl)
+        up = ctrl[-1].copy()
+        up[SLIDE_Z] = LIFT_Z
+        lift = ramp(ctrl[-1], up, LIFT_STEPS)
+        lift[:, SLIDE_Z] = np.maximum(lift[:, SLIDE_Z], ctrl[-1, SLIDE_Z] + 2 * LIFT_INTENT)
+        self.play(lift)
+        self.rest(HOLD_STEPS)

@@ -31,18 +31,27 @@ class OracleIdentifier:
     """A perfect f1 from ground truth, the upper bound: an image's touch is its object's template.
 
     The template of each candidate is its mean touch over ``episodes`` exploration episodes in
-    the standard scene (random z-rotations). An image is matched to the nearest (pixel L2) of
-    ``gallery`` rendered z-rotations of every candidate; embed is episode-averaged touch
-    standardised by the templates' per-sensor mean and std.
+    random z-rotations, in the paper's scene (``mode`` "clamped", whose exploration is the
+    paper's) or the free drawer's (``mode`` "free": episodes.free_episode). An image is
+    matched to the nearest (pixel L2) of ``gallery`` rendered z-rotations of every candidate;
+    embed is episode-averaged touch standardised by the templates' per-sensor mean and std.
     """
 
     def __init__(self, objects, episodes: int = 5, gallery: int = 36, seed: int = 0,
-                 steps: int = routine.DEFAULT_STEPS, nthread: int | None = None):
+                 steps: int = routine.DEFAULT_STEPS, nthread: int | None = None,
+                 mode: str = "clamped"):
         rng = np.random.default_rng(seed)
         self.names = [o.name for o in objects]
-        self.templates = np.stack([
-            simulate.run_episodes(o, scene.random_poses(rng, episodes), steps, nthread)
-            .touch.mean(axis=(0, 1)) for o in objects])
+        if mode == "free":
+            from darkdrawer.drawer.episodes import draw_placement, free_episode  # noqa: PLC0415
+
+            self.templates = np.stack([np.mean([
+                free_episode(o, *draw_placement(rng), steps)[0].mean(axis=0)
+                for _ in range(episodes)], axis=0) for o in objects])
+        else:
+            self.templates = np.stack([
+                simulate.run_episodes(o, scene.random_poses(rng, episodes), steps, nthread)
+                .touch.mean(axis=(0, 1)) for o in objects])
         angles = np.linspace(0.0, 2 * np.pi, gallery, endpoint=False)
         self.gallery = np.concatenate([
             simulate.object_images(scene.build_model(o), np.stack([scene.z_rotation(a)

@@ -1,25 +1,31 @@
-"""Retrieval by touch: sample a problem, explore every compartment, choose, grasp, judge.
+"""Retrieval by touch: sample a problem, search every compartment, choose, grasp, judge.
 
-The agent (agent.py) explores each compartment and records its per-step touch; the identifier
-(identify.py) embeds the query image and each exploration, and the agent picks the compartment
-nearest the query. It then grasps that object, lifts it out and holds it. Success: the chosen
-object is the target, and at the end it is ``lifted`` by the hand while every other object is
-still ``in_drawer`` (scene.py).
+The agent (agent.py) visits all six compartments and records the per-step touch of each object
+it finds (an empty compartment is recognised by touch alone); the identifier (identify.py)
+embeds the query image and each exploration, and the agent picks the compartment nearest the
+query. It then grasps that compartment's object, lifts it out and holds it. Success: the
+chosen compartment holds the target, and at the end the target is ``lifted`` by the hand while
+every other object is still ``in_drawer`` (scene.py). Trials are independent problems seeded
+by (seed, trial): ``workers`` processes give the same decisions as one.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from darkdrawer.drawer.agent import exploration, grasp, run
+from darkdrawer.drawer.agent import Agent, Found, Hand
+from darkdrawer.drawer.grasping import Grasp, default_grasps
 from darkdrawer.drawer.identify import Identifier, OracleIdentifier, check_images, choose
 from darkdrawer.drawer.scene import (
     DRAWER_CAMERA,
+    FREE_OFFSET,
     MAX_OBJECTS,
     Drawer,
     DrawerConfig,
@@ -29,9 +35,11 @@ from darkdrawer.drawer.scene import (
 from darkdrawer.objects import ObjectModel
 from darkdrawer.progress import progress as progress_bar
 from darkdrawer.sim import render, routine, scene, simulate
+from darkdrawer.sim.render import inset_image
 
 VIDEO_STRIDE = 8  # control steps per video frame: twice real time at render.VIDEO_FPS
-INSET = 128  # px, the query image in the video's top-right corner
+BARS = (150, 10, 120, 16)  # px: the distance chart's top, left, width, and each bar's height
+BAR_RGB = ((150, 150, 150), (60, 200, 90))  # the other compartments, the chosen one
 
 
 @dataclass(frozen=True)
@@ -43,6 +51,7 @@ class Trial:
     poses: np.ndarray  # (p, 4) quaternions (w, x, y, z) the objects are dropped in
     target: int | None  # index of the wanted object; None: unknown (a user's query image)
     query_pose: np.ndarray | None  # (4,) pose of the rendered query image; None: given image
+    offsets: np.ndarray | None = None  # (p, 2) m, free mode: from the compartments' centres
 
 
 def sample_trial(names: list[str], p: int, rng: np.random.Generator,
@@ -56,8 +65,10 @@ def sample_trial(names: list[str], p: int, rng: np.random.Generator,
     compartments = path_order(rng.choice(MAX_OBJECTS, p, replace=False).tolist())
     poses = scene.random_poses(rng, p)
     index = chosen.index(target) if target is not None else int(rng.integers(p))
+    query_pose = scene.random_poses(rng, 1)[0]
+    offsets = rng.uniform(-FREE_OFFSET, FREE_OFFSET, (p, 2))  # drawn last: earlier draws keep
     return Trial(tuple(str(n) for n in chosen), tuple(int(c) for c in compartments), poses,
-                 index, scene.random_poses(rng, 1)[0])
+                 index, query_pose, offsets)
 
 
 def query_image(obj: ObjectModel, pose: np.ndarray) -> np.ndarray:
@@ -79,59 +90,96 @@ def query_images(objects, trials: list[Trial]) -> list[np.ndarray]:
     return out
 
 
-def inset_query(frame: np.ndarray, image: np.ndarray) -> np.ndarray:
-    """The frame (H, W, 3) with the query image (64, 64), enlarged and framed, top right."""
-    big = np.kron(image, np.ones((INSET // image.shape[0],) * 2, np.uint8))
+def draw_distances(frame: np.ndarray, distances: dict[int, float], chosen: int) -> np.ndarray:
+    """The frame (H, W, 3) with a bar per explored compartment (longer: nearer the query),
+    the chosen one green, top left."""
+    top, left, width, height = BARS
     out = frame.copy()
-    out[6:INSET + 14, -INSET - 14:-6] = 255
-    out[10:INSET + 10, -INSET - 10:-10] = big[..., None]
+    if not distances:
+        return out
+    d = np.array(list(distances.values()))
+    score = 1.0 - (d - d.min()) / max(float(np.ptp(d)), 1e-9) * 0.8  # nearest: full length
+    for k, (c, s) in enumerate(zip(distances, score, strict=True)):
+        y = top + k * (height + 4)
+        out[y:y + height, left:left + width] = 40
+        out[y:y + height, left:left + int(width * s)] = BAR_RGB[c == chosen]
     return out
 
 
 def run_trial(objects, trial: Trial, query: np.ndarray, identifier: Identifier,
               steps: int = routine.DEFAULT_STEPS, cfg: DrawerConfig | None = None,
-              frames: list | None = None) -> dict:
-    """Explore every compartment, choose one by touch, grasp it, lift it out: the decision.
+              frames: list | None = None, grasps: dict[str, Grasp] | None = None) -> dict:
+    """Search every compartment, choose one by touch, grasp its object, lift it out: the decision.
 
-    ``cfg`` defaults to DrawerConfig(). With ``frames`` (a list), video frames with the query
-    inset are appended to it.
+    ``cfg`` defaults to DrawerConfig(); ``grasps`` (by kind) to the mode's defaults. With
+    ``frames`` (a list), video frames with the query inset (and, once chosen, the distances)
+    are appended.
     """
+    cfg = cfg or DrawerConfig()
     drawer = Drawer([objects[n] for n in trial.objects], list(trial.compartments), trial.poses,
-                    cfg or DrawerConfig())
+                    cfg, trial.offsets)
     data = mujoco.MjData(drawer.model)
     drawer.reset(data)
     if frames is None:
-        return _run_trial(drawer, data, trial, query, identifier, steps)
+        return _run_trial(drawer, data, trial, query, identifier, steps, grasps)
+    shown: dict = {}
     with render.FigureRenderer(drawer.model, camera=DRAWER_CAMERA,
                                show_sites=False) as renderer:
         def on_step(data: mujoco.MjData) -> None:
             if round(data.time / drawer.model.opt.timestep) % VIDEO_STRIDE == 0:
-                frames.append(inset_query(renderer.frame(data), query))
+                frame = inset_image(renderer.frame(data), query)
+                if shown:
+                    frame = draw_distances(frame, shown["distances"], shown["chosen"])
+                frames.append(frame)
 
         on_step(data)
-        return _run_trial(drawer, data, trial, query, identifier, steps, on_step)
+        return _run_trial(drawer, data, trial, query, identifier, steps, grasps, on_step,
+                          shown)
+
+
+def decide(agent: Agent, identifier: Identifier,
+           query: np.ndarray) -> tuple[list[Found], Found | None, dict[int, float]]:
+    """The agent's whole decision: search every compartment, embed, pick the nearest: what it
+    found, the chosen compartment's (None: all felt empty) and the distances by compartment."""
+    found = agent.search()
+    explored = [f for f in found if f.touch is not None]
+    if not explored:
+        return found, None, {}
+    k, dist = choose(identifier, query, np.stack([f.touch for f in explored]))
+    return found, explored[k], {f.compartment: float(x) for f, x in zip(explored, dist,
+                                                                        strict=True)}
 
 
 def _run_trial(drawer: Drawer, data: mujoco.MjData, trial: Trial, query: np.ndarray,
-               identifier: Identifier, steps: int, on_step=None) -> dict:
-    path = exploration(drawer, steps)
-    touch = run(drawer, data, path, on_step)
-    measured = np.stack([touch[i] for i in range(len(trial.objects))])  # (p, T, 19) N
-    chosen, dist = choose(identifier, query, measured)
-    retrieval = grasp(drawer, chosen, path[-1].ctrl[-1])
-    run(drawer, data, retrieval, on_step)
-    path += retrieval
+               identifier: Identifier, steps: int, grasps: dict[str, Grasp] | None, on_step=None,
+               shown: dict | None = None) -> dict:
+    agent = Agent(Hand(drawer, data, on_step), drawer.cfg, grasps, steps)
+    found, pick, distances = decide(agent, identifier, query)
+    felt_empty = sorted(f.compartment for f in found if f.touch is None)
+    chosen_c = None if pick is None else pick.compartment
+    if pick is not None:
+        if shown is not None:
+            shown.update(distances=distances, chosen=chosen_c)
+        agent.retrieve(pick)
+    # judged by the simulator, which knows where everything is
+    where = dict(zip(trial.compartments, range(len(trial.objects)), strict=True))
+    chosen = where.get(chosen_c)
     unstable = data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
-    grasped = not unstable and drawer.lifted(data, chosen) and all(
+    grasped = chosen is not None and not unstable and drawer.lifted(data, chosen) and all(
         drawer.in_drawer(data, j) for j in range(len(trial.objects)) if j != chosen)
     known = trial.target is not None
     identified = chosen == trial.target if known else None
-    return {"objects": list(trial.objects), "compartments": list(trial.compartments),
+    return {"mode": drawer.cfg.mode, "objects": list(trial.objects),
+            "compartments": list(trial.compartments),
             "target": trial.objects[trial.target] if known else None,
-            "chosen": trial.objects[chosen], "chosen_compartment": trial.compartments[chosen],
-            "distances": [round(float(x), 4) for x in dist], "identified": identified,
-            "grasped": bool(grasped), "success": bool(identified and grasped) if known else None,
-            "unstable": bool(unstable), "sim_steps": sum(len(seg.ctrl) for seg in path)}
+            "chosen": None if chosen is None else trial.objects[chosen],
+            "chosen_compartment": chosen_c, "felt_empty": felt_empty,
+            "empty_correct": felt_empty == sorted(set(range(MAX_OBJECTS))
+                                                  - set(trial.compartments)),
+            "distances": {str(c): round(x, 4) for c, x in distances.items()},
+            "identified": identified, "grasped": bool(grasped),
+            "success": bool(identified and grasped) if known else None,
+            "unstable": bool(unstable), "sim_steps": agent.hand.steps}
 
 
 def split_objects(objects, split: str, target: str | None = None):
@@ -150,24 +198,48 @@ def _rate(flags) -> float | None:
     return float(np.mean(flags)) if flags else None
 
 
+_WORKER: dict = {}
+
+
+def _init_worker(pool, identifier, steps, cfg, grasps) -> None:
+    import torch  # noqa: PLC0415 - a learned identifier's threads: one per worker
+
+    torch.set_num_threads(1)
+    _WORKER.update(pool=pool, identifier=identifier, steps=steps, cfg=cfg, grasps=grasps)
+
+
+def _worker_trial(args) -> dict:
+    trial, image = args
+    w = _WORKER
+    return run_trial(w["pool"], trial, image, w["identifier"], w["steps"], w["cfg"], None,
+                     w["grasps"])
+
+
 def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: str = "novel",
              target: str | None = None, query: np.ndarray | None = None, trials: int = 1,
              seed: int = 0, video: str | None = None, progress: bool = True,
-             steps: int = routine.DEFAULT_STEPS, cfg: DrawerConfig | None = None) -> dict:
+             steps: int = routine.DEFAULT_STEPS, cfg: DrawerConfig | None = None,
+             workers: int = 1, grasps: dict[str, Grasp] | None = None) -> dict:
     """Retrieve by touch from drawers of ``p`` objects, ``trials`` times: decisions and rates.
 
     ``identifier`` defaults to an OracleIdentifier over the split. ``target`` (a name) is put
     in every drawer; ``query`` (64, 64) uint8 replaces the rendered image of the target (with
     no target, the trials are scored by grasp alone). ``video``: MP4 of the first trial.
-    ``cfg`` defaults to DrawerConfig().
+    ``cfg`` defaults to DrawerConfig() (the clamped mode), ``grasps`` to the mode's defaults;
+    ``workers`` processes run the trials (the same decisions for any number).
     """
+    cfg = cfg or DrawerConfig()
+    cfg.validate()
     pool = split_objects(objects, split, target)
     check_p(p, len(pool))
     if query is not None:
         query = check_images(np.asarray(query)[None])[0]
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
-    identifier = identifier if identifier is not None else OracleIdentifier(pool, seed=seed)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    identifier = identifier if identifier is not None else OracleIdentifier(pool, seed=seed,
+                                                                            mode=cfg.mode)
     start = time.perf_counter()
     problems = [sample_trial(pool.names, p, np.random.default_rng([seed, k]), target)
                 for k in range(trials)]
@@ -177,22 +249,40 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
         images = [query] * trials
         if target is None:  # the user's image of an unknown object: grasps alone are scored
             problems = [dataclasses.replace(t, target=None, query_pose=None) for t in problems]
-    decisions, frames = [], []
+    frames: list = []
     with progress_bar(trials, "retrieve", "trial", enabled=progress) as bar:
-        for k, (trial, image) in enumerate(zip(problems, images, strict=True)):
-            decisions.append(run_trial(pool, trial, image, identifier, steps, cfg,
-                                       frames if video is not None and k == 0 else None))
+        decisions = []
+        if video is not None:  # the first trial, filmed, here
+            decisions.append(run_trial(pool, problems[0], images[0], identifier, steps, cfg,
+                                       frames, grasps))
             bar.update(1)
+        rest = list(zip(problems, images, strict=True))[len(decisions):]
+        if workers == 1 or len(rest) < 2:
+            for trial, image in rest:
+                decisions.append(run_trial(pool, trial, image, identifier, steps, cfg, None,
+                                           grasps))
+                bar.update(1)
+        else:
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(min(workers, len(rest)), mp_context=context,
+                                     initializer=_init_worker,
+                                     initargs=(pool, identifier, steps, cfg, grasps)) as ex:
+                for decision in ex.map(_worker_trial, rest):
+                    decisions.append(decision)
+                    bar.update(1)
     seconds = time.perf_counter() - start
     identified = [d["identified"] for d in decisions]
     result = {
-        "object_set": objects.name, "split": split, "p": p, "trials": trials, "seed": seed,
-        "steps": steps, "chance": 1.0 / p,
+        "object_set": objects.name, "split": split, "p": p, "mode": cfg.mode,
+        "trials": trials, "seed": seed, "steps": steps, "chance": 1.0 / p, "workers": workers,
+        "grasps": {k: g.to_json() for k, g in {**default_grasps(cfg.mode),
+                                                **(grasps or {})}.items()},
         "identification_accuracy": _rate(identified),
         "grasp_success_given_identified": _rate(
             [d["grasped"] for d in decisions if d["identified"]]),
         "overall_success": _rate([d["success"] for d in decisions]),
         "grasp_success": _rate([d["grasped"] for d in decisions]),
+        "empty_recognised": _rate([d["empty_correct"] for d in decisions]),
         "seconds_per_trial": seconds / trials,
         "sim_steps_per_trial": float(np.mean([d["sim_steps"] for d in decisions])),
         "decisions": decisions, "video": None,

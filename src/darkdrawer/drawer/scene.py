@@ -2,12 +2,15 @@
 
 Layout (world frame, metres): the drawer's floor is z = 0. ROWS x COLS compartments of PITCH,
 centred on (0, 0), each hold at most one object, dropped in a random z-rotation and settled
-under gravity as a free body. Low dividers (DIVIDER_HEIGHT) keep the objects apart; the outer
-walls stand taller (RIM_HEIGHT) and leave room for the hand's reach. The hand (hand.add_hand)
-hangs at ``hand_home()``, the palm above the drawer's centre at travel height, moved by its
-x/y/z slides; the drawer widens their travel to DRAWER_SLIDE_RANGE.
+under gravity as a free body (in the free mode also at a random horizontal offset of up to
+FREE_OFFSET from the compartment's centre). Low dividers (DIVIDER_HEIGHT) keep the objects
+apart; the outer walls stand taller (RIM_HEIGHT) and leave room for the hand's reach. The
+hand (hand.add_hand) hangs at ``hand_home()``, the palm above the drawer's centre at travel
+height, moved by its x/y/z slides; the drawer widens their travel to DRAWER_SLIDE_RANGE.
 
-Clamps reproduce the dataset's conditions: there the object is held translationally fixed at
+Two modes (MODES). ``free``: no clamps; the objects lie where they settled and the hand finds,
+explores and grasps them there (they may slide or tip). ``clamped`` reproduces the paper's
+dataset conditions with clamps: there the object is held translationally fixed at
 its centre by a ball joint and is free to rotate, with the hand at home relative to that centre.
 Each compartment has a clamp point, fixture geometry known to the agent: the compartment's
 centre, CLAMP_HEIGHT above the floor. Each object has an mjEQ_CONNECT equality from its centre
@@ -31,6 +34,10 @@ rule (``Drawer.update_clamps``, after every step) is the only place clamps chang
 
 Success tests: an object is ``lifted`` when it is held by the hand, unclamped, its lowest point
 above OUT_HEIGHT; it is ``in_drawer`` while clamped or inside the walls below the rim.
+
+What the agent may know is the fixed geometry alone: ``compartment_centres``, the heights
+(CLAMP_HEIGHT, DIVIDER_HEIGHT, RIM_HEIGHT, the floor at 0) and ``dock_slides``; the Drawer's
+own attributes (objects, compartments, clamp states) are the simulator's, never the agent's.
 """
 
 from __future__ import annotations
@@ -49,16 +56,20 @@ PITCH = (0.22, 0.21)  # m, along x (columns) and y (rows): the hand exploring on
 MIN_OBJECTS, MAX_OBJECTS = 2, ROWS * COLS
 FLOOR_THICKNESS = 0.012  # m
 WALL_THICKNESS = 0.008  # m
-DIVIDER_HEIGHT = 0.025  # m, below the hand's lowest reach during exploration (3.1 cm)
+DIVIDER_HEIGHT = 0.01  # m, below the hand's lowest reach during exploration in both modes
 RIM_HEIGHT = 0.06  # m, the outer walls
-WALL_BOUNDS = ((-0.34, 0.39), (-0.23, 0.22))  # m, inner faces of the outer walls (x, y)
+WALL_BOUNDS = ((-0.34, 0.39), (-0.28, 0.22))  # m, inner faces of the outer walls (x, y): out
+# of the reach of the exploring hand (its fingertips reach 14.5 cm to -y, its thumb 16 cm to +x)
 DROP_GAP = 0.003  # m, an object's lowest point starts this far above the floor
 SETTLE_STEPS = 120  # control steps of settling before an episode (1.2 s)
 CLAMP_HEIGHT = 0.08  # m, clamp points above the floor: above every object's resting centre
 RAISE_STEPS = 40  # control steps a clamp takes to raise (or lower) its object
+MODES = ("clamped", "free")
+DATA_SCENE = {"clamped": "fixed", "free": "drawer-free"}  # the dataset scene each mode explores as
+FREE_OFFSET = 0.03  # m, free mode: largest offset of an object from its compartment's centre
 TRAVEL_HEIGHT = 0.19  # m, the mount's height at home: the open hand clears every object
-DRAWER_SLIDE_RANGE = {"slide_x": (-0.28, 0.28), "slide_y": (-0.16, 0.18),
-                      "slide_z": (-0.16, 0.12)}  # m, about hand_home()
+DRAWER_SLIDE_RANGE = {"slide_x": (-0.28, 0.28), "slide_y": (-0.16, 0.19),
+                      "slide_z": (-0.16, 0.22)}  # m, about hand_home()
 DOCK_TOL = (0.01, 0.01)  # m, horizontal and vertical distance of the mount to a dock
 GRIP_CTRL = 1.0  # rad, mean finger MCP target at or above which the hand grips
 LIFT_INTENT = 0.03  # m, slide_z target this far above the mount while gripping: release
@@ -91,9 +102,20 @@ IDENTITY_QUAT = (1.0, 0.0, 0.0, 0.0)
 class DrawerConfig:
     """Physics options of the drawer scene."""
 
+    mode: str = "clamped"  # one of MODES
     density: float = scene.OBJECT_DENSITY  # kg / m^3
     clamp_height: float = CLAMP_HEIGHT  # m
     settle_steps: int = SETTLE_STEPS
+    offset: float = FREE_OFFSET  # m, free mode: largest offset from a compartment's centre
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field."""
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        if not 0.0 <= self.offset <= min(PITCH) / 4:
+            raise ValueError(f"offset must be between 0 and {min(PITCH) / 4} m, got {self.offset}")
+        if self.settle_steps < 0:
+            raise ValueError(f"settle_steps must be >= 0, got {self.settle_steps}")
 
 
 def compartment_centres() -> np.ndarray:
@@ -103,10 +125,21 @@ def compartment_centres() -> np.ndarray:
     return np.array([(x, y) for y in ys for x in xs])
 
 
-def path_order(compartments) -> list[int]:
+def path_order(compartments=range(MAX_OBJECTS)) -> list[int]:
     """Compartments in the order the agent visits them: a snake through the rows."""
     return sorted(compartments, key=lambda c: (c // COLS, c % COLS if (c // COLS) % 2 == 0
                                                else -(c % COLS)))
+
+
+def clamp_point(c: int, cfg: DrawerConfig = DrawerConfig()) -> np.ndarray:
+    """Compartment ``c``'s clamp point (3,) m: its centre, ``cfg.clamp_height`` above the floor."""
+    return np.array([*compartment_centres()[c], cfg.clamp_height])
+
+
+def dock_slides(c: int, cfg: DrawerConfig = DrawerConfig()) -> np.ndarray:
+    """Slide targets (3,) m that put the hand at the exploration home of compartment ``c``'s
+    clamp point: fixed geometry, the same whether or not the compartment is occupied."""
+    return clamp_point(c, cfg) + HOME_OFFSET - hand_home()
 
 
 def hand_home() -> np.ndarray:
@@ -167,15 +200,21 @@ def _lowest(obj: ObjectModel) -> float:
 
 
 def build_spec(objects: list[ObjectModel], compartments: list[int], poses: np.ndarray,
-               cfg: DrawerConfig = DrawerConfig()) -> mujoco.MjSpec:
-    """The drawer with ``objects[i]`` in compartment ``compartments[i]``, in poses (p, 4)."""
+               cfg: DrawerConfig = DrawerConfig(),
+               offsets: np.ndarray | None = None) -> mujoco.MjSpec:
+    """The drawer with ``objects[i]`` in compartment ``compartments[i]``, in poses (p, 4);
+    free mode: at ``offsets`` (p, 2) m from the compartments' centres (none: at the centres)."""
+    cfg.validate()
     spec = scene.new_spec()
     spec.modelname = "darkdrawer_drawer"
     _add_drawer(spec)
-    centres = compartment_centres()
-    for i, (obj, c, pose) in enumerate(zip(objects, compartments, poses, strict=True)):
+    centres = compartment_centres()[list(compartments)]
+    if cfg.mode == "free" and offsets is not None:
+        centres = centres + np.asarray(offsets).reshape(len(objects), 2)
+    for i, (obj, centre, c, pose) in enumerate(zip(objects, centres, compartments, poses,
+                                                    strict=True)):
         body = spec.worldbody.add_body(name=f"object_{i}", quat=list(pose),
-                                       pos=[*centres[c], _lowest(obj) + DROP_GAP])
+                                       pos=[*centre, _lowest(obj) + DROP_GAP])
         joint = body.add_freejoint(name=f"object_{i}_free")
         joint.damping = [scene.OBJECT_DAMPING, 0.0, 0.0]  # as the exploration scene's ball
         joint.frictionloss = scene.OBJECT_FRICTIONLOSS
@@ -184,9 +223,11 @@ def build_spec(objects: list[ObjectModel], compartments: list[int], poses: np.nd
                                rgba=OBJECT_COLOURS[i % len(OBJECT_COLOURS)])
         for geom in body.geoms:
             geom.density = cfg.density
+        if cfg.mode == "free":
+            continue
         # an object whose centre rests above the clamp height (none in the default set) is
-        # clamped just above where it rests
-        _add_twin(spec, body, i, [*centres[c], max(cfg.clamp_height, _lowest(obj) + DROP_GAP)])
+        # never clamped: the hand explores it where it stands
+        _add_twin(spec, body, i, clamp_point(c, cfg))
         spec.add_equality(name=f"clamp_{i}", type=mujoco.mjtEq.mjEQ_CONNECT, name1=f"object_{i}",
                           objtype=mujoco.mjtObj.mjOBJ_BODY, active=False, data=[0.0] * 12,
                           solimp=list(CLAMP_SOLIMP))
@@ -223,46 +264,56 @@ class Drawer:
     """One drawer episode's compiled scene: indices, clamp points, clamp rule, success tests."""
 
     def __init__(self, objects: list[ObjectModel], compartments: list[int], poses: np.ndarray,
-                 cfg: DrawerConfig = DrawerConfig()):
+                 cfg: DrawerConfig = DrawerConfig(), offsets: np.ndarray | None = None):
         self.objects, self.compartments, self.cfg = list(objects), list(compartments), cfg
-        self.model = m = build_spec(self.objects, self.compartments, poses, cfg).compile()
+        self.model = m = build_spec(self.objects, self.compartments, poses, cfg,
+                                    offsets).compile()
         n = len(objects)
+        self.clamped = cfg.mode == "clamped"
         self.bodies = np.array([m.body(f"object_{i}").id for i in range(n)])
-        self.twins = np.array([m.body(f"held_{i}").id for i in range(n)])
-        self.eqs = np.array([m.equality(f"clamp_{i}").id for i in range(n)])
         free = [m.joint(f"object_{i}_free").id for i in range(n)]
-        ball = [m.joint(f"held_{i}_ball").id for i in range(n)]
         # (p, k) qpos / qvel indices of each object's free body and of its held twin's ball
-        self._free_pos = _coords(m.jnt_qposadr[free], FREE_POS)
-        self._free_quat = _coords(m.jnt_qposadr[free], FREE_QUAT)
+        self.free_pos = _coords(m.jnt_qposadr[free], FREE_POS)
+        self.free_quat = _coords(m.jnt_qposadr[free], FREE_QUAT)
         self._free_linvel = _coords(m.jnt_dofadr[free], FREE_LINVEL)
         self._free_angvel = _coords(m.jnt_dofadr[free], FREE_ANGVEL)
-        self._ball_quat = _coords(m.jnt_qposadr[ball], BALL_QUAT)
-        self._ball_angvel = _coords(m.jnt_dofadr[ball], BALL_ANGVEL)
         self.slide_qpos = np.array([m.jnt_qposadr[m.joint(s).id] for s, _ in hand.SLIDES])
         self.hand_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in hand.JOINT_NAMES])
         self._slide_z_qpos = m.jnt_qposadr[m.joint("slide_z").id]
         self.home = hand_home()
-        self.clamp_points = m.body_pos[self.twins].copy()
+        self.clamp_points = np.stack([clamp_point(c, cfg) for c in self.compartments])
         self._dock_mounts = self.clamp_points + HOME_OFFSET  # (p, 3) m, mount at each dock
         self.rest_points = self.clamp_points.copy()
         self.state = np.zeros(n, int)
         self.progress = np.zeros(n)
+        self._busy = False  # some clamp is not OFF, or was engaging at the last step
         self._hand_geom = m.geom_contype == hand.HAND_CONTYPE
         self._geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self.bodies]
-        self._twin_geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self.twins]
-        self._collide = (m.geom_contype[self._geoms[0][0]], m.geom_conaffinity[self._geoms[0][0]])
         self._verts = [[(g, m.mesh_vert[m.mesh_vertadr[m.geom_dataid[g]]:][
             :m.mesh_vertnum[m.geom_dataid[g]]]) for g in geoms] for geoms in self._geoms]
+        self._mine = [{int(b)} for b in self.bodies]
+        if not self.clamped:
+            return
+        self.twins = np.array([m.body(f"held_{i}").id for i in range(n)])
+        self._mine = [{int(b), int(t)} for b, t in zip(self.bodies, self.twins, strict=True)]
+        self.eqs = np.array([m.equality(f"clamp_{i}").id for i in range(n)])
+        ball = [m.joint(f"held_{i}_ball").id for i in range(n)]
+        self._ball_quat = _coords(m.jnt_qposadr[ball], BALL_QUAT)
+        self._ball_angvel = _coords(m.jnt_dofadr[ball], BALL_ANGVEL)
+        self._twin_geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self.twins]
+        self._collide = (m.geom_contype[self._geoms[0][0]], m.geom_conaffinity[self._geoms[0][0]])
         for i in range(n):
             self._show_twin(i, False)
 
-    def reset(self, data: mujoco.MjData) -> None:
-        """Reset ``data``, settle the objects with the hand at rest at home, clamps off."""
+    def reset(self, data: mujoco.MjData, qpos: np.ndarray | None = None) -> None:
+        """Reset ``data`` (to ``qpos`` (nq,) if given), settle the objects with the hand at rest
+        at home, clamps off."""
         mujoco.mj_resetData(self.model, data)
-        for i in range(len(self.objects)):
+        if qpos is not None:
+            data.qpos[:] = qpos
+        for i in range(len(self.objects) if self.clamped else 0):
             self._show_twin(i, False)
-        self.state[:], self.progress[:] = OFF, 0.0
+        self.state[:], self.progress[:], self._busy = OFF, 0.0, False
         data.ctrl[:] = rest_pose()
         mujoco.mj_forward(self.model, data)
         mujoco.mj_step(self.model, data, nstep=self.cfg.settle_steps)
@@ -272,10 +323,6 @@ class Drawer:
     def mount(self, data: mujoco.MjData) -> np.ndarray:
         """World position of the hand mount (3,) m."""
         return self.home + data.qpos[self.slide_qpos]
-
-    def dock(self, i: int) -> np.ndarray:
-        """Slide targets (3,) m that put the hand at the exploration home of compartment ``i``."""
-        return self.clamp_points[i] + HOME_OFFSET - self.home
 
     def step(self, data: mujoco.MjData, ctrl: np.ndarray) -> None:
         """One control step: set ``ctrl`` (16,), step the physics, apply the clamp rule."""
@@ -293,14 +340,14 @@ class Drawer:
 
     def _hold(self, data: mujoco.MjData, i: int) -> None:
         """Hand object ``i`` over to its twin on the ball joint: same orientation and spin."""
-        data.qpos[self._ball_quat[i]] = data.qpos[self._free_quat[i]]
+        data.qpos[self._ball_quat[i]] = data.qpos[self.free_quat[i]]
         data.qvel[self._ball_angvel[i]] = data.qvel[self._free_angvel[i]]
         self._show_twin(i, True)
 
     def _unhold(self, data: mujoco.MjData, i: int) -> None:
         """Hand object ``i`` back from its twin: at the clamp point, its orientation and spin."""
-        data.qpos[self._free_pos[i]] = self.clamp_points[i]
-        data.qpos[self._free_quat[i]] = data.qpos[self._ball_quat[i]]
+        data.qpos[self.free_pos[i]] = self.clamp_points[i]
+        data.qpos[self.free_quat[i]] = data.qpos[self._ball_quat[i]]
         data.qvel[self._free_linvel[i]] = 0.0
         data.qvel[self._free_angvel[i]] = data.qvel[self._ball_angvel[i]]
         data.qpos[self._ball_quat[i]] = IDENTITY_QUAT
@@ -309,13 +356,19 @@ class Drawer:
 
     def update_clamps(self, data: mujoco.MjData) -> None:
         """Engage, raise, hold, lower or release each clamp (rule in the module docstring)."""
+        if not self.clamped:
+            return
+        if not self._busy and abs(data.qpos[self._slide_z_qpos] + self.home[2]
+                                  - self._dock_mounts[0, 2]) >= DOCK_TOL[1]:
+            return  # every clamp off and the hand away from the docks' height: nothing to do
         offset = self.mount(data) - self._dock_mounts  # (p, 3) m
         dxy = np.hypot(offset[:, 0], offset[:, 1])
         gripping = data.ctrl[FINGER_MCP].mean() >= GRIP_CTRL
         docked = (dxy < DOCK_TOL[0]) & (np.abs(offset[:, 2]) < DOCK_TOL[1]) & (not gripping)
         near = (offset[:, 2] <= LEAVE_HEIGHT) & (dxy < min(PITCH) / 2)
         busy = np.flatnonzero(docked | (self.state != OFF))
-        if not len(busy):
+        self._busy = bool(len(busy))
+        if not self._busy:
             return
         lifting = gripping and data.ctrl[SLIDE_Z] - data.qpos[self._slide_z_qpos] >= LIFT_INTENT
         step = 1.0 / RAISE_STEPS
@@ -356,7 +409,7 @@ class Drawer:
         """Whether object ``i`` (or its held twin) is in contact with the hand."""
         g1, g2 = data.contact.geom1[:data.ncon], data.contact.geom2[:data.ncon]
         b1, b2 = self.model.geom_bodyid[g1], self.model.geom_bodyid[g2]
-        mine = (self.bodies[i], self.twins[i])
+        mine = list(self._mine[i])
         return bool((np.isin(b1, mine) & self._hand_geom[g2]).any()
                     or (np.isin(b2, mine) & self._hand_geom[g1]).any())
 

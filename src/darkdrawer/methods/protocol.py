@@ -146,6 +146,9 @@ def check_pool(data: EpisodeData, novel: EpisodeData | None) -> EpisodeData:
                          f"(hand {novel.hand_hash!r}, training data {data.hand_hash!r})")
     if not any(s == "novel" for s in novel.object_splits):
         raise ValueError("the novel pool has no 'novel' objects")
+    if novel.scene != data.scene:
+        raise ValueError(f"the novel pool comes from the {novel.scene!r} scene, the training "
+                         f"data from {data.scene!r}: generate both in one scene")
     return novel
 
 

@@ -119,6 +119,7 @@ def checkpoint_meta(data: EpisodeData, record: dict[str, Any] | None = None,
         "object_set_hash": data.object_set_hash,
         "sensor_names": list(data.sensor_names),
         "hand_hash": data.hand_hash,
+        "scene": data.scene,
         "f2_classes": [data.object_names[i] for i in ids],
         **extra,
     }

@@ -120,3 +120,15 @@ def write_video(frames: list[np.ndarray], path: Path, fps: int = VIDEO_FPS) -> P
         gif = path.with_suffix(".gif")
         imageio.mimsave(gif, frames, duration=1000 / fps, loop=0)
         return gif
+
+
+INSET = 128  # px, the object image drawn into a video's corner
+
+
+def inset_image(frame: np.ndarray, image: np.ndarray) -> np.ndarray:
+    """The frame (H, W, 3) with the 64x64 grayscale image, enlarged and framed, top right."""
+    big = np.kron(image, np.ones((INSET // image.shape[0],) * 2, np.uint8))
+    out = frame.copy()
+    out[6:INSET + 14, -INSET - 14:-6] = 255
+    out[10:INSET + 10, -INSET - 10:-10] = big[..., None]
+    return out

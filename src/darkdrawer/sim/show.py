@@ -12,20 +12,10 @@ from PIL import Image
 
 from darkdrawer.objects import ObjectModel
 from darkdrawer.sim import hand, routine, scene
-from darkdrawer.sim.render import FigureRenderer, ObjectImager, write_video
+from darkdrawer.sim.render import FigureRenderer, ObjectImager, inset_image, write_video
 
 VIDEO_STRIDE = 4  # control steps per video frame: at 25 frames/s and 0.01 s steps, real time
 FIGURE_SIZE = (960, 720)  # px
-INSET = 128  # px, the object image drawn into the video's corner
-
-
-def _inset(frame: np.ndarray, image: np.ndarray) -> np.ndarray:
-    """Draw the 64x64 grayscale object image, enlarged and framed, into the top-right corner."""
-    big = np.asarray(Image.fromarray(image).resize((INSET, INSET), Image.NEAREST))
-    out = frame.copy()
-    out[6:INSET + 14, -INSET - 14:-6] = 255
-    out[10:INSET + 10, -INSET - 10:-10] = big[..., None]
-    return out
 
 
 def plot_touch(touch: np.ndarray, path: Path, title: str = "") -> Path:
@@ -104,7 +94,7 @@ def show(obj: ObjectModel, out: Path, pose_deg: float = 30.0,
             mujoco.mj_step(model, data)
             touch[t] = data.sensordata
             if t % VIDEO_STRIDE == 0:
-                frames.append(_inset(vid_r.frame(data), image))
+                frames.append(inset_image(vid_r.frame(data), image))
             if t == grasp_step:
                 figure = fig_r.frame(data)
     paths = {

@@ -1,4 +1,6 @@
-"""``darkdrawer bench``: generation speed against MuJoCo's own limit, measured in one run."""
+"""``darkdrawer bench``: generation and env speed against MuJoCo's own limits, in one run.
+
+A thin layer like ``pipeline`` and ``envs``: it times the dataset stage and the envs."""
 
 from __future__ import annotations
 
@@ -42,10 +44,52 @@ def _python_loop_rate(objects, episodes: int, steps: int) -> float:
     return len(models) * episodes * steps / (time.perf_counter() - start)
 
 
+def _env_rates(env, steps: int, seed: int) -> tuple[float, float]:
+    """Steps/s of ``env`` under random actions, and of the same physics alone (mj_step with
+    the same actions on the env's model), both on this one thread."""
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    space = env.action_space
+    actions = rng.uniform(space.low, space.high, (steps, *space.shape)).astype(np.float32)
+    start = time.perf_counter()
+    for action in actions:
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset()
+    env_rate = steps / (time.perf_counter() - start)
+    env.reset(seed=seed)
+    u = env.unwrapped
+    model = u.drawer.model if hasattr(u, "drawer") else u.model
+    data = mujoco.MjData(model)
+    mujoco.mj_resetData(model, data)
+    start = time.perf_counter()
+    for action in actions:
+        data.ctrl[:] = action
+        mujoco.mj_step(model, data)
+    return env_rate, steps / (time.perf_counter() - start)
+
+
+def bench_envs(steps: int = 5000, seed: int = 0) -> dict:
+    """Each Gymnasium env's steps/s with random actions against its physics alone, one core."""
+    from darkdrawer.envs import DrawerRetrievalEnv, ExploreEnv  # noqa: PLC0415 - gymnasium
+
+    out = {}
+    for name, env in (("explore", ExploreEnv()),
+                      ("drawer_clamped", DrawerRetrievalEnv(p=3)),
+                      ("drawer_free", DrawerRetrievalEnv(p=3, mode="free"))):
+        rate, physics = _env_rates(env, steps, seed)
+        env.close()
+        out.update({f"env_{name}_steps_per_s": round(rate),
+                    f"env_{name}_physics_steps_per_s": round(physics),
+                    f"env_{name}_over_physics": round(rate / physics, 3)})
+    return out
+
+
 def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.DEFAULT_STEPS,
           workers: int | None = None, loop_episodes: int = 1, seed: int = 0,
-          decompose: str = "auto") -> dict:
-    """Steps/s of rollout alone, of end-to-end generation and of a Python loop, and ratios."""
+          decompose: str = "auto", env_steps: int = 5000) -> dict:
+    """Steps/s of rollout alone, of end-to-end generation and of a Python loop, and ratios;
+    with ``env_steps`` > 0 also each env against its physics alone (bench_envs)."""
     workers = workers or simulate.default_threads()
     objects = load_object_set(object_set, decompose=decompose)
     for obj in objects.objects:  # compile (and cache) the models outside the timings
@@ -69,4 +113,5 @@ def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.
         "python_loop_steps_per_s": round(loop_rate),
         "generate_over_rollout": round(generate_rate / rollout_rate, 3),
         "python_loop_over_rollout": round(loop_rate / rollout_rate, 3),
+        **(bench_envs(env_steps, seed) if env_steps > 0 else {}),
     }

@@ -1,0 +1,62 @@
+"""The free mode's training episodes: one object resting free in a compartment of the drawer,
+found and explored by the agent exactly as in a free-mode trial.
+
+Each episode drops the object in a random z-rotation at a random offset (up to FREE_OFFSET)
+from the centre of compartment EPISODE_COMPARTMENT, settles it, and runs the agent's free-mode
+visit (``Agent.locate``, then ``Agent.explore_free``; the routine runs even in the rare episode
+where the descent felt nothing, since the label is known). The stored pose is the object's
+orientation when the routine starts, so that its image is the one a query shows. The physics
+depends on (object, pose, offset) alone, so episodes are independent of one another and of
+how many processes run them.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import mujoco
+import numpy as np
+
+from darkdrawer.drawer.agent import Agent, Hand
+from darkdrawer.drawer.scene import FREE_OFFSET, Drawer, DrawerConfig
+from darkdrawer.objects import ObjectModel
+from darkdrawer.sim import routine, scene
+
+SCENE_NAME = "drawer-free"  # the store attribute of this scene (the paper's is "fixed")
+EPISODE_COMPARTMENT = 4  # row 1, middle column: the hand touches no wall from any compartment
+_CACHE: OrderedDict = OrderedDict()
+CACHE_SIZE = 8
+
+
+def _drawer(obj: ObjectModel) -> Drawer:
+    key = scene.object_key(obj)
+    if key not in _CACHE:
+        _CACHE[key] = Drawer([obj], [EPISODE_COMPARTMENT], scene.random_poses(
+            np.random.default_rng(0), 1), DrawerConfig(mode="free"))
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    _CACHE.move_to_end(key)
+    return _CACHE[key]
+
+
+def draw_placement(rng: np.random.Generator, rotation: str = "z") -> tuple[np.ndarray, np.ndarray]:
+    """A drop pose (4,) quaternion and an offset (2,) m from the compartment's centre."""
+    return scene.random_poses(rng, 1, rotation)[0], rng.uniform(-FREE_OFFSET, FREE_OFFSET, 2)
+
+
+def free_episode(obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
+                 steps: int = routine.DEFAULT_STEPS) -> tuple[np.ndarray, np.ndarray, bool]:
+    """One free-mode episode: touch (steps, 19) float32 N, the pose (4,) at the routine's
+    start, and whether the simulation stayed stable."""
+    drawer = _drawer(obj)
+    data = mujoco.MjData(drawer.model)
+    qpos = drawer.model.qpos0.copy()
+    qpos[drawer.free_pos[0, :2]] += offset  # from the compartment's centre, as compiled
+    qpos[drawer.free_quat[0]] = pose
+    drawer.reset(data, qpos)
+    agent = Agent(Hand(drawer, data), drawer.cfg, steps=steps)
+    agent.locate(EPISODE_COMPARTMENT)
+    start = data.xquat[drawer.bodies[0]].copy()
+    touch = agent.explore_free(EPISODE_COMPARTMENT)
+    stable = data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number == 0
+    return touch, start / np.linalg.norm(start), bool(stable and np.isfinite(touch).all())
