@@ -24,6 +24,7 @@ demo: $(STAMP)
 	$(DD) probe --episodes 20
 	$(DD) reproduce --quick --out $(OUT)/quick
 	$(DD) retrieve --checkpoint $(OUT)/quick --p 3 --trials 5 --video $(OUT)/drawer.mp4
+	$(DD) retrieve --mode free --p 3 --trials 2 --video $(OUT)/drawer-free.mp4
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -68,6 +68,7 @@ class EnvHand:
 
     def __init__(self, env):
         self.env, self.home, self.steps = env, drawer.hand_home(), 0
+        self.limits = np.stack([env.action_space.low, env.action_space.high]).astype(float)
         self.obs, self.reward, self.done, self.info = None, 0.0, False, {}
 
     def step(self, ctrl):

@@ -44,29 +44,33 @@ def _python_loop_rate(objects, episodes: int, steps: int) -> float:
     return len(models) * episodes * steps / (time.perf_counter() - start)
 
 
-def _env_rates(env, steps: int, seed: int) -> tuple[float, float]:
-    """Steps/s of ``env`` under random actions, and of the same physics alone (mj_step with
-    the same actions on the env's model), both on this one thread."""
-    obs, _ = env.reset(seed=seed)
+def _env_rates(env, steps: int, seed: int, blocks: int = 10) -> tuple[float, float]:
+    """Steps/s of ``env.step`` under random actions (resets, which build a new scene, not
+    timed), and of the same physics alone: mj_step with the same actions from the same
+    state on the env's model, both on this one thread, in alternating blocks so that drift
+    cancels."""
+    env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     space = env.action_space
     actions = rng.uniform(space.low, space.high, (steps, *space.shape)).astype(np.float32)
-    start = time.perf_counter()
-    for action in actions:
-        _, _, terminated, truncated, _ = env.step(action)
-        if terminated or truncated:
-            env.reset()
-    env_rate = steps / (time.perf_counter() - start)
-    env.reset(seed=seed)
     u = env.unwrapped
-    model = u.drawer.model if hasattr(u, "drawer") else u.model
-    data = mujoco.MjData(model)
-    mujoco.mj_resetData(model, data)
-    start = time.perf_counter()
-    for action in actions:
-        data.ctrl[:] = action
-        mujoco.mj_step(model, data)
-    return env_rate, steps / (time.perf_counter() - start)
+    env_time = physics_time = 0.0
+    for block in np.array_split(actions, blocks):
+        model = u.drawer.model if hasattr(u, "drawer") else u.model
+        data = mujoco.MjData(model)
+        mujoco.mj_copyData(data, model, u.data)  # the env's state before its block
+        for action in block:
+            start = time.perf_counter()
+            _, _, terminated, truncated, _ = env.step(action)
+            env_time += time.perf_counter() - start
+            if terminated or truncated:
+                env.reset()
+        start = time.perf_counter()
+        for action in block:
+            data.ctrl[:] = action
+            mujoco.mj_step(model, data)
+        physics_time += time.perf_counter() - start
+    return steps / env_time, steps / physics_time
 
 
 def bench_envs(steps: int = 5000, seed: int = 0) -> dict:

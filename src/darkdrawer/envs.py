@@ -103,6 +103,10 @@ class DrawerRetrievalEnv(gym.Env):
         self.action_space = spaces.Box(
             np.array([*lo, *(s[0] for s in slides)], np.float32),
             np.array([*hi, *(s[1] for s in slides)], np.float32), dtype=np.float32)
+        self._low = self.action_space.low.astype(np.float64)
+        self._high = self.action_space.high.astype(np.float64)
+        self._qlow, self._qhigh = (self.observation_space["qpos"].low,
+                                   self.observation_space["qpos"].high)
         self.drawer: drawer.Drawer | None = None
         self.data: mujoco.MjData | None = None
         self.trial: drawer.Trial | None = None
@@ -142,9 +146,8 @@ class DrawerRetrievalEnv(gym.Env):
         """Apply the 16 actuator targets for one control step (0.01 s)."""
         if self.drawer is None:
             raise RuntimeError("call reset() before step()")
-        action = np.clip(np.asarray(action, np.float64), self.action_space.low,
-                         self.action_space.high)
-        self.drawer.step(self.data, action)
+        self.drawer.step(self.data, np.clip(np.asarray(action, np.float64), self._low,
+                                            self._high))
         self._steps += 1
         d, data, target = self.drawer, self.data, self.trial.target
         unstable = _unstable(data)
@@ -176,11 +179,10 @@ class DrawerRetrievalEnv(gym.Env):
         return float(self._searched.sum())
 
     def _obs(self) -> dict:
-        space = self.observation_space["qpos"]
+        qpos = self.data.qpos[self._obs_qpos].astype(np.float32)
         return {"query": self._query.copy(),
                 "touch": self.data.sensordata.astype(np.float32),
-                "qpos": np.clip(self.data.qpos[self._obs_qpos], space.low, space.high
-                                ).astype(np.float32)}
+                "qpos": np.clip(qpos, self._qlow, self._qhigh, out=qpos)}
 
     def _info(self) -> dict:
         s = self._static  # copied: a user may keep and change what a call returns
@@ -234,6 +236,10 @@ class ExploreEnv(gym.Env):
                                               "qpos": _qpos_space(slide)})
         self.model = scene.build_model(self.pool[obj or self.pool.names[0]])
         self.action_space = _action_space(self.model)
+        self._low = self.action_space.low.astype(np.float64)
+        self._high = self.action_space.high.astype(np.float64)
+        self._qlow, self._qhigh = (self.observation_space["qpos"].low,
+                                   self.observation_space["qpos"].high)
         self.data: mujoco.MjData | None = None
         self._renderer = None
         self._info_now: dict = {}
@@ -264,8 +270,7 @@ class ExploreEnv(gym.Env):
         """Apply the 16 actuator targets for one control step (0.01 s)."""
         if self.data is None:
             raise RuntimeError("call reset() before step()")
-        self.data.ctrl[:] = np.clip(np.asarray(action, np.float64), self.action_space.low,
-                                    self.action_space.high)
+        np.clip(np.asarray(action, np.float64), self._low, self._high, out=self.data.ctrl)
         mujoco.mj_step(self.model, self.data)
         self._t += 1
         obs = self._obs()
@@ -274,14 +279,16 @@ class ExploreEnv(gym.Env):
         return obs, reward, False, bool(self._t >= self.steps or info["unstable"]), info
 
     def _info(self, steps: int) -> dict:
-        info = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in self._info_now.items()}
+        now = self._info_now  # arrays copied: a user may keep and change what a call returns
+        info = {"object": now["object"], "label": now["label"], "pose": now["pose"].copy()}
+        if "image" in now:
+            info["image"] = now["image"].copy()
         return {**info, "steps": steps, "unstable": _unstable(self.data)}
 
     def _obs(self) -> dict:
-        space = self.observation_space["qpos"]
+        qpos = self.data.qpos[self._qpos].astype(np.float32)
         return {"touch": self.data.sensordata.astype(np.float32),
-                "qpos": np.clip(self.data.qpos[self._qpos], space.low, space.high
-                                ).astype(np.float32)}
+                "qpos": np.clip(qpos, self._qlow, self._qhigh, out=qpos)}
 
     def render(self):
         """RGB frame (480, 640, 3) uint8 of the hand and the object."""

@@ -85,6 +85,7 @@ class Hand:
         touch = [drawer.model.sensor(name).id for name in hand.TOUCH_SENSORS]
         self._sites = drawer.model.sensor_objid[touch]
         self.home = hand_home()
+        self.limits = drawer.model.actuator_ctrlrange.T.copy()  # (2, 16) its actuators' range
         self.steps = 0
 
     def step(self, ctrl: np.ndarray) -> np.ndarray:
@@ -141,8 +142,10 @@ class Agent:
     # -- motion ---------------------------------------------------------------------------
     def play(self, ctrl: np.ndarray, record: bool = False,
              stop: Callable[[np.ndarray], bool] | None = None) -> np.ndarray | None:
-        """Execute targets (n, 16); the touch of each step (n, 19) when ``record``. With
-        ``stop``, end after the first step whose touch (19,) it accepts."""
+        """Execute targets (n, 16), within the actuators' range (as MuJoCo would clamp them);
+        the touch of each step (n, 19) when ``record``. With ``stop``, end after the first
+        step whose touch (19,) it accepts."""
+        ctrl = np.clip(ctrl, *self.hand.limits)
         out = np.empty((len(ctrl), len(hand.TOUCH_SENSORS)), np.float32) if record else None
         for t, c in enumerate(ctrl):
             touch = self.hand.step(c)
