@@ -218,9 +218,13 @@ def _open_for_writing(path: Path, cfg: GenerateConfig, objects: ObjectSet,
     return root
 
 
-def _simulate_object(obj_index: int, episodes: range, model, controls, cfg: GenerateConfig,
-                     nthread: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Simulate some episodes of one object, re-simulating unstable ones with derived seeds."""
+def _simulate_object(obj_index: int, episodes: range, cfg: GenerateConfig,
+                     batch) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Simulate some episodes of one object, re-simulating unstable ones with derived seeds.
+
+    ``batch(seeds)`` simulates the episodes of those seeds: touch (k, T, 19), the poses
+    (k, 4) to store and whether each is usable (k,).
+    """
     count = len(episodes)
     attempts = np.zeros(count, np.uint8)
     seeds = np.zeros(count, np.uint64)
@@ -233,43 +237,35 @@ def _simulate_object(obj_index: int, episodes: range, model, controls, cfg: Gene
                              f"unstable after {MAX_ATTEMPTS} attempts")
         for i in todo:
             seeds[i] = episode_seed(cfg.seed, obj_index, episodes[i], int(attempts[i]))
-            poses[i] = scene.random_poses(np.random.default_rng(seeds[i]), 1, cfg.rotation)[0]
-        state, sensor = simulate.rollout_episodes(model, poses[todo], controls, nthread)
+        sensor, pose, ok = batch(seeds[todo])
+        touch[todo[ok]], poses[todo] = sensor[ok], pose
+        attempts[todo] += 1
+        todo = todo[~ok]
+    return touch, poses, seeds, attempts
+
+
+def _fixed_batch(model, controls, cfg: GenerateConfig, nthread: int):
+    """The paper scene's episodes of ``model`` for given seeds, in mujoco.rollout's threads."""
+    def batch(seeds: np.ndarray):
+        poses = np.stack([scene.random_poses(np.random.default_rng(s), 1, cfg.rotation)[0]
+                          for s in seeds])
+        state, sensor = simulate.rollout_episodes(model, poses, controls, nthread)
         problems = episode_problems(sensor, state, model.opt.timestep, cfg.max_force)
-        ok = np.array([p == "" for p in problems], bool)
-        touch[todo[ok]] = sensor[ok]
-        attempts[todo] += 1
-        todo = todo[~ok]
-    return touch, poses, seeds, attempts
+        return sensor, poses, np.array([p == "" for p in problems], bool)
+    return batch
 
 
-def _simulate_free(obj_index: int, episodes: range, obj, cfg: GenerateConfig,
-                   pool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The drawer-free scene's episodes of one object (in ``pool``'s processes), re-simulating
-    unstable ones with derived seeds; poses are those at the routine's start."""
-    count = len(episodes)
-    attempts = np.zeros(count, np.uint8)
-    seeds = np.zeros(count, np.uint64)
-    poses = np.zeros((count, 4))
-    touch = np.zeros((count, cfg.steps, len(hand.TOUCH_SENSORS)), np.float32)
-    todo = np.arange(count)
-    while len(todo):
-        if attempts[todo].max() >= MAX_ATTEMPTS:
-            raise StoreError(f"object {obj_index}: episodes {[episodes[i] for i in todo]} stayed "
-                             f"unstable after {MAX_ATTEMPTS} attempts")
-        tasks = []
-        for i in todo:
-            seeds[i] = episode_seed(cfg.seed, obj_index, episodes[i], int(attempts[i]))
-            tasks.append((obj, *draw_placement(np.random.default_rng(seeds[i]), cfg.rotation),
-                          cfg.steps))
-        ok = np.zeros(len(todo), bool)
-        for k, (i, (t, pose, stable)) in enumerate(zip(todo, pool.map(_free_task, tasks),
-                                                       strict=True)):
-            ok[k] = stable and t.max(initial=0.0) <= cfg.max_force
-            touch[i], poses[i] = t, pose
-        attempts[todo] += 1
-        todo = todo[~ok]
-    return touch, poses, seeds, attempts
+def _free_batch(obj, cfg: GenerateConfig, pool):
+    """The drawer-free scene's episodes of ``obj`` for given seeds, in ``pool``'s processes;
+    the poses are those at the routine's start."""
+    def batch(seeds: np.ndarray):
+        tasks = [(obj, *draw_placement(np.random.default_rng(s), cfg.rotation), cfg.steps)
+                 for s in seeds]
+        touch, poses, stable = zip(*pool.map(_free_task, tasks), strict=True)
+        touch = np.stack(touch)
+        ok = np.array(stable) & (touch.max(axis=(1, 2), initial=0.0) <= cfg.max_force)
+        return touch, np.stack(poses), ok
+    return batch
 
 
 def _free_task(task):
@@ -368,12 +364,10 @@ def generate(cfg: GenerateConfig, out: Path, workers: int | None = None, overwri
                         lo, hi = max(start, obj_index * e), min(stop, (obj_index + 1) * e)
                         model = scene.build_model(objects.objects[obj_index])
                         episodes = range(lo - obj_index * e, hi - obj_index * e)
-                        if pool is None:
-                            touch, poses, seeds, attempts = _simulate_object(
-                                obj_index, episodes, model, controls, cfg, nthread)
-                        else:
-                            touch, poses, seeds, attempts = _simulate_free(
-                                obj_index, episodes, objects.objects[obj_index], cfg, pool)
+                        batch = (_fixed_batch(model, controls, cfg, nthread) if pool is None
+                                 else _free_batch(objects.objects[obj_index], cfg, pool))
+                        touch, poses, seeds, attempts = _simulate_object(obj_index, episodes,
+                                                                         cfg, batch)
                         blocks.append({"model": model, "touch": touch, "pose": poses,
                                        "seed": seeds, "attempts": attempts,
                                        "object": np.full(hi - lo, obj_index, np.int32)})
