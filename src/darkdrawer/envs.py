@@ -47,7 +47,7 @@ from darkdrawer.sim.render import inset_image
 
 QPOS_MARGIN = 0.3  # rad or m beyond a joint's range that a qpos observation may reach
 SEARCH_RADIUS = 0.04  # m, mount to a dock (horizontally) for a compartment to count as searched
-SEARCH_HEIGHT = 0.03  # m, the mount at most this far above the clamped dock's height
+SEARCH_HEIGHT = 0.005  # m, the mount at most this far above the clamped dock's height
 
 
 def _qpos_space(slide_range) -> spaces.Box:
