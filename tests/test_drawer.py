@@ -229,7 +229,7 @@ def test_the_claws_tips_are_where_the_agent_believes():
     body = drawer.Hand(d, data)
     agent = drawer.Agent(body)
     agent.rest(1)
-    agent.play(np.repeat(agent._claw[None], 150, axis=0))
+    agent.play(np.repeat(agent.claw[None], 150, axis=0))
     tips = [hand.TOUCH_SENSORS.index(f"S_{f}_distal") for f in ("thumb", *hand.FINGERS)]
     offset = body.sensor_positions()[tips].mean(axis=0) - body.mount()
     assert np.abs(offset - drawer.agent.CLAW_TIPS).max() < 0.01, offset

@@ -136,8 +136,8 @@ class Agent:
         self.hand, self.cfg, self.steps = body, cfg or DrawerConfig(), steps
         self.grasps = {**default_grasps(self.cfg.mode), **(grasps or {})}
         self.cur = rest_pose()
-        self._claw = rest_pose()
-        self._claw[[hand.ACTUATOR_NAMES.index(f"A_{k}") for k in CLAW]] = list(CLAW.values())
+        self.claw = rest_pose()  # the locating pose (16,): CLAW on the rest pose
+        self.claw[[hand.ACTUATOR_NAMES.index(f"A_{k}") for k in CLAW]] = list(CLAW.values())
 
     # -- motion ---------------------------------------------------------------------------
     def play(self, ctrl: np.ndarray, record: bool = False,
@@ -194,7 +194,7 @@ class Agent:
         centre = compartment_centres()[c]
         low = LOCATE_CLEARANCE - CLAW_TIPS[2] - self.hand.home[2]
         for dy in LOCATE_ROWS:
-            self.above(centre + (0.0, dy) - CLAW_TIPS[:2], self._claw)
+            self.above(centre + (0.0, dy) - CLAW_TIPS[:2], self.claw)
             felt = self.go((*self.cur[SLIDES][:2], low), LOCATE_SPEED, record=True,
                            stop=lambda touch: touch.sum() > CONTACT_FORCE)
             if felt[-1].sum() > CONTACT_FORCE:
@@ -220,7 +220,7 @@ class Agent:
         centre = compartment_centres()[c]
         low = LOCATE_CLEARANCE - CLAW_TIPS[2] - self.hand.home[2]
         high = start - CLAW_TIPS[2] - self.hand.home[2]
-        self.above(centre - CLAW_TIPS[:2], self._claw)
+        self.above(centre - CLAW_TIPS[:2], self.claw)
         points, heights = [], []
         for dx, dy in FEEL_GRID:
             xy = centre + (dx, dy) - CLAW_TIPS[:2] - self.hand.home[:2]
