@@ -12,31 +12,26 @@ how many processes run them.
 
 from __future__ import annotations
 
-from collections import OrderedDict
-
 import mujoco
 import numpy as np
 
 from darkdrawer.drawer.agent import Agent, Hand
 from darkdrawer.drawer.scene import FREE_OFFSET, Drawer, DrawerConfig
+from darkdrawer.lru import LruCache
 from darkdrawer.objects import ObjectModel
 from darkdrawer.sim import routine, scene
 
 SCENE_NAME = "drawer-free"  # the store attribute of this scene (the paper's is "fixed")
 EPISODE_COMPARTMENT = 4  # row 1, middle column: the hand touches no wall from any compartment
-_CACHE: OrderedDict = OrderedDict()
-CACHE_SIZE = 8
+CACHE_SIZE = 8  # compiled one-object drawers kept (episodes visit objects in order)
+_DRAWERS: LruCache[Drawer] = LruCache(CACHE_SIZE)
 
 
 def _drawer(obj: ObjectModel) -> Drawer:
-    key = scene.object_key(obj)
-    if key not in _CACHE:
-        _CACHE[key] = Drawer([obj], [EPISODE_COMPARTMENT], scene.random_poses(
-            np.random.default_rng(0), 1), DrawerConfig(mode="free"))
-        while len(_CACHE) > CACHE_SIZE:
-            _CACHE.popitem(last=False)
-    _CACHE.move_to_end(key)
-    return _CACHE[key]
+    """The compiled free drawer holding ``obj`` alone in EPISODE_COMPARTMENT (cached)."""
+    return _DRAWERS.get(scene.object_key(obj), lambda: Drawer(
+        [obj], [EPISODE_COMPARTMENT], scene.random_poses(np.random.default_rng(0), 1),
+        DrawerConfig(mode="free")))
 
 
 def draw_placement(rng: np.random.Generator, rotation: str = "z") -> tuple[np.ndarray, np.ndarray]:

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import hashlib
-import threading
-from collections import OrderedDict
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from darkdrawer.lru import LruCache
 from darkdrawer.objects import ObjectModel
 from darkdrawer.sim import hand
 
@@ -133,24 +132,12 @@ def build_spec(obj: ObjectModel, cfg: SceneConfig = SceneConfig()) -> mujoco.MjS
 # in a few ms; 64 covers the default set (25) and an env's object pool, while a pass over a
 # large procedural set (datasets visit objects in order) no longer keeps every model alive.
 MODEL_CACHE_SIZE = 64
-_MODELS: OrderedDict[tuple[str, SceneConfig], mujoco.MjModel] = OrderedDict()
-_MODELS_LOCK = threading.Lock()  # dataset writers and vector envs may build from threads
+_MODELS: LruCache[mujoco.MjModel] = LruCache(MODEL_CACHE_SIZE)
 
 
 def build_model(obj: ObjectModel, cfg: SceneConfig = SceneConfig()) -> mujoco.MjModel:
     """Compiled exploration scene for ``obj`` (LRU-cached per object geometry and config)."""
-    key = (object_key(obj), cfg)
-    with _MODELS_LOCK:
-        if key in _MODELS:
-            _MODELS.move_to_end(key)
-            return _MODELS[key]
-    model = build_spec(obj, cfg).compile()
-    with _MODELS_LOCK:
-        model = _MODELS.setdefault(key, model)  # another thread may have built it meanwhile
-        _MODELS.move_to_end(key)
-        while len(_MODELS) > MODEL_CACHE_SIZE:
-            _MODELS.popitem(last=False)
-    return model
+    return _MODELS.get((object_key(obj), cfg), lambda: build_spec(obj, cfg).compile())
 
 
 def object_key(obj: ObjectModel) -> str:
