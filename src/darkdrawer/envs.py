@@ -69,10 +69,6 @@ def _touch_space() -> spaces.Box:
     return spaces.Box(0.0, np.inf, (len(hand.TOUCH_SENSORS),), np.float32)
 
 
-def _unstable(data: mujoco.MjData) -> bool:
-    return data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
-
-
 class DrawerRetrievalEnv(gym.Env):
     """Retrieve the object shown in the query image from a dark drawer of ``p`` objects."""
 
@@ -150,12 +146,11 @@ class DrawerRetrievalEnv(gym.Env):
                                             self._high))
         self._steps += 1
         d, data, target = self.drawer, self.data, self.trial.target
-        unstable = _unstable(data)
+        unstable = scene.unstable(data)
         above = data.xpos[d.bodies, 2] > drawer.RIM_HEIGHT  # the cheap test first
         success = failed = False
         if above.any() and not unstable:
-            success = bool(above[target] and d.lifted(data, target)
-                           and all(d.in_drawer(data, j) for j in self._others))
+            success = bool(above[target] and d.retrieved(data, target))
             failed = not success and any(
                 d.lifted(data, j) or not (d.in_drawer(data, j) or d.touches_hand(data, j))
                 for j in self._others if above[j])
@@ -283,7 +278,7 @@ class ExploreEnv(gym.Env):
         info = {"object": now["object"], "label": now["label"], "pose": now["pose"].copy()}
         if "image" in now:
             info["image"] = now["image"].copy()
-        return {**info, "steps": steps, "unstable": _unstable(self.data)}
+        return {**info, "steps": steps, "unstable": scene.unstable(self.data)}
 
     def _obs(self) -> dict:
         qpos = self.data.qpos[self._qpos].astype(np.float32)

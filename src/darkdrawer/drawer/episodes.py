@@ -53,5 +53,5 @@ def free_episode(obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
     agent.locate(EPISODE_COMPARTMENT)
     start = data.xquat[drawer.bodies[0]].copy()
     touch = agent.explore_free(EPISODE_COMPARTMENT)
-    stable = data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number == 0
+    stable = not scene.unstable(data)
     return touch, start / np.linalg.norm(start), bool(stable and np.isfinite(touch).all())

@@ -164,9 +164,7 @@ def _run_trial(drawer: Drawer, data: mujoco.MjData, trial: Trial, query: np.ndar
     # judged by the simulator, which knows where everything is
     where = dict(zip(trial.compartments, range(len(trial.objects)), strict=True))
     chosen = where.get(chosen_c)
-    unstable = data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
-    grasped = chosen is not None and not unstable and drawer.lifted(data, chosen) and all(
-        drawer.in_drawer(data, j) for j in range(len(trial.objects)) if j != chosen)
+    grasped = chosen is not None and drawer.retrieved(data, chosen)
     known = trial.target is not None
     identified = chosen == trial.target if known else None
     return {"mode": drawer.cfg.mode, "objects": list(trial.objects),
@@ -179,7 +177,7 @@ def _run_trial(drawer: Drawer, data: mujoco.MjData, trial: Trial, query: np.ndar
             "distances": {str(c): round(x, 4) for c, x in distances.items()},
             "identified": identified, "grasped": bool(grasped),
             "success": bool(identified and grasped) if known else None,
-            "unstable": bool(unstable), "sim_steps": agent.hand.steps}
+            "unstable": scene.unstable(data), "sim_steps": agent.hand.steps}
 
 
 def split_objects(objects, split: str, target: str | None = None):

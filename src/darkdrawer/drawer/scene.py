@@ -423,6 +423,12 @@ class Drawer:
         return (self.state[i] == OFF and data.xpos[self.bodies[i], 2] > OUT_HEIGHT
                 and self.touches_hand(data, i) and self.lowest_point(data, i) > OUT_HEIGHT)
 
+    def retrieved(self, data: mujoco.MjData, i: int) -> bool:
+        """The physics stayed stable, object ``i`` is ``lifted`` and every other one is still
+        ``in_drawer``: a successful retrieval of ``i``."""
+        return (not scene.unstable(data) and self.lifted(data, i)
+                and all(self.in_drawer(data, j) for j in range(len(self.objects)) if j != i))
+
     def in_drawer(self, data: mujoco.MjData, i: int) -> bool:
         """Object ``i`` is in its clamp, or lies inside the drawer's walls below the rim."""
         if self.state[i] != OFF:

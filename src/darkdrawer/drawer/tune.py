@@ -46,9 +46,7 @@ def grasp_trial(objects, trial: Trial, grasp: Grasp, kind: str, cfg: DrawerConfi
     if found.touch is None:
         return False
     agent.retrieve(found)
-    unstable = data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
-    return bool(not unstable and drawer.lifted(data, trial.target) and all(
-        drawer.in_drawer(data, j) for j in range(len(trial.objects)) if j != trial.target))
+    return drawer.retrieved(data, trial.target)
 
 
 def _init(objects, kind, cfg) -> None:
@@ -60,19 +58,13 @@ def _task(args) -> bool:
     return grasp_trial(_POOL["objects"], trial, grasp, _POOL["kind"], _POOL["cfg"])
 
 
-def _height(obj) -> float:
-    """The object's extent along z (m) as it rests."""
-    z = np.concatenate([p.vertices[:, 2] for p in obj.parts])
-    return float(z.max() - z.min())
-
-
 def targets(objects, kind: str) -> list[str]:
     """The training objects a ``kind`` grasp is tuned on."""
     names = objects.names
     if kind == "free-low":
-        return [n for n in names if _height(objects[n]) < LOW_TOP]
+        return [n for n in names if objects[n].extent[2] < LOW_TOP]
     if kind == "free":
-        return [n for n in names if _height(objects[n]) >= LOW_TOP]
+        return [n for n in names if objects[n].extent[2] >= LOW_TOP]
     return list(names)
 
 

@@ -169,6 +169,11 @@ def random_poses(rng: np.random.Generator, n: int, rotation: str = "z") -> np.nd
     raise ValueError(f"rotation must be 'z' or 'full', got {rotation!r}")
 
 
+def unstable(data: mujoco.MjData) -> bool:
+    """Whether MuJoCo has flagged a bad acceleration (and reset the simulation) in ``data``."""
+    return data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+
+
 def initial_state(model: mujoco.MjModel, pose: np.ndarray) -> mujoco.MjData:
     """MjData at the start of an episode: hand at home, object in ``pose`` (4,), at rest."""
     data = mujoco.MjData(model)
