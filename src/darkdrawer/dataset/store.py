@@ -33,6 +33,7 @@ import zarr
 from zarr.codecs import BloscCodec
 
 import darkdrawer
+from darkdrawer import processes
 from darkdrawer.drawer.episodes import draw_placement, free_episode
 from darkdrawer.objects import ObjectSet, check_folder_options, load_object_set
 from darkdrawer.progress import progress
@@ -272,26 +273,6 @@ def _free_task(task):
     return free_episode(*task)
 
 
-class _SerialPool:
-    """A pool of one: map in this process."""
-
-    def map(self, fn, items):
-        return map(fn, items)
-
-    def shutdown(self) -> None:
-        pass
-
-
-def _free_pool(workers: int):
-    """Processes for the drawer-free scene's Python-stepped episodes (one: this process)."""
-    if workers < 2:
-        return _SerialPool()
-    import multiprocessing  # noqa: PLC0415
-    from concurrent.futures import ProcessPoolExecutor  # noqa: PLC0415
-
-    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
-
-
 class _Writer(threading.Thread):
     """Renders the images of simulated units and writes them to the store, beside the physics.
 
@@ -351,7 +332,7 @@ def generate(cfg: GenerateConfig, out: Path, workers: int | None = None, overwri
         e, c = cfg.episodes_per_object, cfg.unit_size
         n = len(objects.objects) * e
         controls = routine.controls(cfg.steps)
-        pool = _free_pool(nthread) if cfg.scene == "drawer-free" else None
+        pool = processes.pool(nthread) if cfg.scene == "drawer-free" else None
         with progress(n, "generate", "episode", initial=int(min(done.sum() * c, n)),
                       enabled=show_progress) as bar:
             writer = _Writer(root, bar)

@@ -12,14 +12,13 @@ by (seed, trial): ``workers`` processes give the same decisions as one.
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from darkdrawer import processes
 from darkdrawer.drawer.agent import Agent, Found, Hand
 from darkdrawer.drawer.grasping import Grasp, default_grasps
 from darkdrawer.drawer.identify import Identifier, OracleIdentifier, check_images, choose
@@ -261,10 +260,8 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
                                            grasps))
                 bar.update(1)
         else:
-            context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(min(workers, len(rest)), mp_context=context,
-                                     initializer=_init_worker,
-                                     initargs=(pool, identifier, steps, cfg, grasps)) as ex:
+            with processes.pool(min(workers, len(rest)), _init_worker,
+                                (pool, identifier, steps, cfg, grasps)) as ex:
                 for decision in ex.map(_worker_trial, rest):
                     decisions.append(decision)
                     bar.update(1)

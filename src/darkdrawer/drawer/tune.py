@@ -15,12 +15,10 @@ run time the agent picks the kind by the height it felt.
 
 from __future__ import annotations
 
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
-
 import mujoco
 import numpy as np
 
+from darkdrawer import processes
 from darkdrawer.drawer.agent import Agent, Hand
 from darkdrawer.drawer.grasping import LOW_TOP, Grasp, mode_of, sample, space
 from darkdrawer.drawer.retrieval import Trial, sample_trial
@@ -97,11 +95,9 @@ def tune_grasp(objects, kind: str = "clamped", candidates: int = 48, trials: int
     grasps = [sample(rng, kind) for _ in range(candidates)]
     search = _placements(pool.names, aims, trials, seed, 0)
     fresh = _placements(pool.names, aims, confirm, seed, 1)
-    context = multiprocessing.get_context("spawn")
     total = (candidates + rounds * (candidates // 2)) * trials + min(TOP, candidates) * confirm
     with progress_bar(total, f"tune-grasp ({kind})", "trial", enabled=progress) as bar, \
-            ProcessPoolExecutor(workers, mp_context=context, initializer=_init,
-                                initargs=(pool, kind, cfg)) as ex:
+            processes.pool(workers, _init, (pool, kind, cfg)) as ex:
         def score(grasp_list, placements) -> list[float]:
             tasks = [(t, g) for g in grasp_list for t in placements]
             flags = []
