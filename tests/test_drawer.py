@@ -73,10 +73,7 @@ def test_clamped_exploration_reproduces_the_dataset():
         others = np.isin(m.geom_bodyid, [b for j in range(6) if j != i
                                          for b in (d.bodies[j], d.twins[j])]
                          + [m.body("drawer").id])
-        dock = drawer.dock_slides(i)
-        agent.above(dock[:2] + agent.hand.home[:2], drawer.rest_pose())
-        agent.go(dock, 0.25)
-        agent.rest(drawer.agent.DOCK_STEPS)
+        dock = agent.dock(i)
         pose = data.joint(f"held_{i}_ball").qpos.copy()
         assert d.state[i] == drawer.HOLDING and (np.delete(d.state, i) != drawer.HOLDING).all()
         ctrl = routine.controls()

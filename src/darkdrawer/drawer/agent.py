@@ -177,28 +177,51 @@ class Agent:
     def visit(self, c: int) -> Found:
         """Explore compartment ``c`` (or find it empty) by touch."""
         if self.cfg.mode == "clamped":
-            dock = dock_slides(c, self.cfg)
-            self.above(dock[:2] + self.hand.home[:2], rest_pose())
-            self.go(dock, VERTICAL_SPEED)
-            self.rest(DOCK_STEPS)
-            ctrl = routine.controls(self.steps)
-            ctrl[:, SLIDES] += dock
-            felt = self.play(ctrl, record=True)
+            felt = self.routine_at(self.dock(c))
             return Found(c, None if felt.sum(axis=1).max() <= EMPTY_FORCE else felt)
         return Found(c, None if self.locate(c) is None else self.explore_free(c))
+
+    def dock(self, c: int) -> np.ndarray:
+        """Clamped mode: travel to compartment ``c``'s dock, descend, rest while its clamp
+        raises any object: the dock's slide targets (3,) m."""
+        dock = dock_slides(c, self.cfg)
+        self.above(dock[:2] + self.hand.home[:2], rest_pose())
+        self.go(dock, VERTICAL_SPEED)
+        self.rest(DOCK_STEPS)
+        return dock
+
+    def lower_to(self, slides: np.ndarray) -> None:
+        """Free mode: open the hand while moving across above ``slides`` (3,) m, then descend."""
+        self.go((*slides[:2], self.cur[SLIDES][2]), TRAVEL_SPEED, rest_pose())
+        self.go(slides, VERTICAL_SPEED)
+
+    def routine_at(self, dock: np.ndarray) -> np.ndarray:
+        """Run the exploration routine about ``dock`` (3,) m slide targets: its touch (T, 19) N."""
+        ctrl = routine.controls(self.steps)
+        ctrl[:, SLIDES] += dock
+        return self.play(ctrl, record=True)
+
+    def probe(self, xy) -> np.ndarray | None:
+        """Free mode: descend the claw at slide targets ``xy`` (2,) m until the first touch:
+        that touch (19,) N, or None when nothing was felt down to LOCATE_CLEARANCE."""
+        low = LOCATE_CLEARANCE - CLAW_TIPS[2] - self.hand.home[2]
+        force = self.go((*xy, low), LOCATE_SPEED, record=True,
+                        stop=lambda touch: touch.sum() > CONTACT_FORCE)[-1]
+        return force if force.sum() > CONTACT_FORCE else None
+
+    def tips_height(self) -> float:
+        """Height (m above the floor) of the claw's tips, from the hand's own slides."""
+        return float(self.hand.mount()[2] + CLAW_TIPS[2])
 
     def locate(self, c: int) -> float | None:
         """Free mode: descend the claw's tips over compartment ``c``'s centre (then beside it,
         LOCATE_ROWS) until they touch something: the tips' height then (m above the floor,
         about the object's top), or None (nothing there)."""
         centre = compartment_centres()[c]
-        low = LOCATE_CLEARANCE - CLAW_TIPS[2] - self.hand.home[2]
         for dy in LOCATE_ROWS:
             self.above(centre + (0.0, dy) - CLAW_TIPS[:2], self.claw)
-            felt = self.go((*self.cur[SLIDES][:2], low), LOCATE_SPEED, record=True,
-                           stop=lambda touch: touch.sum() > CONTACT_FORCE)
-            if felt[-1].sum() > CONTACT_FORCE:
-                top = float(self.hand.mount()[2] + CLAW_TIPS[2])
+            if self.probe(self.cur[SLIDES][:2]) is not None:
+                top = self.tips_height()
                 up = self.cur[SLIDES].copy()
                 up[2] += HOVER
                 self.go(up, VERTICAL_SPEED)
@@ -218,7 +241,6 @@ class Agent:
         touch: the centroid (2,) m of where they touched (each probe's force-weighted sensor
         position), and the highest touch (m above the floor); None if nothing was touched."""
         centre = compartment_centres()[c]
-        low = LOCATE_CLEARANCE - CLAW_TIPS[2] - self.hand.home[2]
         high = start - CLAW_TIPS[2] - self.hand.home[2]
         self.above(centre - CLAW_TIPS[:2], self.claw)
         points, heights = [], []
@@ -226,12 +248,10 @@ class Agent:
             xy = centre + (dx, dy) - CLAW_TIPS[:2] - self.hand.home[:2]
             self.go((*self.cur[SLIDES][:2], high), VERTICAL_SPEED)
             self.go((*xy, high), TRAVEL_SPEED)
-            felt = self.go((*xy, low), LOCATE_SPEED, record=True,
-                           stop=lambda touch: touch.sum() > CONTACT_FORCE)
-            force = felt[-1]
-            if force.sum() > CONTACT_FORCE:
+            force = self.probe(xy)
+            if force is not None:
                 points.append(force @ self.hand.sensor_positions()[:, :2] / force.sum())
-                heights.append(float(self.hand.mount()[2] + CLAW_TIPS[2]))
+                heights.append(self.tips_height())
         self.go((*self.cur[SLIDES][:2], high), VERTICAL_SPEED)
         if not points:
             return None
@@ -241,27 +261,20 @@ class Agent:
         """Free mode: open the hand, move to compartment ``c``'s dock, run the routine: its
         touch (T, 19) N."""
         dock = self.free_dock(c)
-        self.go((*dock[:2], self.cur[SLIDES][2]), TRAVEL_SPEED, rest_pose())
-        self.go(dock, VERTICAL_SPEED)
-        ctrl = routine.controls(self.steps)
-        ctrl[:, SLIDES] += dock
-        return self.play(ctrl, record=True)
+        self.lower_to(dock)
+        return self.routine_at(dock)
 
     # -- retrieval ------------------------------------------------------------------------
     def retrieve(self, found: Found) -> None:
         """Return to ``found``'s compartment, grasp its object, lift it out, hold it up."""
         if self.cfg.mode == "clamped":
-            base, top = dock_slides(found.compartment, self.cfg), None
-            self.above(base[:2] + self.hand.home[:2], rest_pose())
-            self.go(base, VERTICAL_SPEED)
-            self.rest(DOCK_STEPS)
+            base, top = self.dock(found.compartment), None
         else:  # feel where the object is now (exploring may have moved it); grasp from there
             felt = self.feel(found.compartment, FEEL_START)
             at, top = felt if felt is not None else (None, None)
             base = self.free_dock(found.compartment, FREE_CENTRE_HEIGHT if top is None else top,
                                   at)
-            self.go((*base[:2], self.cur[SLIDES][2]), TRAVEL_SPEED, rest_pose())
-            self.go(base, VERTICAL_SPEED)
+            self.lower_to(base)
         ctrl = self.grasps[kind_for(self.cfg.mode, top)].controls(base)
         self.play(ctrl)
         up = ctrl[-1].copy()
