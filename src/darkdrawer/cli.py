@@ -11,6 +11,8 @@ import numpy as np
 
 import darkdrawer  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from darkdrawer.dataset.store import SCENES, GenerateConfig
+from darkdrawer.drawer.grasping import ALL_KINDS
+from darkdrawer.drawer.scene import MODES
 from darkdrawer.jsonio import dumps_json
 from darkdrawer.methods.protocol import RunSettings
 from darkdrawer.sim import routine
@@ -497,7 +499,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("tune-grasp", help="choose a grasp on training objects")
     _add_set(p)
-    p.add_argument("--kind", choices=("clamped", "free", "free-low"), default="clamped",
+    p.add_argument("--kind", choices=ALL_KINDS, default="clamped",
                    help="which grasp: the clamped mode's, or the free mode's for tall or low "
                         "objects (default clamped)")
     p.add_argument("--candidates", type=int, default=48, help="random grasps tried (default 48)")
@@ -517,7 +519,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _mode_argument(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--mode", choices=("clamped", "free"), default="clamped",
+    p.add_argument("--mode", choices=MODES, default="clamped",
                    help="clamped: each object is held at its compartment's clamp point while "
                         "explored (the paper's conditions); free: objects lie where they fell "
                         "(default clamped)")

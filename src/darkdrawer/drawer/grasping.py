@@ -78,6 +78,7 @@ SPACE = {
 }
 DZ = {"clamped": (-0.09, -0.02), "free": (-0.14, -0.02), "free-low": (-0.12, -0.03)}  # m
 KINDS = {"clamped": ("clamped",), "free": ("free", "free-low")}  # the grasp kinds of each mode
+ALL_KINDS = tuple(kind for kinds in KINDS.values() for kind in kinds)
 LOW_TOP = 0.05  # m, free mode: an object felt lower than this gets the free-low grasp
 
 
@@ -86,7 +87,7 @@ def mode_of(kind: str) -> str:
     for mode, kinds in KINDS.items():
         if kind in kinds:
             return mode
-    raise ValueError(f"unknown grasp kind {kind!r}; kinds: {', '.join(DZ)}")
+    raise ValueError(f"unknown grasp kind {kind!r}; kinds: {', '.join(ALL_KINDS)}")
 
 
 def kind_for(mode: str, top: float | None) -> str:

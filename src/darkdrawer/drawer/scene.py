@@ -238,13 +238,14 @@ def build_spec(objects: list[ObjectModel], compartments: list[int], poses: np.nd
     return spec
 
 
-def _add_twin(spec: mujoco.MjSpec, body, i: int, clamp_point) -> None:
-    """The held twin of object ``i``: its geoms on the dataset's ball joint at the clamp point.
+def _add_twin(spec: mujoco.MjSpec, body, i: int, point) -> None:
+    """The held twin of object ``i``: its geoms on the dataset's ball joint at ``point`` (3,) m,
+    its compartment's clamp point.
 
     Compiled colliding (so that its body passes MuJoCo's broad phase), it is switched off
     (no collisions, hidden) by the Drawer until the clamp holds the object.
     """
-    twin = spec.worldbody.add_body(name=f"held_{i}", pos=list(clamp_point))
+    twin = spec.worldbody.add_body(name=f"held_{i}", pos=list(point))
     twin.add_joint(name=f"held_{i}_ball", type=mujoco.mjtJoint.mjJNT_BALL,
                    damping=scene.OBJECT_DAMPING, frictionloss=scene.OBJECT_FRICTIONLOSS,
                    armature=scene.OBJECT_ARMATURE)
