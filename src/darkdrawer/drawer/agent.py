@@ -134,7 +134,7 @@ class Agent:
     def __init__(self, body: Hand, cfg: DrawerConfig | None = None,
                  grasps: dict[str, Grasp] | None = None, steps: int = routine.DEFAULT_STEPS):
         self.hand, self.cfg, self.steps = body, cfg or DrawerConfig(), steps
-        self.grasps = {**default_grasps(self.cfg.mode), **(grasps or {})}
+        self.grasps = default_grasps(self.cfg.mode, grasps)
         self.cur = rest_pose()
         self.claw = rest_pose()  # the locating pose (16,): CLAW on the rest pose
         self.claw[[hand.ACTUATOR_NAMES.index(f"A_{k}") for k in CLAW]] = list(CLAW.values())

@@ -122,9 +122,10 @@ DEFAULTS = {
 }
 
 
-def default_grasps(mode: str) -> dict[str, Grasp]:
-    """The grasps chosen on training objects for drawer mode ``mode``, by kind."""
-    return {kind: DEFAULTS[kind] for kind in KINDS[mode]}
+def default_grasps(mode: str, overrides: dict[str, Grasp] | None = None) -> dict[str, Grasp]:
+    """The grasps of drawer mode ``mode`` by kind: those chosen on training objects, with
+    ``overrides`` (kind -> Grasp) in their place."""
+    return {kind: DEFAULTS[kind] for kind in KINDS[mode]} | (overrides or {})
 
 
 def load_grasp(path: str | Path) -> tuple[str, Grasp]:

@@ -270,8 +270,7 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     result = {
         "object_set": objects.name, "split": split, "p": p, "mode": cfg.mode,
         "trials": trials, "seed": seed, "steps": steps, "chance": 1.0 / p, "workers": workers,
-        "grasps": {k: g.to_json() for k, g in {**default_grasps(cfg.mode),
-                                                **(grasps or {})}.items()},
+        "grasps": {k: g.to_json() for k, g in default_grasps(cfg.mode, grasps).items()},
         "identification_accuracy": _rate(identified),
         "grasp_success_given_identified": _rate(
             [d["grasped"] for d in decisions if d["identified"]]),
