@@ -10,7 +10,7 @@ From rest at home it visits all six compartments along a snake (``search``):
 - clamped: lift to travel height, travel, descend to the compartment's dock, rest while the
   clamp (if there is an object) raises it, then run the routine (routine.controls). Nothing
   felt during the whole routine: the compartment is empty. (Deciding by the routine's palm
-  press alone missed the lying cylinder in 6 of 100 drawers at p = 3.)
+  press alone missed the lying cylinder in some drawers during development.)
 - free: travel above the compartment with the fingers half curled (CLAW, the five tips
   pointing down) and descend the tips over its centre until the first touch (``locate``),
   then, if nothing was felt, beside it (LOCATE_ROWS). Nothing felt down to LOCATE_CLEARANCE
