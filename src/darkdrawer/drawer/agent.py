@@ -16,9 +16,9 @@ From rest at home it visits all six compartments along a snake (``search``):
   then, if nothing was felt, beside it (LOCATE_ROWS). Nothing felt down to LOCATE_CLEARANCE
   above the floor in any descent: the compartment is empty. Otherwise the hand lifts, opens
   and runs the routine about the compartment's centre, the object's centre taken at
-  FREE_CENTRE_HEIGHT. (Where the touched sensors lie does not place the object better than
-  the compartment's centre does: measured 2.1 cm mean error for both on the default objects,
-  so the agent does not use it; the free-mode training data has the same offsets.)
+  FREE_CENTRE_HEIGHT. (Where the touched sensors lie placed an object no better than the
+  compartment's centre during development, so the agent does not use it for exploring; the
+  free-mode training data has the same offsets.)
 
 To retrieve the chosen compartment's object it returns to that compartment's dock (free mode:
 exploring may have pushed the object a few centimetres, so the claw probes a 3 x 3 grid about
