@@ -3,7 +3,7 @@ import pytest
 import zarr
 
 import darkdrawer  # noqa: F401  (must precede any mujoco import)
-from darkdrawer.dataset import store
+from darkdrawer.dataset import integrity, store
 from darkdrawer.dataset.store import EpisodeData
 from darkdrawer.sim import hand
 
@@ -46,13 +46,23 @@ def synthetic_episodes(n_objects: int = 12, n_train: int = 6, episodes: int = 16
     return EpisodeData(**{**values, **fields})
 
 
+UNIT = 16  # episodes per chunk of a written synthetic store
+
+
 def write_episodes(path, data: EpisodeData):
     """A complete dataset store at ``path`` holding ``data`` (the schema load_episodes reads)."""
     root = zarr.open_group(str(path), mode="w", zarr_format=3)
-    for name, array in (("touch", data.touch), ("image", data.image),
-                        ("object", data.object.astype(np.int32)),
-                        ("pose", data.pose), ("seed", data.seed)):
-        root.create_array(name, shape=array.shape, dtype=array.dtype)[...] = array
+    arrays = {"touch": data.touch, "image": data.image, "object": data.object.astype(np.int32),
+              "pose": data.pose, "seed": data.seed}
+    units = -(-len(data) // UNIT)
+    with zarr.config.set({"array.write_empty_chunks": True}):
+        for name, array in arrays.items():
+            root.create_array(name, shape=array.shape, dtype=array.dtype,
+                              chunks=(UNIT, *array.shape[1:]))[...] = array
+    root.create_array("done", shape=(units,), dtype="bool", fill_value=True)
+    integrity.create(root, units, tuple(arrays))
+    for unit in range(units):
+        root[integrity.CHECKSUM][unit] = integrity.unit_checksums(root, unit, tuple(arrays))
     root.attrs.update({"schema": store.SCHEMA, "complete": True, "sensor_names":
                        list(data.sensor_names), "hand_hash": data.hand_hash,
                        "object_set": {"name": path.stem, "names": list(data.object_names),

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import zarr
 
+from darkdrawer.dataset import location
 from darkdrawer.dataset import store as dataset
 from darkdrawer.dataset.store import GenerateConfig, StoreError, generate, load_episodes
 from darkdrawer.dataset.validate import inspect_store
@@ -90,7 +91,7 @@ def test_killed_run_resumes_to_the_same_store(reference, tmp_path):
 
 def test_second_writer_is_refused(tmp_path):
     path = tmp_path / "locked.zarr"
-    holder = dataset._lock(path)
+    holder = location.lock(path)
     try:
         with pytest.raises(StoreError, match="another darkdrawer process"):
             generate(SMALL, path, show_progress=False)
@@ -185,3 +186,70 @@ def test_bad_config_is_refused(tmp_path):
         with pytest.raises(ValueError):
             generate(bad, tmp_path / "bad.zarr", show_progress=False)
     assert not Path(tmp_path / "bad.zarr").exists()
+
+
+def _copy(reference, tmp_path):
+    import shutil
+
+    path = tmp_path / "copy.zarr"
+    shutil.copytree(reference, path)
+    return path
+
+
+def test_a_lost_chunk_is_named_refused_and_repaired(reference, tmp_path):
+    path = _copy(reference, tmp_path)
+    (path / "touch" / "c" / "3" / "0" / "0").unlink()  # read back, it would be zeros
+    report = inspect_store(path)
+    assert not report["ok"] and report["problems"] == ["touch/c/3/0/0: chunk missing"]
+    with pytest.raises(StoreError, match="touch/c/3/0/0: chunk missing"):
+        load_episodes(path)
+    with pytest.warns(dataset.StoreWarning, match="not verified"):
+        assert not load_episodes(path, verify=False).touch[6:8].any()
+    generate(SMALL, path, repair=True, show_progress=False)
+    assert inspect_store(path)["ok"]
+    a, b = _arrays(reference), _arrays(path)
+    for name in dataset.ARRAYS:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+def test_an_altered_chunk_is_named(reference, tmp_path):
+    path = _copy(reference, tmp_path)
+    chunk = path / "pose" / "c" / "7" / "0"
+    raw = bytearray(chunk.read_bytes())
+    raw[-1] ^= 0xFF
+    chunk.write_bytes(bytes(raw))
+    assert inspect_store(path)["problems"] == [
+        "pose/c/7/0: chunk altered (its checksum differs)"]
+    with pytest.raises(StoreError, match="pose/c/7/0"):
+        load_episodes(path)
+
+
+def test_a_store_on_a_url_round_trips(reference):
+    url = "memory://round-trip/small.zarr"
+    generate(SMALL, url, workers=2, show_progress=False)
+    assert inspect_store(url)["ok"]
+    a, b = load_episodes(reference), load_episodes(url)
+    np.testing.assert_array_equal(a.touch, b.touch)
+    np.testing.assert_array_equal(a.image, b.image)
+    assert zarr.open_group(url, mode="r")["checksum"][:].tolist() == \
+        zarr.open_group(str(reference), mode="r")["checksum"][:].tolist()
+
+
+def test_a_second_driver_on_a_remote_store_is_refused():
+    url = "memory://leased/a.zarr"
+    holder = location.lock(url)
+    try:
+        with pytest.raises(StoreError, match="another darkdrawer process"):
+            generate(SMALL, url, show_progress=False)
+    finally:
+        holder.close()
+    location.lock(url).close()  # released: the next driver takes it
+
+
+def test_the_ray_executor_without_ray_is_one_clear_line(monkeypatch, capsys):
+    from darkdrawer.cli import main
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if not installed
+    assert main(["generate", "--episodes-per-object", "1", "--out", "memory://x.zarr",
+                 "--executor", "ray"]) == 2
+    assert 'pip install "darkdrawer[ray]"' in capsys.readouterr().err

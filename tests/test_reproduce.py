@@ -57,3 +57,27 @@ def test_train_then_evaluate_and_a_mismatched_checkpoint_is_refused(tiny_store, 
 
     with pytest.raises(CheckpointError, match="object"):
         evaluate(other, ckpt, quick=True, progress=False)
+
+
+def test_a_url_store_round_trips_through_generate_inspect_and_train(tmp_path, capsys):
+    url = "memory://reproduce/tiny.zarr"
+    assert main(["generate", "--episodes-per-object", "6", "--steps", "100", "--seed", "1",
+                 "--unit-size", "6", "--out", url]) == 0
+    assert main(["inspect", url]) == 0
+    assert main(["train", "--quick", "--data", url, "--out", str(tmp_path / "ckpt")]) == 0
+    assert (tmp_path / "ckpt" / "f1.safetensors").exists()
+
+
+def test_train_refuses_a_damaged_store_unless_told_to_skip(tiny_store, tmp_path, capsys):
+    import shutil
+
+    damaged = tmp_path / "damaged.zarr"
+    shutil.copytree(tiny_store, damaged)
+    (damaged / "image" / "c" / "2" / "0" / "0").unlink()
+    assert main(["train", "--quick", "--data", str(damaged), "--out", str(tmp_path / "c")]) == 2
+    assert "image/c/2/0/0: chunk missing" in capsys.readouterr().err
+    from darkdrawer.dataset.store import StoreWarning
+
+    with pytest.warns(StoreWarning, match="not verified"):
+        assert main(["train", "--quick", "--skip-verify", "--data", str(damaged),
+                     "--out", str(tmp_path / "c")]) == 0

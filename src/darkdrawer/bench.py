@@ -4,14 +4,16 @@ A thin layer like ``pipeline`` and ``envs``: it times the dataset stage and the 
 
 from __future__ import annotations
 
+import dataclasses
 import tempfile
 import time
 from pathlib import Path
 
 import mujoco
 import numpy as np
+import zarr
 
-from darkdrawer.dataset.store import GenerateConfig, generate
+from darkdrawer.dataset.store import ARRAYS, GenerateConfig, generate
 from darkdrawer.objects import load_object_set
 from darkdrawer.sim import routine, scene, simulate
 
@@ -89,11 +91,52 @@ def bench_envs(steps: int = 5000, seed: int = 0) -> dict:
     return out
 
 
+def _timed_generate(cfg: GenerateConfig, out: Path, **kwargs) -> float:
+    """Seconds ``generate`` takes to write ``cfg`` into ``out``."""
+    start = time.perf_counter()
+    generate(cfg, out, show_progress=False, **kwargs)
+    return time.perf_counter() - start
+
+
+def bench_executor(cfg: GenerateConfig, workers: int, address: str | None = None,
+                   units_at_scale: int = 20_000) -> dict:
+    """End-to-end generation of ``cfg`` on Ray tasks against the local executor, in one run:
+    episodes/s of each, their ratio, whether the stores are equal, and the per-unit cost."""
+    from darkdrawer import cluster  # noqa: PLC0415 - Ray is optional
+
+    cluster.connect(address, num_cpus=workers)
+    cpus = cluster.cpus(address)
+    n = len(load_object_set(cfg.object_set, decompose=cfg.decompose).objects)
+    episodes = n * cfg.episodes_per_object
+    units = -(-episodes // cfg.unit_size)
+    warm = dataclasses.replace(cfg, episodes_per_object=cfg.unit_size, steps=len(routine.ROUTINE))
+    with tempfile.TemporaryDirectory() as tmp:
+        _timed_generate(warm, Path(tmp) / "warm.zarr", executor="ray", address=address)
+        local = _timed_generate(cfg, Path(tmp) / "local.zarr", workers=workers)
+        ray = _timed_generate(cfg, Path(tmp) / "ray.zarr", executor="ray", address=address)
+        a, b = (zarr.open_group(str(Path(tmp) / f"{k}.zarr"), mode="r") for k in ("local", "ray"))
+        same = all(np.array_equal(a[k][:], b[k][:]) for k in ARRAYS)
+    unit_cost = ray * cpus / units  # core-seconds per unit
+    return {
+        "executor_units": units, "executor_unit_size": cfg.unit_size, "ray_cpus": cpus,
+        "local_episodes_per_s": round(episodes / local, 1),
+        "ray_episodes_per_s": round(episodes / ray, 1),
+        "ray_over_local": round(local / ray, 3),
+        "ray_store_equals_local": same,
+        "ray_unit_core_seconds": round(unit_cost, 3),
+        "scale_estimate": (f"{units_at_scale} units of this size on N machines of C cores: "
+                           f"about {units_at_scale * unit_cost:.0f} / (N x C) s (an estimate "
+                           "from this run's per-unit cost, not a measurement)"),
+    }
+
+
 def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.DEFAULT_STEPS,
           workers: int | None = None, loop_episodes: int = 1, seed: int = 0,
-          decompose: str = "auto", env_steps: int = 5000) -> dict:
+          decompose: str = "auto", env_steps: int = 5000, executor: str = "local",
+          address: str | None = None) -> dict:
     """Steps/s of rollout alone, of end-to-end generation and of a Python loop, and ratios;
-    with ``env_steps`` > 0 also each env against its physics alone (bench_envs)."""
+    with ``env_steps`` > 0 also each env against its physics alone (bench_envs); with
+    ``executor="ray"`` also generation on Ray against the local executor (bench_executor)."""
     workers = workers or simulate.default_threads()
     objects = load_object_set(object_set, decompose=decompose)
     for obj in objects.objects:  # compile (and cache) the models outside the timings
@@ -102,9 +145,8 @@ def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.
     cfg = GenerateConfig(object_set=object_set, episodes_per_object=episodes, steps=steps,
                          seed=seed, unit_size=episodes, decompose=decompose)
     with tempfile.TemporaryDirectory() as tmp:
-        start = time.perf_counter()
-        generate(cfg, Path(tmp) / "bench.zarr", workers=workers, show_progress=False)
-        generate_rate = len(objects.objects) * episodes * steps / (time.perf_counter() - start)
+        seconds = _timed_generate(cfg, Path(tmp) / "bench.zarr", workers=workers)
+        generate_rate = len(objects.objects) * episodes * steps / seconds
     loop_rate = _python_loop_rate(objects, loop_episodes, steps)
     return {
         "object_set": object_set,
@@ -118,4 +160,5 @@ def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.
         "generate_over_rollout": round(generate_rate / rollout_rate, 3),
         "python_loop_over_rollout": round(loop_rate / rollout_rate, 3),
         **(bench_envs(env_steps, seed) if env_steps > 0 else {}),
+        **(bench_executor(cfg, workers, address) if executor == "ray" else {}),
     }

@@ -5,11 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 import darkdrawer  # noqa: F401  (chooses the GL backend before mujoco is imported)
+from darkdrawer.cluster import EXECUTORS
 from darkdrawer.dataset.store import SCENES, GenerateConfig
 from darkdrawer.drawer.grasping import ALL_KINDS
 from darkdrawer.drawer.scene import MODES
@@ -137,7 +139,8 @@ def cmd_generate(args) -> int:
     cfg = GenerateConfig(object_set=_set_name(args), episodes_per_object=args.episodes_per_object,
                          steps=args.steps, seed=args.seed, rotation=args.rotation,
                          unit_size=args.unit_size, decompose=args.decompose, scene=args.scene)
-    out = generate(cfg, Path(args.out), workers=args.workers, overwrite=args.overwrite)
+    out = generate(cfg, args.out, workers=args.workers, overwrite=args.overwrite,
+                   executor=args.executor, address=args.address, repair=args.repair)
     print(f"wrote {out}")
     return 0
 
@@ -146,14 +149,15 @@ def cmd_inspect(args) -> int:
     """`darkdrawer inspect`: validate a store; exit status 1 when it has problems."""
     from darkdrawer.dataset.validate import image_grid, inspect_store
 
-    report = inspect_store(Path(args.store))
+    report = inspect_store(args.store)
     if report["ok"] and args.grid:
-        report["image_grid"] = str(image_grid(Path(args.store), Path(args.grid)))
+        report["image_grid"] = str(image_grid(args.store, Path(args.grid)))
     if args.json:
         _print_json(report)
     else:
         print(f"{report['path']}: {'OK' if report['ok'] else 'PROBLEMS FOUND'}")
-        for key in ("complete", "episodes", "objects", "resimulated_episodes", "image_grid"):
+        for key in ("complete", "episodes", "objects", "resimulated_episodes", "image_grid",
+                    "checksum_note"):
             if key in report:
                 print(f"  {key}: {report[key]}")
         for name, profile in report.get("mean_touch_profile", {}).items():
@@ -168,7 +172,8 @@ def cmd_bench(args) -> int:
     from darkdrawer.bench import bench
 
     result = bench(_set_name(args), episodes=args.episodes, steps=args.steps, workers=args.workers,
-                   decompose=args.decompose, env_steps=args.env_steps)
+                   decompose=args.decompose, env_steps=args.env_steps, executor=args.executor,
+                   address=args.address)
     if args.json:
         _print_json(result)
     else:
@@ -207,7 +212,8 @@ def cmd_reproduce(args) -> int:
                         method=args.method or DEFAULT_METHOD, data_path=args.data,
                         workers=args.workers, novel_set=args.novel_set,
                         novel_data=args.novel_data, select_on=args.select_on,
-                        decompose=args.decompose)
+                        decompose=args.decompose, verify=not args.skip_verify,
+                        executor=args.executor, address=args.address)
     print(format_tables(results))
     print(f"\nreport: {Path(args.out) / 'report.md'}")
     return 0
@@ -218,8 +224,8 @@ def cmd_train(args) -> int:
     from darkdrawer.methods.registry import DEFAULT_METHOD
     from darkdrawer.pipeline import train
 
-    path = train(Path(args.data), Path(args.out), method=args.method or DEFAULT_METHOD,
-                 settings=_settings(args))
+    path = train(args.data, Path(args.out), method=args.method or DEFAULT_METHOD,
+                 settings=_settings(args), verify=not args.skip_verify)
     print(f"checkpoint: {path}")
     return 0
 
@@ -228,9 +234,9 @@ def cmd_evaluate(args) -> int:
     """`darkdrawer evaluate`: Tables 1 and 3 of a checkpoint; exit status."""
     from darkdrawer.pipeline import evaluate
 
-    results = evaluate(Path(args.data), Path(args.checkpoint), quick=args.quick,
+    results = evaluate(args.data, Path(args.checkpoint), quick=args.quick,
                        method=args.method, novel_set=args.novel_set, novel_data=args.novel_data,
-                       seed=args.seed, threads=args.threads)
+                       seed=args.seed, threads=args.threads, verify=not args.skip_verify)
     text = dumps_json(results)
     if args.out:
         Path(args.out).write_text(text + "\n")
@@ -271,7 +277,8 @@ def cmd_retrieve(args) -> int:
     result = retrieve(objects, identifier, p=args.p, split=args.split, target=args.target,
                       query=query, trials=args.trials, seed=args.seed, video=args.video,
                       progress=not args.json, cfg=DrawerConfig(mode=args.mode),
-                      workers=args.workers or default_threads(), grasps=grasps)
+                      workers=_pool_workers(args), grasps=grasps, executor=args.executor,
+                      address=args.address)
     if args.json:
         _print_json(result)
         return 0
@@ -302,8 +309,8 @@ def cmd_tune_grasp(args) -> int:
 
     objects = load_object_set(_set_name(args), decompose=args.decompose)
     result = tune_grasp(objects, args.kind, args.candidates, args.trials, args.confirm,
-                        args.seed, args.workers or default_threads(), args.rounds,
-                        progress=not args.json)
+                        args.seed, _pool_workers(args), args.rounds, progress=not args.json,
+                        executor=args.executor, address=args.address)
     if args.out:
         Path(args.out).write_text(dumps_json(result))
     if args.json:
@@ -343,6 +350,26 @@ def _seed_argument(p: argparse.ArgumentParser, what: str) -> None:
 def _workers_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=None,
                    help="parallel workers: physics threads or processes (default: all cores)")
+
+
+def _executor_arguments(p: argparse.ArgumentParser) -> None:
+    """--executor and --address: this machine, or a Ray cluster."""
+    p.add_argument("--executor", choices=EXECUTORS, default="local",
+                   help="local: this machine's cores (default); ray: tasks on a Ray cluster "
+                        '(pip install "darkdrawer[ray]")')
+    p.add_argument("--address", default=None,
+                   help="the Ray cluster (e.g. auto or HOST:6379; default: start a local Ray)")
+
+
+def _pool_workers(args) -> int | None:
+    """--workers, defaulting to all cores here (all the cluster's CPUs with Ray)."""
+    return args.workers or (None if args.executor == "ray" else default_threads())
+
+
+def _verify_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--skip-verify", action="store_true",
+                   help="do not check the stores' chunk checksums before reading (a warning "
+                        "says so)")
 
 
 def _quick_argument(p: argparse.ArgumentParser) -> None:
@@ -403,16 +430,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fixed: the paper's (the object on a ball joint, the hand at home); "
                         "drawer-free: the free drawer's (the object resting free in a "
                         "compartment, found and explored as in `retrieve --mode free`)")
-    p.add_argument("--out", required=True, help="the store, e.g. data/default.zarr")
+    p.add_argument("--out", required=True,
+                   help="the store: a folder (data/default.zarr) or a URL (s3://bucket/x.zarr, "
+                        "gs://..., file://...)")
     _workers_argument(p)
     p.add_argument("--overwrite", action="store_true", help="replace an existing store")
+    p.add_argument("--repair", action="store_true",
+                   help="regenerate the units of a complete store whose chunks fail their "
+                        "checksums (see `inspect`)")
+    _executor_arguments(p)
     p.add_argument("--unit-size", type=int, default=GenerateConfig.unit_size,
                    help="episodes per chunk and per unit of resumable work "
                         f"(default {GenerateConfig.unit_size})")
     p.set_defaults(func=cmd_generate)
 
     p = sub.add_parser("inspect", help="validate and summarise a dataset store")
-    p.add_argument("store", help="the store, e.g. data/default.zarr")
+    p.add_argument("store", help="the store, e.g. data/default.zarr or s3://bucket/x.zarr")
     p.add_argument("--grid", default=None, help="write a PNG grid of example images here")
     _json_argument(p)
     p.set_defaults(func=cmd_inspect)
@@ -425,6 +458,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="random-action steps per Gymnasium env (0: skip the envs; default 5000)")
     _steps_argument(p)
     _workers_argument(p)
+    _executor_arguments(p)
     _json_argument(p)
     p.set_defaults(func=cmd_bench)
 
@@ -449,6 +483,8 @@ def build_parser() -> argparse.ArgumentParser:
     _novel_arguments(p)
     _threads_argument(p)
     _workers_argument(p)
+    _executor_arguments(p)
+    _verify_argument(p)
     _seed_argument(p, "the dataset, the splits and the training")
     p.set_defaults(func=cmd_reproduce)
 
@@ -458,6 +494,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", default=None, help=METHOD_HELP)
     _threads_argument(p)
     _quick_argument(p)
+    _verify_argument(p)
     _seed_argument(p, "the splits and the training")
     p.set_defaults(func=cmd_train)
 
@@ -473,6 +510,7 @@ def build_parser() -> argparse.ArgumentParser:
     _seed_argument(p, "a --novel-set store generated when missing; the splits are the "
                       "checkpoint's own")
     _threads_argument(p)
+    _verify_argument(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("retrieve", help="retrieve an object from the dark drawer by touch")
@@ -494,6 +532,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a grasp JSON of `tune-grasp --out`, for its kind (repeatable; "
                         "default: the kinds' chosen grasps)")
     _workers_argument(p)
+    _executor_arguments(p)
     _json_argument(p)
     p.set_defaults(func=cmd_retrieve)
 
@@ -513,6 +552,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="write the result (and the grasp) as JSON here")
     p.add_argument("--show", type=int, default=10, help="candidates listed in the table")
     _workers_argument(p)
+    _executor_arguments(p)
     _json_argument(p)
     p.set_defaults(func=cmd_tune_grasp)
     return parser
@@ -525,9 +565,14 @@ def _mode_argument(p: argparse.ArgumentParser) -> None:
                         "(default clamped)")
 
 
+def _one_line_warning(message, category, *_args, **_kwargs) -> str:
+    return f"darkdrawer: warning: {message}\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``darkdrawer`` console script."""
     args = build_parser().parse_args(argv)
+    warnings.formatwarning = _one_line_warning
     try:
         return args.func(args)
     except BrokenPipeError:  # output piped into e.g. `head`

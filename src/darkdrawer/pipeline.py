@@ -10,9 +10,11 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from darkdrawer.dataset import location
 from darkdrawer.dataset.store import (
     EpisodeData,
     GenerateConfig,
+    StoreError,
     generate,
     load_episodes,
     open_store,
@@ -51,47 +53,52 @@ def default_store(object_set: str, quick: bool) -> Path:
     return Path("data") / f"{name}{'-quick' if quick else ''}.zarr"
 
 
-def ensure_dataset(cfg: GenerateConfig, store: Path, workers: int | None = None,
-                   progress: bool = True) -> EpisodeData:
-    """Load the store, generating (or resuming) it first when it is missing or unfinished."""
-    store = Path(store)
+def ensure_dataset(cfg: GenerateConfig, store, workers: int | None = None,
+                   progress: bool = True, verify: bool = True, executor: str = "local",
+                   address: str | None = None) -> EpisodeData:
+    """Load the store (a path or URL), generating (or resuming) it first on ``executor`` when
+    it is missing or unfinished; its chunk checksums verified unless ``verify`` is False."""
     try:
         open_store(store)
-    except RuntimeError:
-        generate(cfg, store, workers=workers, show_progress=progress)
-    return load_episodes(store)
+    except StoreError:
+        generate(cfg, store, workers=workers, show_progress=progress, executor=executor,
+                 address=address)
+    return load_episodes(store, verify)
 
 
-def store_object_set(store: Path) -> str | None:
+def store_object_set(store) -> str | None:
     """The object set name a store was generated from (its attributes)."""
     return open_store(store).attrs.get("object_set", {}).get("name")
 
 
-def novel_pool(novel_set: str | None = None, novel_data: Path | None = None, quick: bool = False,
+def novel_pool(novel_set: str | None = None, novel_data=None, quick: bool = False,
                seed: int = 0, workers: int | None = None, progress: bool = True,
-               decompose: str = "auto") -> tuple[EpisodeData | None, str | None]:
+               decompose: str = "auto", verify: bool = True,
+               executor: str = "local") -> tuple[EpisodeData | None, str | None]:
     """Table 3's novel pool from another store (``novel_data``), or from an object set such as
     "folder:PATH" whose store is generated when missing (data/<set>.zarr, every object of a
     folder being novel); (None, None) when neither is given: the training store's own."""
     if novel_data is not None:
-        return load_episodes(Path(novel_data)), store_object_set(Path(novel_data))
+        return load_episodes(novel_data, verify), store_object_set(novel_data)
     if novel_set is None:
         return None, None
     store = default_store(novel_set, quick)
     return ensure_dataset(dataset_config(novel_set, quick, seed, decompose), store, workers,
-                          progress), novel_set
+                          progress, verify, executor), novel_set
 
 
 def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | None = None,
-              method: str = DEFAULT_METHOD, data_path: Path | None = None,
+              method: str = DEFAULT_METHOD, data_path=None,
               workers: int | None = None, progress: bool = True, novel_set: str | None = None,
-              novel_data: Path | None = None, select_on: Path | None = None,
-              decompose: str = "auto") -> dict[str, Any]:
+              novel_data=None, select_on=None, decompose: str = "auto", verify: bool = True,
+              executor: str = "local", address: str | None = None) -> dict[str, Any]:
     """Generate the dataset when missing, train ``method`` (a name, "a,b,c" or "all"), run its
     tables, write the report. Several methods: each in out/<name>/, the comparison in out/.
     ``select_on``: a store of validation objects on which each method's settings are chosen
     first (methods.select); Table 3 then runs once with the chosen ones. ``decompose``: how
-    the meshes of a folder set to generate become convex parts.
+    the meshes of a folder set to generate become convex parts. Stores are paths or URLs,
+    generated on ``executor`` (at ``address``) when missing; ``verify``: check their chunk
+    checksums before reading.
 
     ``object_set`` (default "default") is what a missing store is generated from; a missing
     ``data_path`` is refused unless ``object_set`` is given (a mistyped path is not a wish to
@@ -100,22 +107,22 @@ def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | 
     settings = settings or RunSettings()
     settings.validate()
     methods = parse_methods(method)
-    if data_path is not None and object_set is None and not Path(data_path).exists():
+    if data_path is not None and object_set is None and not location.exists(data_path):
         raise FileNotFoundError(f"no dataset store at {data_path}; give --set NAME to generate "
                                 "one there, or check the path")
     object_set = object_set or "default"
-    store = Path(data_path) if data_path else default_store(object_set, settings.quick)
+    store = data_path if data_path else default_store(object_set, settings.quick)
     data = ensure_dataset(dataset_config(object_set, settings.quick, settings.seed, decompose),
-                          store, workers, progress)
+                          store, workers, progress, verify, executor, address)
     pool, pool_name = novel_pool(novel_set, novel_data, settings.quick, settings.seed, workers,
-                                 progress, decompose)
+                                 progress, decompose, verify, executor)
     train_set = store_object_set(store)
     options = {"protocol": ProtocolConfig(seed=settings.seed), "novel": pool,
                "train_set": train_set, "novel_set": pool_name or train_set,
                "progress": progress}
     if select_on is not None:
-        options.update(select_on=load_episodes(Path(select_on)),
-                       select_set=store_object_set(Path(select_on)))
+        options.update(select_on=load_episodes(select_on, verify),
+                       select_set=store_object_set(select_on))
     if len(methods) == 1:
         return run_method(methods[0], data, out, settings, **options)
     runs = {m.name: run_method(m, data, Path(out) / m.name, settings, **options)
@@ -123,13 +130,15 @@ def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | 
     return write_summary(runs, Path(out))
 
 
-def train(store: Path, out: Path, method: str = DEFAULT_METHOD,
-          settings: RunSettings | None = None, progress: bool = True) -> Path:
-    """Train ``method`` on a store's train objects under the protocol; the checkpoint ``out``."""
+def train(store, out: Path, method: str = DEFAULT_METHOD,
+          settings: RunSettings | None = None, progress: bool = True,
+          verify: bool = True) -> Path:
+    """Train ``method`` on a store's (path or URL) train objects under the protocol; the
+    checkpoint ``out``. ``verify``: check the store's chunk checksums first."""
     settings = settings or RunSettings()
     settings.validate()
     found = get_method(method)
-    data = load_episodes(store)
+    data = load_episodes(store, verify)
     protocol = ProtocolConfig(seed=settings.seed)
     splits = protocol_splits(data, protocol, found.description.label_free)
     model, _ = found.train(data, splits, settings, progress)
@@ -138,23 +147,24 @@ def train(store: Path, out: Path, method: str = DEFAULT_METHOD,
                                            protocol=asdict(protocol), **model.config))
 
 
-def evaluate(store: Path, checkpoint: Path, quick: bool = False, progress: bool = True, *,
+def evaluate(store, checkpoint: Path, quick: bool = False, progress: bool = True, *,
              method: str | None = None, novel_set: str | None = None,
-             novel_data: Path | None = None, workers: int | None = None, seed: int = 0,
-             threads: int = RunSettings.threads) -> dict[str, Any]:
+             novel_data=None, workers: int | None = None, seed: int = 0,
+             threads: int = RunSettings.threads, verify: bool = True) -> dict[str, Any]:
     """Tables 1 and 3 of a checkpoint (or run folder) under the protocol it was trained with:
     Table 1 on the store's test poses, Table 3 on its novel objects or the novel pool's.
 
     The store must hold the checkpoint's object set; ``method``, when given, must be its method.
     ``seed`` seeds a ``novel_set`` store generated when missing.
     """
-    data = load_episodes(store)
+    data = load_episodes(store, verify)
     model = load_model(checkpoint, method=method, object_set_hash=data.object_set_hash,
                        hand_hash=data.hand_hash, sensor_names=list(data.sensor_names))
     saved = model.checkpoint.get("protocol")
     protocol = config_from_dict(ProtocolConfig, saved) if saved else ProtocolConfig()
     protocol = protocol.quick() if quick else protocol
-    pool, pool_name = novel_pool(novel_set, novel_data, quick, seed, workers, progress)
+    pool, pool_name = novel_pool(novel_set, novel_data, quick, seed, workers, progress,
+                                 verify=verify)
     pool = check_pool(data, pool)
     splits = checkpoint_splits(model.checkpoint, data, protocol,
                                model.method.description.label_free)
@@ -165,6 +175,6 @@ def evaluate(store: Path, checkpoint: Path, quick: bool = False, progress: bool 
     return {"method": model.method.name, **results,
             "checkpoint": model.checkpoint["directory"],
             "novel_pool": pool_summary(pool, protocol.n_templates,
-                                       pool_name or store_object_set(Path(store)),
+                                       pool_name or store_object_set(store),
                                        pool is not data),
             "config": {"protocol": asdict(protocol)}}

@@ -1,11 +1,14 @@
 """Worker processes for Python-stepped simulation: spawned (never forked: torch and EGL
-contexts do not survive a fork), or this process alone for one worker."""
+contexts do not survive a fork), this process alone for one worker, or Ray actors on a
+cluster (darkdrawer.cluster)."""
 
 from __future__ import annotations
 
 import multiprocessing
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
+
+from darkdrawer import cluster
 
 
 class InProcess:
@@ -29,11 +32,15 @@ class InProcess:
         self.shutdown()
 
 
-def pool(workers: int, initializer: Callable | None = None,
-         initargs: tuple = ()) -> Executor | InProcess:
-    """``workers`` spawned processes (each running ``initializer(*initargs)`` first), or this
-    process alone when ``workers`` < 2; ``map`` keeps the order either way."""
-    if workers < 2:
+def pool(workers: int | None, initializer: Callable | None = None, initargs: tuple = (),
+         executor: str = "local", address: str | None = None):
+    """``workers`` spawned processes (each running ``initializer(*initargs)`` first), this
+    process alone when ``workers`` < 2, or with ``executor="ray"`` that many Ray actors (all
+    the cluster's CPUs when None) at ``address``; ``map`` keeps the order in every case."""
+    cluster.check_executor(executor)
+    if executor == "ray":
+        return cluster.RayPool(workers, initializer, initargs, address)
+    if workers is None or workers < 2:
         return InProcess(initializer, initargs)
     return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
                                initializer=initializer, initargs=initargs)

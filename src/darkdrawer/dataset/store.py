@@ -12,20 +12,26 @@ Layout (plain Zarr; read it with ``zarr`` and numpy alone):
   generation config, the package version, ``complete`` and, once complete, per-sensor
   statistics.
 
+- ``checksum`` (U, 6) uint64: each unit's chunk digests, recorded as it is marked done
+  (dataset/integrity.py); reading verifies them.
+
 Episode ``i`` is object ``i // E``'s episode ``i % E``; its pose comes from a seed derived from
-(seed, object, episode, attempt) alone, so the arrays do not depend on the number of workers or
-on interruptions. Units are chunk-aligned and every chunk is written atomically, then its unit
-is marked done: after a crash, rerunning the same command redoes only unfinished units.
+(seed, object, episode, attempt) alone, so the arrays do not depend on the number of workers,
+the executor or interruptions. Units are chunk-aligned: whoever simulates a unit writes its
+chunks and nothing else, then the driver alone records its checksums and marks it done; after
+a crash, rerunning the same command redoes only unfinished units. Executors: ``local`` (this
+machine: mujoco.rollout's threads, a writer thread rendering beside them) or ``ray`` (one task
+per unit on a Ray cluster, each writing its own chunks). Stores: a folder or any fsspec URL
+(dataset/location.py).
 """
 
 from __future__ import annotations
 
-import fcntl
 import json
 import queue
 import threading
+import warnings
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -33,7 +39,9 @@ import zarr
 from zarr.codecs import BloscCodec
 
 import darkdrawer
-from darkdrawer import processes
+from darkdrawer import cluster, processes
+from darkdrawer.dataset import integrity, location
+from darkdrawer.dataset.location import StoreError
 from darkdrawer.drawer.episodes import draw_placement, free_episode
 from darkdrawer.objects import ObjectSet, check_folder_options, load_object_set
 from darkdrawer.progress import progress
@@ -45,12 +53,7 @@ SCHEMA_VERSION = 1
 FORCE_LIMIT = 1000.0  # N: a touch force beyond this is a simulation blow-up, not contact
 MAX_ATTEMPTS = 8  # simulations of one episode before generation gives up
 ARRAYS = ("touch", "image", "object", "pose", "seed", "attempts")
-LOCK_SUFFIX = ".lock"  # the lock file sits beside the store: .<name>.lock
 SCENES = ("fixed", "drawer-free")  # the paper's exploration scene; the free drawer's
-
-
-class StoreError(RuntimeError):
-    """A dataset store that cannot be used as asked: locked, complete, mismatched or damaged."""
 
 
 @dataclass(frozen=True)
@@ -162,10 +165,10 @@ def _identity(attrs: dict) -> dict:
     return json.loads(json.dumps({k: attrs.get(k) for k in keys}))
 
 
-def _create(path: Path, cfg: GenerateConfig, objects: ObjectSet) -> zarr.Group:
+def _create(where, cfg: GenerateConfig, objects: ObjectSet) -> zarr.Group:
     n = len(objects.objects) * cfg.episodes_per_object
     units = -(-n // cfg.unit_size)
-    root = zarr.open_group(str(path), mode="w", zarr_format=3)
+    root = zarr.open_group(location.zarr_path(where), mode="w", zarr_format=3)
     blosc = (BloscCodec(cname="zstd", clevel=3, shuffle="bitshuffle"),)
     c, sensors, size = cfg.unit_size, len(hand.TOUCH_SENSORS), IMAGE_SIZE
     specs = {
@@ -180,28 +183,32 @@ def _create(path: Path, cfg: GenerateConfig, objects: ObjectSet) -> zarr.Group:
         root.create_array(name, shape=shape, dtype=dtype, chunks=chunks, compressors=blosc,
                           fill_value=0)
     root.create_array("done", shape=(units,), dtype="bool", chunks=(1,), fill_value=False)
+    integrity.create(root, units, ARRAYS)
     root.attrs.update(_store_attrs(cfg, objects))
     return root
 
 
-def _lock(path: Path):
-    """Hold an exclusive lock on the store for this process (released on exit, even kill -9)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle = open(path.parent / f".{path.name}{LOCK_SUFFIX}", "a+")  # noqa: SIM115 - held
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        handle.close()
-        raise StoreError(f"{path}: another darkdrawer process is writing this store") from None
-    return handle
+def _reopen_damaged(path, root: zarr.Group, cfg: GenerateConfig,
+                    objects: ObjectSet) -> zarr.Group:
+    """A complete store with its damaged units (chunk checksums failing) marked not done."""
+    if _identity(dict(root.attrs)) != _identity(_store_attrs(cfg, objects)):
+        raise StoreError(f"{path}: --repair needs the store's own config "
+                         f"({root.attrs.get('config')})")
+    problems, note = integrity.verify(root)
+    if note is not None:
+        raise StoreError(f"{path}: {note}; there is nothing to repair against")
+    for unit in sorted({u for u, _ in problems}):
+        root["done"][unit] = False
+    root.attrs["complete"] = False
+    return root
 
 
-def _open_for_writing(path: Path, cfg: GenerateConfig, objects: ObjectSet,
-                      overwrite: bool) -> zarr.Group:
-    if not (path / "zarr.json").exists():
+def _open_for_writing(path, cfg: GenerateConfig, objects: ObjectSet, overwrite: bool,
+                      repair: bool = False) -> zarr.Group:
+    if not location.exists(path):
         return _create(path, cfg, objects)
     try:
-        root = zarr.open_group(str(path), mode="r+")
+        root = zarr.open_group(location.zarr_path(path), mode="r+")
         attrs = dict(root.attrs)
     except Exception as err:  # noqa: BLE001 - any unreadable store: report, never guess
         if overwrite:
@@ -210,12 +217,17 @@ def _open_for_writing(path: Path, cfg: GenerateConfig, objects: ObjectSet,
                          "pass --overwrite to replace it") from err
     if overwrite:
         return _create(path, cfg, objects)
+    if attrs.get("complete") and repair:
+        return _reopen_damaged(path, root, cfg, objects)
     if attrs.get("complete"):
         raise StoreError(f"{path}: a complete dataset is already there; pass --overwrite to "
                          "replace it")
     if _identity(attrs) != _identity(_store_attrs(cfg, objects)):
         raise StoreError(f"{path}: an unfinished dataset with another config is there "
                          f"({attrs.get('config')}); pass --overwrite to replace it")
+    if integrity.CHECKSUM not in root:
+        raise StoreError(f"{path}: an unfinished store of an older darkdrawer, without chunk "
+                         "checksums; pass --overwrite to replace it")
     return root
 
 
@@ -273,6 +285,75 @@ def _free_task(task):
     return free_episode(*task)
 
 
+class _Imagers:
+    """One ObjectImager at a time, rebuilt when the model changes (EGL contexts are per thread)."""
+
+    def __init__(self):
+        self.imager, self.model = None, None
+
+    def images(self, model, poses: np.ndarray) -> np.ndarray:
+        """Object images of ``model`` in ``poses`` (k, 4): (k, 64, 64) uint8."""
+        if model is not self.model:
+            self.close()
+            self.imager, self.model = ObjectImager(model), model
+        return np.stack([self.imager.image(p) for p in poses])
+
+    def close(self) -> None:
+        if self.imager is not None:
+            self.imager.close()
+        self.imager, self.model = None, None
+
+
+def _unit_span(unit: int, cfg: GenerateConfig, n: int) -> tuple[int, int]:
+    """The episodes [start, stop) of ``unit``."""
+    return unit * cfg.unit_size, min((unit + 1) * cfg.unit_size, n)
+
+
+def _unit_objects(unit: int, cfg: GenerateConfig, n: int) -> range:
+    """The object indices with episodes in ``unit``."""
+    start, stop = _unit_span(unit, cfg, n)
+    e = cfg.episodes_per_object
+    return range(start // e, (stop - 1) // e + 1)
+
+
+def _simulate_unit(unit: int, cfg: GenerateConfig, n: int, objects: dict, nthread: int,
+                   pool) -> list[dict]:
+    """The simulated blocks (one per object) of ``unit``; ``objects`` maps index -> object."""
+    e = cfg.episodes_per_object
+    start, stop = _unit_span(unit, cfg, n)
+    controls = routine.controls(cfg.steps)
+    blocks = []
+    for obj_index in _unit_objects(unit, cfg, n):
+        lo, hi = max(start, obj_index * e), min(stop, (obj_index + 1) * e)
+        model = scene.build_model(objects[obj_index])
+        batch = (_fixed_batch(model, controls, cfg, nthread) if cfg.scene == "fixed"
+                 else _free_batch(objects[obj_index], cfg, pool))
+        touch, poses, seeds, attempts = _simulate_object(
+            obj_index, range(lo - obj_index * e, hi - obj_index * e), cfg, batch)
+        blocks.append({"model": model, "touch": touch, "pose": poses, "seed": seeds,
+                       "attempts": attempts, "object": np.full(hi - lo, obj_index, np.int32)})
+    return blocks
+
+
+def _write_unit(root: zarr.Group, unit: int, span: tuple[int, int], blocks: list[dict],
+                imagers: _Imagers) -> np.ndarray:
+    """Render ``unit``'s images, write its chunks (whole chunks it owns, nothing else) and
+    return their checksums (len(ARRAYS),) uint64."""
+    arrays = {k: np.concatenate([b[k] for b in blocks]) for k in ARRAYS if k != "image"}
+    arrays["image"] = np.concatenate([imagers.images(b["model"], b["pose"]) for b in blocks])
+    start, stop = span
+    with zarr.config.set({"array.write_empty_chunks": True}):  # every chunk a key, zeros too
+        for name, values in arrays.items():
+            root[name][start:stop] = values
+    return integrity.unit_checksums(root, unit, ARRAYS)
+
+
+def _mark_done(root: zarr.Group, unit: int, sums: np.ndarray) -> None:
+    """Record a unit's checksums, then mark it done (the driver's write, after the unit's)."""
+    root[integrity.CHECKSUM][unit] = sums
+    root["done"][unit] = True
+
+
 class _Writer(threading.Thread):
     """Renders the images of simulated units and writes them to the store, beside the physics.
 
@@ -286,30 +367,18 @@ class _Writer(threading.Thread):
         self.error: BaseException | None = None
 
     def run(self) -> None:
-        imager, imager_model = None, None
+        imagers = _Imagers()
         try:
             while (item := self.queue.get()) is not None:
-                unit, start, stop, blocks = item
-                images = []
-                for model, poses in ((b["model"], b["pose"]) for b in blocks):
-                    if model is not imager_model:
-                        if imager is not None:
-                            imager.close()
-                        imager, imager_model = ObjectImager(model), model
-                    images.append(np.stack([imager.image(p) for p in poses]))
-                arrays = {k: np.concatenate([b[k] for b in blocks]) for k in ARRAYS if k != "image"}
-                arrays["image"] = np.concatenate(images)
-                for name, values in arrays.items():
-                    self.root[name][start:stop] = values
-                self.root["done"][unit] = True  # only after every array of the unit is written
-                self.bar.update(stop - start)
+                unit, span, blocks = item
+                _mark_done(self.root, unit, _write_unit(self.root, unit, span, blocks, imagers))
+                self.bar.update(span[1] - span[0])
         except BaseException as err:  # noqa: BLE001 - handed to the main thread
             self.error = err
             while self.queue.get() is not None:  # drain so the producer never blocks
                 pass
         finally:
-            if imager is not None:
-                imager.close()
+            imagers.close()
 
     def put(self, item) -> None:
         """Queue one simulated unit (or None to finish); re-raise a writer failure."""
@@ -318,51 +387,86 @@ class _Writer(threading.Thread):
         self.queue.put(item)
 
 
-def generate(cfg: GenerateConfig, out: Path, workers: int | None = None, overwrite: bool = False,
-             show_progress: bool = True) -> Path:
-    """Generate (or resume) the dataset ``cfg`` into the Zarr store ``out``; return its path."""
-    cfg.validate()
-    objects = load_object_set(cfg.object_set, decompose=cfg.decompose)
-    out = Path(out)
-    nthread = workers or simulate.default_threads()
-    lock = _lock(out)
+def _run_local(root: zarr.Group, cfg: GenerateConfig, objects: ObjectSet, units: np.ndarray,
+               nthread: int, bar) -> None:
+    """Simulate ``units`` here (mujoco.rollout's threads, or processes for the free scene)
+    while a writer thread renders and writes them."""
+    n = len(objects.objects) * cfg.episodes_per_object
+    by_index = dict(enumerate(objects.objects))
+    pool = processes.pool(nthread) if cfg.scene == "drawer-free" else None
+    writer = _Writer(root, bar)
+    writer.start()
     try:
-        root = _open_for_writing(out, cfg, objects, overwrite)
+        for unit in units:
+            blocks = _simulate_unit(int(unit), cfg, n, by_index, nthread, pool)
+            writer.put((int(unit), _unit_span(int(unit), cfg, n), blocks))
+    finally:
+        writer.queue.put(None)
+        writer.join()
+        if pool is not None:
+            pool.shutdown()
+    if writer.error is not None:
+        raise writer.error
+
+
+def _ray_unit(task: tuple) -> tuple[int, int, np.ndarray]:
+    """One unit on a Ray worker: simulate (one thread), render, write its chunks; return
+    (unit, episodes, checksums) for the driver to mark done."""
+    cfg, store, unit, n, objects = task
+    root = zarr.open_group(store, mode="r+")
+    imagers = _Imagers()
+    try:
+        blocks = _simulate_unit(unit, cfg, n, objects, 1, processes.InProcess())
+        span = _unit_span(unit, cfg, n)
+        return unit, span[1] - span[0], _write_unit(root, unit, span, blocks, imagers)
+    finally:
+        imagers.close()
+
+
+def _run_ray(root: zarr.Group, where, cfg: GenerateConfig, objects: ObjectSet,
+             units: np.ndarray, bar, address: str | None) -> None:
+    """Run ``units`` as Ray tasks that write their own chunks; the driver marks them done."""
+    if location.is_remote(where) and str(where).startswith("memory://"):
+        raise StoreError("a memory:// store lives in one process; the ray executor's workers "
+                         "need a store they can reach (a shared folder or object storage)")
+    n = len(objects.objects) * cfg.episodes_per_object
+    store = location.zarr_path(where)
+    tasks = ((cfg, store, int(u), n, {i: objects.objects[i] for i in _unit_objects(int(u), cfg, n)})
+             for u in units)
+    window = 2 * cluster.cpus(address)
+    for unit, count, sums in cluster.run_tasks(_ray_unit, tasks, window=window, address=address):
+        _mark_done(root, unit, sums)
+        bar.update(count)
+
+
+def generate(cfg: GenerateConfig, out, workers: int | None = None, overwrite: bool = False,
+             show_progress: bool = True, executor: str = "local",
+             address: str | None = None, repair: bool = False):
+    """Generate (or resume) the dataset ``cfg`` into the Zarr store ``out`` (a path or an
+    fsspec URL) on ``executor`` ("local": ``workers`` threads here; "ray": one task per unit
+    on the Ray cluster at ``address``, a local one when None); return ``out``. ``repair``:
+    regenerate the units of a complete store whose chunks fail their checksums."""
+    cfg.validate()
+    cluster.check_executor(executor)
+    if executor == "ray":
+        cluster.require_ray()
+    objects = load_object_set(cfg.object_set, decompose=cfg.decompose)
+    out = location.normalize(out)
+    guard = location.lock(out)
+    try:
+        root = _open_for_writing(out, cfg, objects, overwrite, repair)
         done = root["done"][:]
-        e, c = cfg.episodes_per_object, cfg.unit_size
-        n = len(objects.objects) * e
-        controls = routine.controls(cfg.steps)
-        pool = processes.pool(nthread) if cfg.scene == "drawer-free" else None
-        with progress(n, "generate", "episode", initial=int(min(done.sum() * c, n)),
-                      enabled=show_progress) as bar:
-            writer = _Writer(root, bar)
-            writer.start()
-            try:
-                for unit in np.flatnonzero(~done):
-                    start, stop = unit * c, min((unit + 1) * c, n)
-                    blocks = []
-                    for obj_index in range(start // e, (stop - 1) // e + 1):
-                        lo, hi = max(start, obj_index * e), min(stop, (obj_index + 1) * e)
-                        model = scene.build_model(objects.objects[obj_index])
-                        episodes = range(lo - obj_index * e, hi - obj_index * e)
-                        batch = (_fixed_batch(model, controls, cfg, nthread) if pool is None
-                                 else _free_batch(objects.objects[obj_index], cfg, pool))
-                        touch, poses, seeds, attempts = _simulate_object(obj_index, episodes,
-                                                                         cfg, batch)
-                        blocks.append({"model": model, "touch": touch, "pose": poses,
-                                       "seed": seeds, "attempts": attempts,
-                                       "object": np.full(hi - lo, obj_index, np.int32)})
-                    writer.put((unit, start, stop, blocks))
-            finally:
-                writer.queue.put(None)
-                writer.join()
-                if pool is not None:
-                    pool.shutdown()
-            if writer.error is not None:
-                raise writer.error
+        n = len(objects.objects) * cfg.episodes_per_object
+        todo = np.flatnonzero(~done)
+        left = sum(stop - start for start, stop in (_unit_span(int(u), cfg, n) for u in todo))
+        with progress(n, "generate", "episode", initial=n - left, enabled=show_progress) as bar:
+            if executor == "ray":
+                _run_ray(root, out, cfg, objects, todo, bar, address)
+            else:
+                _run_local(root, cfg, objects, todo, workers or simulate.default_threads(), bar)
         _finalize(root)
     finally:
-        lock.close()
+        guard.close()
     return out
 
 
@@ -391,12 +495,13 @@ def _mean_touch(root: zarr.Group) -> np.ndarray:
     ]) if touch.shape[0] else np.zeros((0, touch.shape[2]))
 
 
-def open_store(path: Path) -> zarr.Group:
-    """Open a complete dataset store for reading; clear StoreError when it is not one."""
-    path = Path(path)
-    if not (path / "zarr.json").exists():
+def open_store(path) -> zarr.Group:
+    """Open a complete dataset store (a path or URL) for reading; clear StoreError when it is
+    not one."""
+    path = location.normalize(path)
+    if not location.exists(path):
         raise StoreError(f"{path}: no dataset store here (run `darkdrawer generate` first)")
-    root = zarr.open_group(str(path), mode="r")
+    root = zarr.open_group(location.zarr_path(path), mode="r")
     if root.attrs.get("schema") != SCHEMA:
         raise StoreError(f"{path}: not a darkdrawer dataset (schema {root.attrs.get('schema')!r})")
     if not root.attrs.get("complete"):
@@ -405,9 +510,36 @@ def open_store(path: Path) -> zarr.Group:
     return root
 
 
-def load_episodes(path: Path) -> EpisodeData:
-    """Read a complete store into memory (touch (N, T, 19), images (N, 64, 64), labels)."""
+class StoreWarning(UserWarning):
+    """A store read without its chunk checksums verified."""
+
+
+def verify_store(path, root: zarr.Group | None = None) -> None:
+    """Check every chunk of a complete store against its checksums: StoreError naming the
+    missing or altered ones; a StoreWarning when the store records none."""
+    root = root if root is not None else open_store(path)
+    problems, note = integrity.verify(root)
+    if note is not None:
+        warnings.warn(f"{path}: {note}; its chunks were not verified", StoreWarning,
+                      stacklevel=3)
+    if problems:
+        shown = "; ".join(p for _, p in problems[:3]) + (
+            f"; and {len(problems) - 3} more" if len(problems) > 3 else "")
+        raise StoreError(f"{path}: damaged store, {len(problems)} chunk(s) fail their "
+                         f"checksums: {shown}. `darkdrawer generate --repair` with the store's "
+                         "command regenerates the damaged units")
+
+
+def load_episodes(path, verify: bool = True) -> EpisodeData:
+    """Read a complete store (a path or URL) into memory: touch (N, T, 19), images
+    (N, 64, 64), labels; its chunk checksums verified first unless ``verify`` is False (then
+    a StoreWarning says so)."""
     root = open_store(path)
+    if verify:
+        verify_store(path, root)
+    else:
+        warnings.warn(f"{path}: chunk checksums not verified (asked to skip)", StoreWarning,
+                      stacklevel=2)
     attrs = root.attrs
     objset = attrs["object_set"]
     return EpisodeData(

@@ -8,6 +8,7 @@ import numpy as np
 import zarr
 from PIL import Image
 
+from darkdrawer.dataset import integrity, location
 from darkdrawer.dataset.store import ARRAYS, SCHEMA, SCHEMA_VERSION
 from darkdrawer.objects import load_object_set
 from darkdrawer.sim import hand
@@ -26,13 +27,14 @@ def _read_chunks(arr, problems: list[str], name: str):
             problems.append(f"{name}[{start}:{start + step}]: unreadable chunk ({err})")
 
 
-def inspect_store(path: Path) -> dict:
-    """Validate shapes, finiteness, counts, hashes and completeness; summarise per object."""
-    path = Path(path)
+def inspect_store(path) -> dict:
+    """Validate shapes, finiteness, counts, hashes, completeness and every chunk against its
+    checksum; summarise per object. ``path``: a folder or URL."""
+    path = location.normalize(path)
     problems: list[str] = []
     report: dict = {"path": str(path), "problems": problems}
     try:
-        root = zarr.open_group(str(path), mode="r")
+        root = zarr.open_group(location.zarr_path(path), mode="r")
         attrs = dict(root.attrs)
     except Exception as err:  # noqa: BLE001
         problems.append(f"not a readable Zarr store ({err})")
@@ -70,6 +72,10 @@ def inspect_store(path: Path) -> dict:
         if not done.all():
             problems.append(f"incomplete: {int((~done).sum())} of {done.size} units not "
                             "generated (rerun the same generate command to resume)")
+        damaged, note = integrity.verify(root)
+        problems += [problem for _, problem in damaged]
+        if note is not None:
+            report["checksum_note"] = note
     if attrs.get("sensor_names") != list(hand.TOUCH_SENSORS):
         problems.append("sensor names differ from this darkdrawer's hand")
     if attrs.get("hand_hash") != hand.hand_hash():
@@ -109,9 +115,9 @@ def inspect_store(path: Path) -> dict:
     return report
 
 
-def image_grid(path: Path, out: Path, per_object: int = GRID_EXAMPLES) -> Path:
+def image_grid(path, out: Path, per_object: int = GRID_EXAMPLES) -> Path:
     """A PNG grid of example images: one row per object, ``per_object`` columns."""
-    root = zarr.open_group(str(path), mode="r")
+    root = zarr.open_group(location.zarr_path(path), mode="r")
     e = root.attrs["config"]["episodes_per_object"]
     names = root.attrs["object_set"]["names"]
     k = min(per_object, e)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from darkdrawer import processes
+from darkdrawer import cluster, processes
 from darkdrawer.drawer.agent import Agent, Found, Hand
 from darkdrawer.drawer.grasping import Grasp, default_grasps
 from darkdrawer.drawer.identify import Identifier, OracleIdentifier, check_images, choose
@@ -216,14 +216,16 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
              target: str | None = None, query: np.ndarray | None = None, trials: int = 1,
              seed: int = 0, video: str | None = None, progress: bool = True,
              steps: int = routine.DEFAULT_STEPS, cfg: DrawerConfig | None = None,
-             workers: int = 1, grasps: dict[str, Grasp] | None = None) -> dict:
+             workers: int | None = 1, grasps: dict[str, Grasp] | None = None,
+             executor: str = "local", address: str | None = None) -> dict:
     """Retrieve by touch from drawers of ``p`` objects, ``trials`` times: decisions and rates.
 
     ``identifier`` defaults to an OracleIdentifier over the split. ``target`` (a name) is put
     in every drawer; ``query`` (64, 64) uint8 replaces the rendered image of the target (with
     no target, the trials are scored by grasp alone). ``video``: MP4 of the first trial.
     ``cfg`` defaults to DrawerConfig() (the clamped mode), ``grasps`` to the mode's defaults;
-    ``workers`` processes run the trials (the same decisions for any number).
+    ``workers`` processes run the trials, or Ray actors on the cluster at ``address`` (all its
+    CPUs when None) with ``executor="ray"``: the same decisions for any number and either one.
     """
     cfg = cfg or DrawerConfig()
     cfg.validate()
@@ -233,8 +235,9 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
         query = check_images(np.asarray(query)[None])[0]
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
-    if workers < 1:
+    if workers is not None and workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    cluster.check_executor(executor)
     identifier = identifier if identifier is not None else OracleIdentifier(pool, seed=seed,
                                                                             mode=cfg.mode)
     start = time.perf_counter()
@@ -254,14 +257,14 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
                                        frames, grasps))
             bar.update(1)
         rest = list(zip(problems, images, strict=True))[len(decisions):]
-        if workers == 1 or len(rest) < 2:
+        if executor == "local" and (workers is None or workers == 1 or len(rest) < 2):
             for trial, image in rest:
                 decisions.append(run_trial(pool, trial, image, identifier, steps, cfg, None,
                                            grasps))
                 bar.update(1)
         else:
-            with processes.pool(min(workers, len(rest)), _init_worker,
-                                (pool, identifier, steps, cfg, grasps)) as ex:
+            with processes.pool(min(workers or cluster.cpus(address), len(rest)), _init_worker,
+                                (pool, identifier, steps, cfg, grasps), executor, address) as ex:
                 for decision in ex.map(_worker_trial, rest):
                     decisions.append(decision)
                     bar.update(1)
@@ -270,6 +273,7 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     result = {
         "object_set": objects.name, "split": split, "p": p, "mode": cfg.mode,
         "trials": trials, "seed": seed, "steps": steps, "chance": 1.0 / p, "workers": workers,
+        "executor": executor,
         "grasps": {k: g.to_json() for k, g in default_grasps(cfg.mode, grasps).items()},
         "identification_accuracy": _rate(identified),
         "grasp_success_given_identified": _rate(

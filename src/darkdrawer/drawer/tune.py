@@ -79,10 +79,12 @@ def perturb(grasp: Grasp, rng: np.random.Generator, kind: str) -> Grasp:
 
 
 def tune_grasp(objects, kind: str = "clamped", candidates: int = 48, trials: int = 16,
-               confirm: int = 48, seed: int = 0, workers: int = 1, rounds: int = 0,
-               progress: bool = True) -> dict:
+               confirm: int = 48, seed: int = 0, workers: int | None = 1, rounds: int = 0,
+               progress: bool = True, executor: str = "local",
+               address: str | None = None) -> dict:
     """Random search for the ``kind`` grasp on the training split of ObjectSet ``objects``:
-    the chosen grasp, its confirmation score and every candidate's score."""
+    the chosen grasp, its confirmation score and every candidate's score. Trials run on
+    ``workers`` processes (Ray actors with ``executor="ray"``), with the same result."""
     mode = mode_of(kind)
     cfg = DrawerConfig(mode=mode)
     if min(candidates, trials, confirm) < 1:
@@ -97,7 +99,7 @@ def tune_grasp(objects, kind: str = "clamped", candidates: int = 48, trials: int
     fresh = _placements(pool.names, aims, confirm, seed, 1)
     total = (candidates + rounds * (candidates // 2)) * trials + min(TOP, candidates) * confirm
     with progress_bar(total, f"tune-grasp ({kind})", "trial", enabled=progress) as bar, \
-            processes.pool(workers, _init, (pool, kind, cfg)) as ex:
+            processes.pool(workers, _init, (pool, kind, cfg), executor, address) as ex:
         def score(grasp_list, placements) -> list[float]:
             tasks = [(t, g) for g in grasp_list for t in placements]
             flags = []
