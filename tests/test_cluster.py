@@ -124,3 +124,11 @@ def test_drawer_trials_on_ray_decide_as_local_ones(cluster):
     keys = ("objects", "target", "chosen", "identified", "grasped", "empty_correct")
     assert [[d[k] for k in keys] for d in runs[0]["decisions"]] == \
         [[d[k] for k in keys] for d in runs[1]["decisions"]]
+
+
+def test_bench_compares_the_executors_in_one_run(cluster):
+    from darkdrawer.bench import bench_executor
+
+    result = bench_executor(GenerateConfig(episodes_per_object=2, steps=40, unit_size=2), 2)
+    assert result["ray_store_equals_local"] and result["executor_units"] == 25
+    assert result["ray_over_local"] > 0 and "estimate" in result["scale_estimate"]

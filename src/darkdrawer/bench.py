@@ -98,8 +98,10 @@ def _timed_generate(cfg: GenerateConfig, out: Path, **kwargs) -> float:
     return time.perf_counter() - start
 
 
-def bench_executor(cfg: GenerateConfig, workers: int, address: str | None = None,
-                   units_at_scale: int = 20_000) -> dict:
+SCALE_EPISODES = 1_000_000  # the next experiment: 10,000 shapes x 100 episodes
+
+
+def bench_executor(cfg: GenerateConfig, workers: int, address: str | None = None) -> dict:
     """End-to-end generation of ``cfg`` on Ray tasks against the local executor, in one run:
     episodes/s of each, their ratio, whether the stores are equal, and the per-unit cost."""
     from darkdrawer import cluster  # noqa: PLC0415 - Ray is optional
@@ -116,17 +118,18 @@ def bench_executor(cfg: GenerateConfig, workers: int, address: str | None = None
         ray = _timed_generate(cfg, Path(tmp) / "ray.zarr", executor="ray", address=address)
         a, b = (zarr.open_group(str(Path(tmp) / f"{k}.zarr"), mode="r") for k in ("local", "ray"))
         same = all(np.array_equal(a[k][:], b[k][:]) for k in ARRAYS)
-    unit_cost = ray * cpus / units  # core-seconds per unit
+    episode_cost = ray * cpus / episodes  # core-seconds per episode, all included
     return {
         "executor_units": units, "executor_unit_size": cfg.unit_size, "ray_cpus": cpus,
         "local_episodes_per_s": round(episodes / local, 1),
         "ray_episodes_per_s": round(episodes / ray, 1),
         "ray_over_local": round(local / ray, 3),
         "ray_store_equals_local": same,
-        "ray_unit_core_seconds": round(unit_cost, 3),
-        "scale_estimate": (f"{units_at_scale} units of this size on N machines of C cores: "
-                           f"about {units_at_scale * unit_cost:.0f} / (N x C) s (an estimate "
-                           "from this run's per-unit cost, not a measurement)"),
+        "ray_unit_core_seconds": round(episode_cost * cfg.unit_size, 3),
+        "scale_estimate": (f"{SCALE_EPISODES:,} episodes of {cfg.steps} steps on N machines "
+                           f"of C cores: about {SCALE_EPISODES * episode_cost:,.0f} / (N x C) s "
+                           "(from this run's cost per episode; an estimate, not a "
+                           "measurement)"),
     }
 
 

@@ -73,8 +73,8 @@ def store_object_set(store) -> str | None:
 
 def novel_pool(novel_set: str | None = None, novel_data=None, quick: bool = False,
                seed: int = 0, workers: int | None = None, progress: bool = True,
-               decompose: str = "auto", verify: bool = True,
-               executor: str = "local") -> tuple[EpisodeData | None, str | None]:
+               decompose: str = "auto", verify: bool = True, executor: str = "local",
+               address: str | None = None) -> tuple[EpisodeData | None, str | None]:
     """Table 3's novel pool from another store (``novel_data``), or from an object set such as
     "folder:PATH" whose store is generated when missing (data/<set>.zarr, every object of a
     folder being novel); (None, None) when neither is given: the training store's own."""
@@ -84,7 +84,7 @@ def novel_pool(novel_set: str | None = None, novel_data=None, quick: bool = Fals
         return None, None
     store = default_store(novel_set, quick)
     return ensure_dataset(dataset_config(novel_set, quick, seed, decompose), store, workers,
-                          progress, verify, executor), novel_set
+                          progress, verify, executor, address), novel_set
 
 
 def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | None = None,
@@ -115,7 +115,7 @@ def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | 
     data = ensure_dataset(dataset_config(object_set, settings.quick, settings.seed, decompose),
                           store, workers, progress, verify, executor, address)
     pool, pool_name = novel_pool(novel_set, novel_data, settings.quick, settings.seed, workers,
-                                 progress, decompose, verify, executor)
+                                 progress, decompose, verify, executor, address)
     train_set = store_object_set(store)
     options = {"protocol": ProtocolConfig(seed=settings.seed), "novel": pool,
                "train_set": train_set, "novel_set": pool_name or train_set,
