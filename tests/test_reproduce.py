@@ -81,3 +81,22 @@ def test_train_refuses_a_damaged_store_unless_told_to_skip(tiny_store, tmp_path,
     with pytest.warns(StoreWarning, match="not verified"):
         assert main(["train", "--quick", "--skip-verify", "--data", str(damaged),
                      "--out", str(tmp_path / "c")]) == 0
+
+
+def test_device_cpu_trains_todays_weights_and_cuda_without_cuda_is_clear(tiny_store, tmp_path,
+                                                                           capsys):
+    import torch
+    from safetensors.torch import load_file
+
+    for device in ("cpu", "auto"):
+        assert main(["train", "--quick", "--data", str(tiny_store), "--device", device,
+                     "--out", str(tmp_path / device)]) == 0
+    if torch.cuda.is_available():
+        return  # "auto" trained on the GPU: not the CPU's weights
+    for name in ("f1.safetensors", "f2.safetensors"):
+        a, b = (load_file(str(tmp_path / d / name)) for d in ("cpu", "auto"))
+        assert all(torch.equal(a[k], b[k]) for k in a)
+    capsys.readouterr()
+    assert main(["train", "--quick", "--data", str(tiny_store), "--device", "cuda",
+                 "--out", str(tmp_path / "cuda")]) == 2
+    assert "no CUDA device" in capsys.readouterr().err

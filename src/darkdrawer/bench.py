@@ -15,7 +15,7 @@ import zarr
 
 from darkdrawer.dataset.store import ARRAYS, GenerateConfig, generate
 from darkdrawer.objects import load_object_set
-from darkdrawer.sim import routine, scene, simulate
+from darkdrawer.sim import hand, probe, routine, scene, simulate
 
 
 def _rollout_rate(objects, episodes: int, steps: int, workers: int, seed: int) -> float:
@@ -133,15 +133,95 @@ def bench_executor(cfg: GenerateConfig, workers: int, address: str | None = None
     }
 
 
+PAPER_EPISODES = 12_500  # the paper's dataset: 25 objects x 500 episodes
+
+
+def touch_agreement(c_mean: np.ndarray, w_mean: np.ndarray, labels: np.ndarray,
+                    seed: int = 0) -> dict:
+    """How close two backends' episode-averaged touch of the same episodes is, (N, 19) N each:
+    per-sensor correlation over episodes and relative error of the mean, and the accuracy of
+    the probe's classifier trained on one backend's even episodes, tested on either's odd."""
+    touched = (c_mean.mean(0) > 1e-3) | (w_mean.mean(0) > 1e-3)
+    corr = [float(np.corrcoef(c_mean[:, i], w_mean[:, i])[0, 1]) if touched[i] else None
+            for i in range(c_mean.shape[1])]
+    rel = np.abs(w_mean.mean(0) - c_mean.mean(0)) / np.maximum(c_mean.mean(0), 1e-9)
+    order = np.arange(len(labels))
+    first = np.concatenate([order[labels == k][::2] for k in np.unique(labels)])
+    second = np.setdiff1d(order, first)
+    accuracy = {}
+    for trained, features in (("c", c_mean), ("warp", w_mean)):
+        clf = probe.classifier(seed).fit(features[first], labels[first])
+        for tested, other in (("c", c_mean), ("warp", w_mean)):
+            accuracy[f"{trained}_to_{tested}"] = round(
+                float((clf.predict(other[second]) == labels[second]).mean()), 3)
+    names = hand.TOUCH_SENSORS
+    return {
+        "sensor_correlation": {n: None if c is None else round(c, 3)
+                               for n, c in zip(names, corr, strict=True)},
+        "sensor_relative_error": {n: round(float(r), 3) if t else None
+                                  for n, r, t in zip(names, rel, touched, strict=True)},
+        "correlation_median": round(float(np.median([c for c in corr if c is not None])), 3),
+        "total_relative_error": round(float(abs(w_mean.sum(1).mean() / c_mean.sum(1).mean()
+                                                - 1)), 3),
+        "identification": accuracy,
+    }
+
+
+def bench_backend(objects, episodes: int, steps: int, workers: int, device: str = "auto",
+                  seed: int = 0) -> dict:
+    """The warp backend against the C rollout on the same episodes, in one run: steps/s of
+    each (Warp's kernel compilation timed apart), and the agreement of their touch."""
+    from darkdrawer.sim import warp_backend  # noqa: PLC0415 - MuJoCo Warp is optional
+
+    device = warp_backend.warp_device(device)
+    controls = routine.controls(steps)
+    rng = np.random.default_rng([seed, 2])
+    models = [scene.build_model(o) for o in objects.objects]
+    poses = [scene.random_poses(rng, episodes) for _ in models]
+    start = time.perf_counter()
+    warp_backend.rollout_touch(models[0], poses[0][:1], controls[:2], device)
+    compile_s = time.perf_counter() - start
+    c_s = warp_s = 0.0
+    c_mean, w_mean = [], []
+    for model, p in zip(models, poses, strict=True):
+        start = time.perf_counter()
+        c_touch = simulate.touch_rollout(model, p, controls, workers)
+        c_s += time.perf_counter() - start
+        start = time.perf_counter()
+        w_touch, _ = warp_backend.rollout_touch(model, p, controls, device)
+        warp_s += time.perf_counter() - start
+        c_mean.append(c_touch.mean(1))
+        w_mean.append(w_touch.mean(1))
+    total = len(models) * episodes * steps
+    labels = np.repeat(np.arange(len(models)), episodes)
+    return {
+        "warp_device": device, "warp_worlds": episodes,
+        "warp_compile_s": round(compile_s, 1),
+        "warp_steps_per_s": round(total / warp_s),
+        "c_rollout_steps_per_s": round(total / c_s),
+        "warp_over_c_rollout": round(c_s / warp_s, 3),
+        "paper_dataset_estimate": (f"{PAPER_EPISODES:,} episodes of {steps} steps at this "
+                                   f"rate: about {PAPER_EPISODES * steps * warp_s / total:,.0f} s"
+                                   " of physics (an estimate, not a measurement)"),
+        "agreement": touch_agreement(np.concatenate(c_mean), np.concatenate(w_mean), labels,
+                                     seed),
+    }
+
+
 def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.DEFAULT_STEPS,
           workers: int | None = None, loop_episodes: int = 1, seed: int = 0,
           decompose: str = "auto", env_steps: int = 5000, executor: str = "local",
-          address: str | None = None) -> dict:
+          address: str | None = None, backend: str = "c", device: str = "auto") -> dict:
     """Steps/s of rollout alone, of end-to-end generation and of a Python loop, and ratios;
     with ``env_steps`` > 0 also each env against its physics alone (bench_envs); with
-    ``executor="ray"`` also generation on Ray against the local executor (bench_executor)."""
+    ``executor="ray"`` also generation on Ray against the local executor (bench_executor);
+    with ``backend="warp"`` only the warp backend against the C rollout (bench_backend)."""
     workers = workers or simulate.default_threads()
     objects = load_object_set(object_set, decompose=decompose)
+    if backend == "warp":
+        return {"object_set": object_set, "objects": len(objects.objects),
+                "episodes_per_object": episodes, "steps": steps, "workers": workers,
+                **bench_backend(objects, episodes, steps, workers, device, seed)}
     for obj in objects.objects:  # compile (and cache) the models outside the timings
         scene.build_model(obj)
     rollout_rate = _rollout_rate(objects, episodes, steps, workers, seed)

@@ -13,12 +13,14 @@ import numpy as np
 import darkdrawer  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from darkdrawer.cluster import EXECUTORS
 from darkdrawer.dataset.store import SCENES, GenerateConfig
+from darkdrawer.devices import DEVICES
 from darkdrawer.drawer.grasping import ALL_KINDS
 from darkdrawer.drawer.scene import MODES
 from darkdrawer.jsonio import dumps_json
 from darkdrawer.methods.protocol import RunSettings
 from darkdrawer.sim import routine
 from darkdrawer.sim.simulate import default_threads
+from darkdrawer.sim.warp_backend import BACKENDS
 
 
 def _set_name(args) -> str:
@@ -138,9 +140,11 @@ def cmd_generate(args) -> int:
 
     cfg = GenerateConfig(object_set=_set_name(args), episodes_per_object=args.episodes_per_object,
                          steps=args.steps, seed=args.seed, rotation=args.rotation,
-                         unit_size=args.unit_size, decompose=args.decompose, scene=args.scene)
+                         unit_size=args.unit_size, decompose=args.decompose, scene=args.scene,
+                         backend=args.backend)
     out = generate(cfg, args.out, workers=args.workers, overwrite=args.overwrite,
-                   executor=args.executor, address=args.address, repair=args.repair)
+                   executor=args.executor, address=args.address, repair=args.repair,
+                   device=args.device)
     print(f"wrote {out}")
     return 0
 
@@ -173,7 +177,7 @@ def cmd_bench(args) -> int:
 
     result = bench(_set_name(args), episodes=args.episodes, steps=args.steps, workers=args.workers,
                    decompose=args.decompose, env_steps=args.env_steps, executor=args.executor,
-                   address=args.address)
+                   address=args.address, backend=args.backend, device=args.device)
     if args.json:
         _print_json(result)
     else:
@@ -183,7 +187,8 @@ def cmd_bench(args) -> int:
 
 
 def _settings(args) -> RunSettings:
-    return RunSettings(seed=args.seed, threads=args.threads, quick=args.quick)
+    return RunSettings(seed=args.seed, threads=args.threads, quick=args.quick,
+                       device=args.device)
 
 
 def cmd_methods(args) -> int:
@@ -236,7 +241,8 @@ def cmd_evaluate(args) -> int:
 
     results = evaluate(args.data, Path(args.checkpoint), quick=args.quick,
                        method=args.method, novel_set=args.novel_set, novel_data=args.novel_data,
-                       seed=args.seed, threads=args.threads, verify=not args.skip_verify)
+                       seed=args.seed, threads=args.threads, verify=not args.skip_verify,
+                       device=args.device)
     text = dumps_json(results)
     if args.out:
         Path(args.out).write_text(text + "\n")
@@ -278,7 +284,7 @@ def cmd_retrieve(args) -> int:
                       query=query, trials=args.trials, seed=args.seed, video=args.video,
                       progress=not args.json, cfg=DrawerConfig(mode=args.mode),
                       workers=_pool_workers(args), grasps=grasps, executor=args.executor,
-                      address=args.address)
+                      address=args.address, device=args.device)
     if args.json:
         _print_json(result)
         return 0
@@ -361,6 +367,19 @@ def _executor_arguments(p: argparse.ArgumentParser) -> None:
                    help="the Ray cluster (e.g. auto or HOST:6379; default: start a local Ray)")
 
 
+def _backend_arguments(p: argparse.ArgumentParser) -> None:
+    """--backend and --device: the physics engine of generation."""
+    p.add_argument("--backend", choices=BACKENDS, default="c",
+                   help="c: MuJoCo's C engine through mujoco.rollout (default); warp: MuJoCo "
+                        'Warp, one world per episode (pip install "darkdrawer[gpu]")')
+    _device_argument(p, "where the warp backend runs")
+
+
+def _device_argument(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--device", choices=DEVICES, default="auto",
+                   help=f"{what}: auto (CUDA when there is one, the default), cpu or cuda")
+
+
 def _pool_workers(args) -> int | None:
     """--workers, defaulting to all cores here (all the cluster's CPUs with Ray)."""
     return args.workers or (None if args.executor == "ray" else default_threads())
@@ -439,6 +458,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="regenerate the units of a complete store whose chunks fail their "
                         "checksums (see `inspect`)")
     _executor_arguments(p)
+    _backend_arguments(p)
     p.add_argument("--unit-size", type=int, default=GenerateConfig.unit_size,
                    help="episodes per chunk and per unit of resumable work "
                         f"(default {GenerateConfig.unit_size})")
@@ -459,6 +479,7 @@ def build_parser() -> argparse.ArgumentParser:
     _steps_argument(p)
     _workers_argument(p)
     _executor_arguments(p)
+    _backend_arguments(p)
     _json_argument(p)
     p.set_defaults(func=cmd_bench)
 
@@ -485,6 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
     _workers_argument(p)
     _executor_arguments(p)
     _verify_argument(p)
+    _device_argument(p, "where the networks train")
     _seed_argument(p, "the dataset, the splits and the training")
     p.set_defaults(func=cmd_reproduce)
 
@@ -495,6 +517,7 @@ def build_parser() -> argparse.ArgumentParser:
     _threads_argument(p)
     _quick_argument(p)
     _verify_argument(p)
+    _device_argument(p, "where the networks train")
     _seed_argument(p, "the splits and the training")
     p.set_defaults(func=cmd_train)
 
@@ -511,6 +534,7 @@ def build_parser() -> argparse.ArgumentParser:
                       "checkpoint's own")
     _threads_argument(p)
     _verify_argument(p)
+    _device_argument(p, "where the networks run")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("retrieve", help="retrieve an object from the dark drawer by touch")
@@ -533,6 +557,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "default: the kinds' chosen grasps)")
     _workers_argument(p)
     _executor_arguments(p)
+    _device_argument(p, "where a checkpoint's networks run")
     _json_argument(p)
     p.set_defaults(func=cmd_retrieve)
 

@@ -141,7 +141,8 @@ def train(store, out: Path, method: str = DEFAULT_METHOD,
     data = load_episodes(store, verify)
     protocol = ProtocolConfig(seed=settings.seed)
     splits = protocol_splits(data, protocol, found.description.label_free)
-    model, _ = found.train(data, splits, settings, progress)
+    with torch_settings(settings.threads, settings.device):
+        model, _ = found.train(data, splits, settings, progress)
     return save_checkpoint(out, found.name, model.f1, model.f2,
                            checkpoint_meta(data, split_record(data, splits),
                                            protocol=asdict(protocol), **model.config))
@@ -150,16 +151,19 @@ def train(store, out: Path, method: str = DEFAULT_METHOD,
 def evaluate(store, checkpoint: Path, quick: bool = False, progress: bool = True, *,
              method: str | None = None, novel_set: str | None = None,
              novel_data=None, workers: int | None = None, seed: int = 0,
-             threads: int = RunSettings.threads, verify: bool = True) -> dict[str, Any]:
+             threads: int = RunSettings.threads, verify: bool = True,
+             device: str = "auto") -> dict[str, Any]:
     """Tables 1 and 3 of a checkpoint (or run folder) under the protocol it was trained with:
     Table 1 on the store's test poses, Table 3 on its novel objects or the novel pool's.
 
     The store must hold the checkpoint's object set; ``method``, when given, must be its method.
-    ``seed`` seeds a ``novel_set`` store generated when missing.
+    ``seed`` seeds a ``novel_set`` store generated when missing; the networks run on
+    ``device``.
     """
     data = load_episodes(store, verify)
     model = load_model(checkpoint, method=method, object_set_hash=data.object_set_hash,
-                       hand_hash=data.hand_hash, sensor_names=list(data.sensor_names))
+                       hand_hash=data.hand_hash, sensor_names=list(data.sensor_names)
+                       ).to(device)
     saved = model.checkpoint.get("protocol")
     protocol = config_from_dict(ProtocolConfig, saved) if saved else ProtocolConfig()
     protocol = protocol.quick() if quick else protocol

@@ -45,7 +45,7 @@ from darkdrawer.dataset.location import StoreError
 from darkdrawer.drawer.episodes import draw_placement, free_episode
 from darkdrawer.objects import ObjectSet, check_folder_options, load_object_set
 from darkdrawer.progress import progress
-from darkdrawer.sim import hand, routine, scene, simulate
+from darkdrawer.sim import hand, routine, scene, simulate, warp_backend
 from darkdrawer.sim.render import IMAGE_SIZE, ObjectImager
 
 SCHEMA = "darkdrawer-episodes"
@@ -94,6 +94,7 @@ class GenerateConfig:
     max_force: float = FORCE_LIMIT  # N
     decompose: str = "auto"  # how a folder set's meshes become convex parts (auto|coacd|none)
     scene: str = "fixed"  # one of SCENES: "fixed" (the paper's) or "drawer-free"
+    backend: str = "c"  # the physics: "c" (mujoco.rollout) or "warp" (MuJoCo Warp, batched)
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
@@ -110,6 +111,10 @@ class GenerateConfig:
         check_folder_options(decompose=self.decompose)
         if self.scene not in SCENES:
             raise ValueError(f"scene must be one of {', '.join(SCENES)}, got {self.scene!r}")
+        warp_backend.check_backend(self.backend)
+        if self.backend == "warp" and self.scene != "fixed":
+            raise ValueError("the warp backend simulates the fixed scene only (the free "
+                             "drawer's agent steps in Python)")
 
 
 def episode_seed(seed: int, obj: int, episode: int, attempt: int = 0) -> int:
@@ -155,6 +160,7 @@ def _store_attrs(cfg: GenerateConfig, objects: ObjectSet) -> dict:
                     "phases": routine.phase_bounds(cfg.steps)},
         "timestep_s": scene.TIMESTEP,
         "scene": cfg.scene,
+        "backend": cfg.backend,
         "complete": False,
     }
 
@@ -257,11 +263,15 @@ def _simulate_object(obj_index: int, episodes: range, cfg: GenerateConfig,
     return touch, poses, seeds, attempts
 
 
-def _fixed_batch(model, controls, cfg: GenerateConfig, nthread: int):
-    """The paper scene's episodes of ``model`` for given seeds, in mujoco.rollout's threads."""
+def _fixed_batch(model, controls, cfg: GenerateConfig, nthread: int, device: str):
+    """The paper scene's episodes of ``model`` for given seeds: in mujoco.rollout's threads,
+    or one MuJoCo Warp world each on ``device`` (the warp backend)."""
     def batch(seeds: np.ndarray):
         poses = np.stack([scene.random_poses(np.random.default_rng(s), 1, cfg.rotation)[0]
                           for s in seeds])
+        if cfg.backend == "warp":
+            sensor, ok = warp_backend.rollout_touch(model, poses, controls, device)
+            return sensor, poses, ok & (sensor.max(axis=(1, 2), initial=0.0) <= cfg.max_force)
         state, sensor = simulate.rollout_episodes(model, poses, controls, nthread)
         problems = episode_problems(sensor, state, model.opt.timestep, cfg.max_force)
         return sensor, poses, np.array([p == "" for p in problems], bool)
@@ -317,7 +327,7 @@ def _unit_objects(unit: int, cfg: GenerateConfig, n: int) -> range:
 
 
 def _simulate_unit(unit: int, cfg: GenerateConfig, n: int, objects: dict, nthread: int,
-                   pool) -> list[dict]:
+                   pool, device: str = "auto") -> list[dict]:
     """The simulated blocks (one per object) of ``unit``; ``objects`` maps index -> object."""
     e = cfg.episodes_per_object
     start, stop = _unit_span(unit, cfg, n)
@@ -326,7 +336,7 @@ def _simulate_unit(unit: int, cfg: GenerateConfig, n: int, objects: dict, nthrea
     for obj_index in _unit_objects(unit, cfg, n):
         lo, hi = max(start, obj_index * e), min(stop, (obj_index + 1) * e)
         model = scene.build_model(objects[obj_index])
-        batch = (_fixed_batch(model, controls, cfg, nthread) if cfg.scene == "fixed"
+        batch = (_fixed_batch(model, controls, cfg, nthread, device) if cfg.scene == "fixed"
                  else _free_batch(objects[obj_index], cfg, pool))
         touch, poses, seeds, attempts = _simulate_object(
             obj_index, range(lo - obj_index * e, hi - obj_index * e), cfg, batch)
@@ -388,7 +398,7 @@ class _Writer(threading.Thread):
 
 
 def _run_local(root: zarr.Group, cfg: GenerateConfig, objects: ObjectSet, units: np.ndarray,
-               nthread: int, bar) -> None:
+               nthread: int, bar, device: str) -> None:
     """Simulate ``units`` here (mujoco.rollout's threads, or processes for the free scene)
     while a writer thread renders and writes them."""
     n = len(objects.objects) * cfg.episodes_per_object
@@ -398,7 +408,7 @@ def _run_local(root: zarr.Group, cfg: GenerateConfig, objects: ObjectSet, units:
     writer.start()
     try:
         for unit in units:
-            blocks = _simulate_unit(int(unit), cfg, n, by_index, nthread, pool)
+            blocks = _simulate_unit(int(unit), cfg, n, by_index, nthread, pool, device)
             writer.put((int(unit), _unit_span(int(unit), cfg, n), blocks))
     finally:
         writer.queue.put(None)
@@ -441,20 +451,27 @@ def _run_ray(root: zarr.Group, where, cfg: GenerateConfig, objects: ObjectSet,
 
 def generate(cfg: GenerateConfig, out, workers: int | None = None, overwrite: bool = False,
              show_progress: bool = True, executor: str = "local",
-             address: str | None = None, repair: bool = False):
+             address: str | None = None, repair: bool = False, device: str = "auto"):
     """Generate (or resume) the dataset ``cfg`` into the Zarr store ``out`` (a path or an
     fsspec URL) on ``executor`` ("local": ``workers`` threads here; "ray": one task per unit
     on the Ray cluster at ``address``, a local one when None); return ``out``. ``repair``:
-    regenerate the units of a complete store whose chunks fail their checksums."""
+    regenerate the units of a complete store whose chunks fail their checksums. ``device``:
+    where the warp backend runs ("auto": a GPU when Warp sees one), recorded in the store."""
     cfg.validate()
     cluster.check_executor(executor)
     if executor == "ray":
         cluster.require_ray()
+        if cfg.backend == "warp":
+            raise ValueError("the warp backend runs on this machine's executor (local) only")
+    if cfg.backend == "warp":
+        device = warp_backend.warp_device(device)
     objects = load_object_set(cfg.object_set, decompose=cfg.decompose)
     out = location.normalize(out)
     guard = location.lock(out)
     try:
         root = _open_for_writing(out, cfg, objects, overwrite, repair)
+        if cfg.backend == "warp":
+            _record_device(out, root, device)
         done = root["done"][:]
         n = len(objects.objects) * cfg.episodes_per_object
         todo = np.flatnonzero(~done)
@@ -463,11 +480,21 @@ def generate(cfg: GenerateConfig, out, workers: int | None = None, overwrite: bo
             if executor == "ray":
                 _run_ray(root, out, cfg, objects, todo, bar, address)
             else:
-                _run_local(root, cfg, objects, todo, workers or simulate.default_threads(), bar)
+                _run_local(root, cfg, objects, todo, workers or simulate.default_threads(), bar,
+                           device)
         _finalize(root)
     finally:
         guard.close()
     return out
+
+
+def _record_device(path, root: zarr.Group, device: str) -> None:
+    """Record the warp backend's device; refuse to mix devices in one store."""
+    started = root.attrs.get("backend_device", device)
+    if started != device:
+        raise StoreError(f"{path}: generation started on the {started} device; resuming on "
+                         f"{device} would mix two devices' arithmetic (--device {started})")
+    root.attrs["backend_device"] = device
 
 
 def _finalize(root: zarr.Group) -> None:

@@ -198,11 +198,17 @@ def _rate(flags) -> float | None:
 _WORKER: dict = {}
 
 
-def _init_worker(pool, identifier, steps, cfg, grasps) -> None:
+def _on_device(identifier, device: str):
+    """A learned identifier's networks moved to ``device`` (the oracle has none)."""
+    return identifier.to(device) if hasattr(identifier, "to") else identifier
+
+
+def _init_worker(pool, identifier, steps, cfg, grasps, device) -> None:
     import torch  # noqa: PLC0415 - a learned identifier's threads: one per worker
 
     torch.set_num_threads(1)
-    _WORKER.update(pool=pool, identifier=identifier, steps=steps, cfg=cfg, grasps=grasps)
+    _WORKER.update(pool=pool, identifier=_on_device(identifier, device), steps=steps, cfg=cfg,
+                   grasps=grasps)
 
 
 def _worker_trial(args) -> dict:
@@ -217,7 +223,8 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
              seed: int = 0, video: str | None = None, progress: bool = True,
              steps: int = routine.DEFAULT_STEPS, cfg: DrawerConfig | None = None,
              workers: int | None = 1, grasps: dict[str, Grasp] | None = None,
-             executor: str = "local", address: str | None = None) -> dict:
+             executor: str = "local", address: str | None = None,
+             device: str = "cpu") -> dict:
     """Retrieve by touch from drawers of ``p`` objects, ``trials`` times: decisions and rates.
 
     ``identifier`` defaults to an OracleIdentifier over the split. ``target`` (a name) is put
@@ -226,6 +233,7 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     ``cfg`` defaults to DrawerConfig() (the clamped mode), ``grasps`` to the mode's defaults;
     ``workers`` processes run the trials, or Ray actors on the cluster at ``address`` (all its
     CPUs when None) with ``executor="ray"``: the same decisions for any number and either one.
+    A learned identifier's networks run on ``device`` ("auto", "cpu", "cuda").
     """
     cfg = cfg or DrawerConfig()
     cfg.validate()
@@ -258,13 +266,15 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
             bar.update(1)
         rest = list(zip(problems, images, strict=True))[len(decisions):]
         if executor == "local" and (workers is None or workers == 1 or len(rest) < 2):
+            identifier = _on_device(identifier, device)
             for trial, image in rest:
                 decisions.append(run_trial(pool, trial, image, identifier, steps, cfg, None,
                                            grasps))
                 bar.update(1)
         else:
             with processes.pool(min(workers or cluster.cpus(address), len(rest)), _init_worker,
-                                (pool, identifier, steps, cfg, grasps), executor, address) as ex:
+                                (pool, identifier, steps, cfg, grasps, device), executor,
+                                address) as ex:
                 for decision in ex.map(_worker_trial, rest):
                     decisions.append(decision)
                     bar.update(1)

@@ -22,6 +22,7 @@ from torch import nn
 
 from darkdrawer.dataset.store import EpisodeData
 from darkdrawer.methods.protocol import ProtocolConfig, RunSettings
+from darkdrawer.methods.training import resolve_device
 
 CHUNK = 1024  # episodes per batch when embedding touch sequences (bounds memory)
 
@@ -46,6 +47,13 @@ class Model(ABC):
     f2: nn.Module
     config: dict[str, Any]  # how it was trained; saved into the checkpoint's config.json
     checkpoint: dict[str, Any] | None = None  # the config.json it was loaded from, if any
+
+    def to(self, device: str) -> Model:
+        """Both networks moved to ``device`` ("auto", "cpu" or "cuda") for inference; self."""
+        where = resolve_device(device)
+        self.f1.to(where)
+        self.f2.to(where)
+        return self
 
     @abstractmethod
     def embed_query(self, images: np.ndarray) -> np.ndarray:

@@ -45,13 +45,14 @@ from darkdrawer.methods.encoders import (
     TouchEncoder,
     TouchEncoderConfig,
 )
+from darkdrawer.methods.paper_networks import module_device
 from darkdrawer.methods.protocol import (
     RunSettings,
     class_labels,
     train_object_ids,
 )
 from darkdrawer.methods.tables import class_centroids
-from darkdrawer.methods.training import torch_settings
+from darkdrawer.methods.training import current_device, torch_settings
 from darkdrawer.progress import progress_bar
 
 OBJECTIVES = ("joint", "contrastive")
@@ -128,13 +129,14 @@ def augment(x: torch.Tensor, gen: torch.Generator, shift: int, brightness: float
     b, _, h, w = x.shape
     if shift > 0:
         padded = F.pad(x, (shift,) * 4, value=fill)
-        dy = torch.randint(0, 2 * shift + 1, (b,), generator=gen)
-        dx = torch.randint(0, 2 * shift + 1, (b,), generator=gen)
-        rows = (dy[:, None] + torch.arange(h))[:, :, None].expand(b, h, w)
-        cols = (dx[:, None] + torch.arange(w))[:, None, :].expand(b, h, w)
-        x = padded[torch.arange(b)[:, None, None], 0, rows, cols].unsqueeze(1)
-    if brightness > 0:
-        gain = 1.0 + brightness * (2.0 * torch.rand(b, 1, 1, 1, generator=gen) - 1.0)
+        dy = torch.randint(0, 2 * shift + 1, (b,), generator=gen).to(x.device)
+        dx = torch.randint(0, 2 * shift + 1, (b,), generator=gen).to(x.device)
+        rows = (dy[:, None] + torch.arange(h, device=x.device))[:, :, None].expand(b, h, w)
+        cols = (dx[:, None] + torch.arange(w, device=x.device))[:, None, :].expand(b, h, w)
+        x = padded[torch.arange(b, device=x.device)[:, None, None], 0, rows, cols].unsqueeze(1)
+    if brightness > 0:  # random numbers from the CPU generator: the same stream on any device
+        gain = 1.0 + brightness * (2.0 * torch.rand(b, 1, 1, 1, generator=gen).to(x.device)
+                                   - 1.0)
         x = (x - fill) * gain + fill  # the background stays background
     return x
 
@@ -142,7 +144,7 @@ def augment(x: torch.Tensor, gen: torch.Generator, shift: int, brightness: float
 def info_nce(a: torch.Tensor, b: torch.Tensor, temperature: float) -> torch.Tensor:
     """Symmetric InfoNCE of L2-normalised pairs (B, D), (B, D): row i of a matches row i of b."""
     logits = a @ b.T / temperature
-    target = torch.arange(len(a))
+    target = torch.arange(len(a), device=a.device)
     return 0.5 * (F.cross_entropy(logits, target) + F.cross_entropy(logits.T, target))
 
 
@@ -173,7 +175,8 @@ def train_encoders(image_enc: ImageEncoder, touch_enc: TouchEncoder, cfg: Method
                    data: EpisodeData, idx_train: np.ndarray, idx_val: np.ndarray,
                    progress: bool = True, desc: str = "train") -> dict[str, Any]:
     """Train fresh encoders (made after ``torch.manual_seed(cfg.seed)``) on episodes idx_train
-    under ``cfg``, inside torch_settings(cfg.threads); left in eval mode; the history.
+    under ``cfg``, inside torch_settings(cfg.threads), on the enclosing block's device; left
+    in eval mode on the CPU; the history.
 
     Reads ``data.image`` and ``data.touch`` at idx_train/idx_val; ``data.object`` only when the
     objective is "joint" (the contrastive methods never read a label).
@@ -190,14 +193,21 @@ def train_encoders(image_enc: ImageEncoder, touch_enc: TouchEncoder, cfg: Method
                torch.from_numpy(prepare_touch(touch_enc, data.touch, idx_val)),
                image_enc.touch_target(torch.from_numpy(mean_touch_of(data.touch, idx_val))))
         labels = prototypes = val_labels = None
+        device = current_device()
+        image_enc.to(device)
+        touch_enc.to(device)
+        x_image, x_touch, raw_target = x_image.to(device), x_touch.to(device), \
+            raw_target.to(device)
+        val = tuple(v.to(device) for v in val)
         params = [*image_enc.parameters(), *touch_enc.parameters()]
         if cfg.objective == "joint":
-            labels = torch.from_numpy(class_labels(data, idx_train))
-            val_labels = torch.from_numpy(class_labels(data, idx_val))
+            labels = torch.from_numpy(class_labels(data, idx_train)).to(device)
+            val_labels = torch.from_numpy(class_labels(data, idx_val)).to(device)
             n_classes = len(train_object_ids(data))
-            prototypes = nn.Parameter(torch.randn(n_classes, touch_enc.config.embed_dim) * 0.1)
+            prototypes = nn.Parameter((torch.randn(n_classes, touch_enc.config.embed_dim)
+                                       * 0.1).to(device))
             params.append(prototypes)
-        fill = float(image_enc.normalise_image(torch.zeros(1)))
+        fill = float(image_enc.normalise_image(torch.zeros(1, device=device)))
         n, bs = len(idx_train), min(cfg.batch_size, len(idx_train))
         per_epoch = n // bs  # the last partial batch is dropped (InfoNCE wants full batches)
         epochs = cfg.n_epochs(per_epoch)
@@ -214,7 +224,7 @@ def train_encoders(image_enc: ImageEncoder, touch_enc: TouchEncoder, cfg: Method
             start = time.perf_counter()
             image_enc.train()
             touch_enc.train()
-            order = torch.randperm(n, generator=gen)
+            order = torch.randperm(n, generator=gen).to(device)
             loss_sum, part_sum = 0.0, {}
             for i in range(per_epoch):
                 b = order[i * bs:(i + 1) * bs]
@@ -239,8 +249,8 @@ def train_encoders(image_enc: ImageEncoder, touch_enc: TouchEncoder, cfg: Method
                                               prototypes, bs))
             hist["epoch_seconds"].append(time.perf_counter() - start)
         bar.close()
-    image_enc.eval()
-    touch_enc.eval()
+    image_enc.cpu().eval()
+    touch_enc.cpu().eval()
     hist.update(epochs_run=epochs, best_epoch=epochs,
                 best_val_loss=hist["val_loss"][-1], batches_per_epoch=per_epoch,
                 seconds=float(sum(hist["epoch_seconds"])))
@@ -255,7 +265,8 @@ def _val_loss(cfg: MethodConfig, image_enc: ImageEncoder, touch_enc: TouchEncode
     image_enc.eval()
     touch_enc.eval()
     images, touch, target = val
-    order = torch.from_numpy(np.random.default_rng([cfg.seed, 1]).permutation(len(images)))
+    order = torch.from_numpy(np.random.default_rng([cfg.seed, 1]).permutation(len(images))
+                             ).to(images.device)
     images, touch, target = images[order], touch[order], target[order]  # batches mix objects
     if labels is not None:
         labels = labels[order]
@@ -305,7 +316,8 @@ class EmbeddingModel(Model):
     def raw_touch(self, touch: np.ndarray) -> np.ndarray:
         """True standardised log-touch of the averaged touch: (N, T, 19) N -> (N, 19)."""
         with torch.no_grad():
-            return self.f1.touch_target(torch.from_numpy(mean_touch(touch))).numpy()
+            return self.f1.touch_target(torch.from_numpy(mean_touch(touch)).to(
+                module_device(self.f1))).cpu().numpy()
 
     def classify(self, data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Classes of the test episodes by the nearest class centroid of the training episodes'

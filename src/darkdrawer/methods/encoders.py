@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from darkdrawer.methods.paper_networks import N_TOUCH, relu_layers, safe_std
+from darkdrawer.methods.paper_networks import N_TOUCH, module_device, relu_layers, safe_std
 from darkdrawer.sim.render import IMAGE_SIZE
 
 EMBED_DIM = 64  # values of the shared image-touch embedding
@@ -105,17 +105,18 @@ class ImageEncoder(nn.Module):
     def encode(self, images: np.ndarray, batch_size: int = 512) -> tuple[np.ndarray, np.ndarray]:
         """Images (N, 64, 64) uint8 -> L2-normalised embeddings (N, D), raw head (N, 19)."""
         self.eval()
+        device = module_device(self)
         emb, raw = [], []
         for i in range(0, len(images), batch_size):
-            x = self.normalise_image(torch.from_numpy(images[i:i + batch_size]).unsqueeze(1)
-                                     .float())
+            x = self.normalise_image(torch.from_numpy(images[i:i + batch_size]).to(device)
+                                     .unsqueeze(1).float())
             e, r = self.forward_normalised(x)
             emb.append(nn.functional.normalize(e, dim=1))
             raw.append(r)
         if not emb:
             return (np.zeros((0, self.config.embed_dim), np.float32),
                     np.zeros((0, self.config.n_touch), np.float32))
-        return torch.cat(emb).numpy(), torch.cat(raw).numpy()
+        return torch.cat(emb).cpu().numpy(), torch.cat(raw).cpu().numpy()
 
     def embed(self, images: np.ndarray) -> np.ndarray:
         """Images (N, 64, 64) uint8 -> L2-normalised embeddings (N, D) float32."""
@@ -124,8 +125,9 @@ class ImageEncoder(nn.Module):
     @torch.no_grad()
     def predict_touch(self, images: np.ndarray) -> np.ndarray:
         """Episode-averaged touch predicted by the raw head from images (N, 64, 64): (N, 19) N."""
-        z = torch.from_numpy(self.encode(images)[1])
-        return torch.expm1(z * self.touch_std + self.touch_mean).clamp_min(0.0).float().numpy()
+        z = torch.from_numpy(self.encode(images)[1]).to(module_device(self))
+        return torch.expm1(z * self.touch_std + self.touch_mean).clamp_min(0.0).float().cpu(
+            ).numpy()
 
 
 @dataclass(frozen=True)
@@ -166,9 +168,12 @@ class TouchEncoder(nn.Module):
     def embed_prepared(self, prepared: np.ndarray, batch_size: int = 2048) -> np.ndarray:
         """Prepared touch -> L2-normalised embeddings (N, D) float32."""
         self.eval()
-        out = [nn.functional.normalize(self(torch.from_numpy(prepared[i:i + batch_size])), dim=1)
+        device = module_device(self)
+        out = [nn.functional.normalize(self(torch.from_numpy(prepared[i:i + batch_size])
+                                            .to(device)), dim=1)
                for i in range(0, len(prepared), batch_size)]
-        return torch.cat(out).numpy() if out else np.zeros((0, self.config.embed_dim), np.float32)
+        return torch.cat(out).cpu().numpy() if out else np.zeros((0, self.config.embed_dim),
+                                                                 np.float32)
 
     def embed(self, touch: np.ndarray) -> np.ndarray:
         """Touch sequences (N, T, 19) N -> L2-normalised embeddings (N, D) float32."""

@@ -22,7 +22,7 @@ from torch import nn
 from darkdrawer.dataset.store import EpisodeData
 from darkdrawer.methods.base import Description, Method, Model, mean_touch
 from darkdrawer.methods.checkpoint import build_network
-from darkdrawer.methods.paper_networks import F1, F2, F1Config, F2Config
+from darkdrawer.methods.paper_networks import F1, F2, F1Config, F2Config, module_device
 from darkdrawer.methods.protocol import (
     PAPER_LENGTHS,
     ProtocolConfig,
@@ -105,9 +105,11 @@ def train_f2(data: EpisodeData, idx_train: np.ndarray, idx_val: np.ndarray, cfg:
 
 
 @torch.no_grad()
-def _batched(fn: Callable[[torch.Tensor], torch.Tensor], x: np.ndarray,
+def _batched(fn: Callable[[torch.Tensor], torch.Tensor], x: np.ndarray, module: nn.Module,
              batch_size: int = 4096) -> np.ndarray:
-    out = [fn(torch.from_numpy(np.ascontiguousarray(x[i:i + batch_size])))
+    """``fn`` of ``module`` over x in batches, on the module's device; numpy out."""
+    device = module_device(module)
+    out = [fn(torch.from_numpy(np.ascontiguousarray(x[i:i + batch_size])).to(device)).cpu()
            for i in range(0, len(x), batch_size)]
     return torch.cat(out).numpy()
 
@@ -115,18 +117,18 @@ def _batched(fn: Callable[[torch.Tensor], torch.Tensor], x: np.ndarray,
 def predict_classes(f2: nn.Module, touch: np.ndarray) -> np.ndarray:
     """f2's class for each touch vector (N, 19) N: (N,) int64."""
     f2.eval()
-    return _batched(lambda t: f2(t).argmax(1), touch.astype(np.float32))
+    return _batched(lambda t: f2(t).argmax(1), touch.astype(np.float32), f2)
 
 
 def embed(f2: nn.Module, touch: np.ndarray) -> np.ndarray:
     """Embedded haptics of touch (N, 19) N: (N, 250) float32."""
     f2.eval()
-    return _batched(f2.embed, touch.astype(np.float32))
+    return _batched(f2.embed, touch.astype(np.float32), f2)
 
 
 def normalised_touch(f2: nn.Module, touch: np.ndarray) -> np.ndarray:
     """Touch (N, 19) N standardised by f2's input statistics: (N, 19) float32 (Table 3 raw)."""
-    return _batched(f2.normalise, touch.astype(np.float32))
+    return _batched(f2.normalise, touch.astype(np.float32), f2)
 
 
 def table2(data: EpisodeData, splits: dict[str, np.ndarray], cfg: TrainConfig,

@@ -59,6 +59,11 @@ class F2Config:
     n_classes: int = 11
 
 
+def module_device(module: nn.Module) -> torch.device:
+    """Where a network's weights are."""
+    return next(module.parameters()).device
+
+
 def relu_layers(widths: list[int]) -> list[nn.Module]:
     """Linear + ReLU for each consecutive pair of ``widths``: [Linear, ReLU, Linear, ReLU, ...]."""
     layers: list[nn.Module] = []
@@ -131,8 +136,9 @@ class F1(nn.Module):
     def predict_touch(self, images: np.ndarray, batch_size: int = 512) -> np.ndarray:
         """Episode-averaged touch predicted from images (N, 64, 64) uint8: (N, 19) float32 N."""
         self.eval()
-        out = [self.target_to_touch(self(torch.from_numpy(images[i:i + batch_size])
-                                          .unsqueeze(1).float()))
+        device = module_device(self)
+        out = [self.target_to_touch(self(torch.from_numpy(images[i:i + batch_size]).to(device)
+                                          .unsqueeze(1).float())).cpu()
                for i in range(0, len(images), batch_size)]
         return (torch.cat(out) if out else torch.zeros(0, self.config.n_touch)).numpy()
 

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from darkdrawer.dataset.store import EpisodeData
+from darkdrawer.devices import check_device
 
 PAPER_LENGTHS = (1, 10, 100, 500)  # steps of exploration in Table 2
 PAPER_P = (2, 3, 5)  # objects in the drawer in Table 3
@@ -42,16 +43,19 @@ class ProtocolConfig:
 
 @dataclass(frozen=True)
 class RunSettings:
-    """What every method's training takes from the command line: seed, threads, profile."""
+    """What every method's training takes from the command line: seed, threads, profile,
+    device."""
 
     seed: int = 0
     threads: int = 2  # torch intra-op threads; weights are deterministic for seed and threads
     quick: bool = False  # the small profile (a few epochs), for smoke runs and demos
+    device: str = "auto"  # where networks train: auto (CUDA when there is one), cpu or cuda
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
         if self.threads < 1:
             raise ValueError(f"threads must be >= 1, got {self.threads}")
+        check_device(self.device)
 
 
 def train_object_ids(data: EpisodeData) -> np.ndarray:

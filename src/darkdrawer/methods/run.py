@@ -111,12 +111,13 @@ def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
     check_unseen(record, pool, novel_episodes(pool, protocol.n_templates)[0],
                  "Table 3's novel pool")
     selection = None
-    if select_on is None:
-        model, histories = method.train(data, splits, settings, progress)
-    else:
-        val = check_validation(data, select_on, record, pool, protocol.n_templates)
-        method, model, histories, selection = select(method, data, splits, val, settings,
-                                                     protocol, select_set, progress)
+    with torch_settings(settings.threads, settings.device):
+        if select_on is None:
+            model, histories = method.train(data, splits, settings, progress)
+        else:
+            val = check_validation(data, select_on, record, pool, protocol.n_templates)
+            method, model, histories, selection = select(method, data, splits, val, settings,
+                                                         protocol, select_set, progress)
     timing = {"train": time.perf_counter() - clock}
     mark = time.perf_counter()
     with torch_settings(settings.threads):

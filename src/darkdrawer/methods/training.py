@@ -9,6 +9,8 @@ same threads, same data: identical weights.
 from __future__ import annotations
 
 import contextlib
+import contextvars
+import os
 import time
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -17,15 +19,40 @@ import torch
 from torch import nn
 
 from darkdrawer.dataset.store import EpisodeData
+from darkdrawer.devices import check_device
+from darkdrawer.methods.paper_networks import module_device
 from darkdrawer.methods.protocol import train_object_ids
 from darkdrawer.progress import progress_bar
 
+_DEVICE: contextvars.ContextVar[str] = contextvars.ContextVar("darkdrawer_torch_device",
+                                                              default="cpu")
+
+
+def resolve_device(device: str = "auto") -> torch.device:
+    """The torch device for ``device``; ValueError for cuda where torch sees none."""
+    check_device(device)
+    if device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("device cuda asked for, but torch sees no CUDA device here (a CPU "
+                         "build of torch, or no GPU driver)")
+    cuda = device == "cuda" or (device == "auto" and torch.cuda.is_available())
+    return torch.device("cuda" if cuda else "cpu")
+
+
+def current_device() -> torch.device:
+    """The device training runs on inside torch_settings (cpu outside)."""
+    return torch.device(_DEVICE.get())
+
 
 @contextlib.contextmanager
-def torch_settings(threads: int) -> Iterator[None]:
-    """Use ``threads`` torch threads and deterministic algorithms inside the block."""
+def torch_settings(threads: int, device: str | None = None) -> Iterator[None]:
+    """Use ``threads`` torch threads, deterministic algorithms and, when given, ``device``
+    (DEVICES; None keeps the enclosing block's) inside the block."""
     old_threads = torch.get_num_threads()
     old_det = torch.are_deterministic_algorithms_enabled()
+    token = _DEVICE.set(resolve_device(device).type) if device is not None else None
+    if current_device().type == "cuda":  # deterministic cuBLAS needs this workspace setting
+        os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
+        torch.backends.cudnn.benchmark = False
     torch.set_num_threads(threads)
     torch.use_deterministic_algorithms(True)
     try:
@@ -33,6 +60,8 @@ def torch_settings(threads: int) -> Iterator[None]:
     finally:
         torch.set_num_threads(old_threads)
         torch.use_deterministic_algorithms(old_det)
+        if token is not None:
+            _DEVICE.reset(token)
 
 
 def fit(model: nn.Module, x_train: torch.Tensor, y_train: torch.Tensor, x_val: torch.Tensor,
@@ -43,6 +72,8 @@ def fit(model: nn.Module, x_train: torch.Tensor, y_train: torch.Tensor, x_val: t
 
     ``prepare`` maps a batch of inputs to the network's; ``accuracy`` records class accuracy.
     """
+    device = current_device()
+    model.to(device)
     gen = torch.Generator().manual_seed(seed)
     opt = torch.optim.Adam(model.parameters(), lr=lr)
     hist: dict[str, Any] = {"train_loss": [], "val_loss": [], "epoch_seconds": []}
@@ -58,14 +89,15 @@ def fit(model: nn.Module, x_train: torch.Tensor, y_train: torch.Tensor, x_val: t
         loss_sum, correct = 0.0, 0
         for i in range(0, n, batch_size):
             batch = order[i:i + batch_size]
-            out = model(prepare(x_train[batch]))
-            loss = loss_fn(out, y_train[batch])
+            target = y_train[batch].to(device)
+            out = model(prepare(x_train[batch].to(device)))
+            loss = loss_fn(out, target)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
             loss_sum += loss.item() * len(batch)
             if accuracy:
-                correct += int((out.argmax(1) == y_train[batch]).sum())
+                correct += int((out.argmax(1) == target).sum())
         val_loss, val_correct = _evaluate(model, x_val, y_val, loss_fn=loss_fn, prepare=prepare,
                                           batch_size=eval_batch_size)
         hist["train_loss"].append(loss_sum / n)
@@ -86,7 +118,7 @@ def fit(model: nn.Module, x_train: torch.Tensor, y_train: torch.Tensor, x_val: t
     bar.close()
     if best_state is not None:
         model.load_state_dict(best_state)
-    model.eval()
+    model.cpu().eval()  # trained on the device; used and saved from the CPU
     hist.update(best_epoch=best_epoch, best_val_loss=best, epochs_run=len(hist["train_loss"]),
                 stopped_early=len(hist["train_loss"]) < epochs,
                 seconds=float(sum(hist["epoch_seconds"])))
@@ -97,10 +129,11 @@ def fit(model: nn.Module, x_train: torch.Tensor, y_train: torch.Tensor, x_val: t
 def _evaluate(model: nn.Module, x: torch.Tensor, y: torch.Tensor, *, loss_fn: Callable,
               prepare: Callable, batch_size: int) -> tuple[float, int]:
     model.eval()
+    device = module_device(model)
     loss_sum, correct = 0.0, 0
     for i in range(0, len(x), batch_size):
-        out = model(prepare(x[i:i + batch_size]))
-        target = y[i:i + batch_size]
+        out = model(prepare(x[i:i + batch_size].to(device)))
+        target = y[i:i + batch_size].to(device)
         loss_sum += float(loss_fn(out, target)) * len(target)
         if target.dtype == torch.int64:
             correct += int((out.argmax(1) == target).sum())

@@ -33,6 +33,13 @@ def collect_mean_touch(objects: ObjectSet, episodes: int, seed: int = 0,
     return np.concatenate(features), np.concatenate(labels)
 
 
+def classifier(seed: int = 0):
+    """The probe's classifier: standardised averaged touch (N, 19) -> an MLP (250-250)."""
+    return make_pipeline(StandardScaler(),
+                         MLPClassifier(hidden_layer_sizes=HIDDEN, max_iter=500,
+                                       random_state=seed, learning_rate_init=1e-3, alpha=1e-4))
+
+
 def cross_validate(features: np.ndarray, labels: np.ndarray, seed: int = 0,
                    folds: int = FOLDS) -> np.ndarray:
     """Held-out predictions of an MLP (250-250) under stratified k-fold CV: (N,) labels."""
@@ -42,11 +49,7 @@ def cross_validate(features: np.ndarray, labels: np.ndarray, seed: int = 0,
     predicted = np.empty_like(labels)
     splitter = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
     for train, test in splitter.split(features, labels):
-        clf = make_pipeline(
-            StandardScaler(),
-            MLPClassifier(hidden_layer_sizes=HIDDEN, max_iter=500, random_state=seed,
-                          learning_rate_init=1e-3, alpha=1e-4),
-        )
+        clf = classifier(seed)
         clf.fit(features[train], labels[train])
         predicted[test] = clf.predict(features[test])
     return predicted

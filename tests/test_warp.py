@@ -1,0 +1,79 @@
+"""The warp backend on Warp's CPU device: the C engine's touch within the measured tolerance,
+a store that inspect accepts, and clear errors where it cannot run."""
+
+import importlib.util
+import sys
+
+import numpy as np
+import pytest
+
+from darkdrawer.dataset.store import GenerateConfig, generate, load_episodes
+from darkdrawer.dataset.validate import inspect_store
+from darkdrawer.objects import load_object_set
+from darkdrawer.sim import routine, scene, simulate, warp_backend
+
+SHORT = 120  # steps: the whole routine, compressed
+# Measured on these episodes (README, "The warp backend"): total touch within 0.7 %, median
+# per-sensor correlation over episodes 0.998; the bounds leave room for other CPUs' rounding.
+TOTAL_RELATIVE_ERROR = 0.05
+MEDIAN_CORRELATION = 0.95
+
+
+needs_warp = pytest.mark.skipif(importlib.util.find_spec("mujoco_warp") is None,
+                                reason='needs the extra: pip install "darkdrawer[gpu]"')
+
+
+@needs_warp
+def test_warp_touch_agrees_with_the_c_engine():
+    objects = load_object_set("default")
+    controls = routine.controls(SHORT)
+    c_mean, w_mean = [], []
+    for name in ("mug", "egg", "hammer"):
+        model = scene.build_model(objects[name])
+        poses = scene.random_poses(np.random.default_rng(7), 6)
+        c_mean.append(simulate.touch_rollout(model, poses, controls, 1).mean(1))
+        touch, ok = warp_backend.rollout_touch(model, poses, controls, "cpu")
+        assert ok.all() and touch.shape == (6, SHORT, 19) and touch.dtype == np.float32
+        w_mean.append(touch.mean(1))
+    c, w = np.concatenate(c_mean), np.concatenate(w_mean)
+    assert abs(w.sum(1).mean() / c.sum(1).mean() - 1) < TOTAL_RELATIVE_ERROR
+    touched = c.mean(0) > 1e-3
+    corr = [np.corrcoef(c[:, i], w[:, i])[0, 1] for i in np.flatnonzero(touched)]
+    assert np.median(corr) > MEDIAN_CORRELATION
+
+
+@needs_warp
+def test_a_warp_store_is_valid_and_says_how_it_was_made(tmp_path):
+    cfg = GenerateConfig(episodes_per_object=2, steps=60, seed=1, unit_size=2, backend="warp")
+    path = generate(cfg, tmp_path / "warp.zarr", device="cpu", show_progress=False)
+    assert inspect_store(path)["ok"]
+    data = load_episodes(path)
+    assert data.touch.shape == (50, 60, 19) and data.touch.any()
+    import zarr
+
+    attrs = zarr.open_group(str(path), mode="r").attrs
+    assert attrs["backend"] == "warp" and attrs["backend_device"] == "cpu"
+    assert attrs["config"]["backend"] == "warp"
+
+
+@needs_warp
+def test_cuda_without_cuda_is_a_clear_error():
+    import warp as wp
+
+    if wp.is_cuda_available():
+        pytest.skip("this machine has CUDA")
+    with pytest.raises(warp_backend.BackendError, match="no CUDA device"):
+        warp_backend.warp_device("cuda")
+
+
+def test_the_warp_backend_without_its_extra_is_one_clear_line(monkeypatch, capsys):
+    from darkdrawer.cli import main
+
+    warp_backend._modules.cache_clear()
+    monkeypatch.setitem(sys.modules, "mujoco_warp", None)  # as if not installed
+    try:
+        assert main(["generate", "--episodes-per-object", "1", "--out", "memory://w.zarr",
+                     "--backend", "warp"]) == 2
+    finally:
+        warp_backend._modules.cache_clear()
+    assert 'pip install "darkdrawer[gpu]"' in capsys.readouterr().err
