@@ -4,6 +4,7 @@ import zarr
 
 import darkdrawer  # noqa: F401  (must precede any mujoco import)
 from darkdrawer.dataset import integrity, store
+from darkdrawer.dataset.generation import episode_seed
 from darkdrawer.dataset.store import EpisodeData
 from darkdrawer.sim import hand
 
@@ -41,7 +42,7 @@ def synthetic_episodes(n_objects: int = 12, n_train: int = 6, episodes: int = 16
         object_splits=tuple("train" if i < n_train else "novel" for i in range(n_objects)),
         sensor_names=tuple(hand.TOUCH_SENSORS), object_set_hash="set-a",
         hand_hash=hand.hand_hash(), pose=np.tile([1.0, 0, 0, 0], (len(obj), 1)),
-        seed=np.array([store.episode_seed(seed, o, e) for o in range(n_objects)
+        seed=np.array([episode_seed(seed, o, e) for o in range(n_objects)
                        for e in range(episodes)], np.uint64))
     return EpisodeData(**{**values, **fields})
 

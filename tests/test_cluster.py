@@ -14,7 +14,8 @@ import pytest
 import zarr
 
 from darkdrawer.dataset import store as dataset
-from darkdrawer.dataset.store import GenerateConfig, StoreError, generate
+from darkdrawer.dataset.generation import GenerateConfig, generate
+from darkdrawer.dataset.store import StoreError
 from darkdrawer.dataset.validate import inspect_store
 
 ray = pytest.importorskip("ray", reason='the Ray tests need the extra: pip install '

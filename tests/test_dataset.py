@@ -12,7 +12,8 @@ import zarr
 
 from darkdrawer.dataset import location
 from darkdrawer.dataset import store as dataset
-from darkdrawer.dataset.store import GenerateConfig, StoreError, generate, load_episodes
+from darkdrawer.dataset.generation import GenerateConfig, episode_problems, generate
+from darkdrawer.dataset.store import StoreError, load_episodes
 from darkdrawer.dataset.validate import inspect_store
 
 SMALL = GenerateConfig(episodes_per_object=4, steps=40, seed=3, unit_size=2)
@@ -89,14 +90,17 @@ def test_killed_run_resumes_to_the_same_store(reference, tmp_path):
     assert inspect_store(path)["ok"]
 
 
-def test_second_writer_is_refused(tmp_path):
-    path = tmp_path / "locked.zarr"
+@pytest.mark.parametrize("where", ["folder", "memory://leased/a.zarr"])
+def test_second_writer_is_refused(tmp_path, where):
+    """A local store's lock file and a remote store's lease both refuse a second driver."""
+    path = tmp_path / "locked.zarr" if where == "folder" else where
     holder = location.lock(path)
     try:
         with pytest.raises(StoreError, match="another darkdrawer process"):
             generate(SMALL, path, show_progress=False)
     finally:
         holder.close()
+    location.lock(path).close()  # released: the next driver takes it
 
 
 def test_unstable_episodes_are_detected():
@@ -105,10 +109,10 @@ def test_unstable_episodes_are_detected():
     state[:, :, 0] = np.arange(1, 6) * 0.01
     touch[1, 2, 3] = np.nan
     touch[2, 1, 0] = 5000.0
-    problems = dataset.episode_problems(touch, state, 0.01, max_force=1000.0)
+    problems = episode_problems(touch, state, 0.01, max_force=1000.0)
     assert problems[0] == "" and "non-finite" in problems[1] and "beyond" in problems[2]
     state[0, 3, 0] = 0.0  # MuJoCo reset the data mid-episode
-    assert "reset" in dataset.episode_problems(touch, state, 0.01)[0]
+    assert "reset" in episode_problems(touch, state, 0.01)[0]
 
 
 def test_unstable_episodes_are_resimulated_and_recorded(tmp_path):
@@ -233,17 +237,6 @@ def test_a_store_on_a_url_round_trips(reference):
     np.testing.assert_array_equal(a.image, b.image)
     assert zarr.open_group(url, mode="r")["checksum"][:].tolist() == \
         zarr.open_group(str(reference), mode="r")["checksum"][:].tolist()
-
-
-def test_a_second_driver_on_a_remote_store_is_refused():
-    url = "memory://leased/a.zarr"
-    holder = location.lock(url)
-    try:
-        with pytest.raises(StoreError, match="another darkdrawer process"):
-            generate(SMALL, url, show_progress=False)
-    finally:
-        holder.close()
-    location.lock(url).close()  # released: the next driver takes it
 
 
 def test_the_ray_executor_without_ray_is_one_clear_line(monkeypatch, capsys):

@@ -6,7 +6,7 @@ import pytest
 import trimesh
 
 from darkdrawer.cli import main
-from darkdrawer.dataset.store import GenerateConfig, generate
+from darkdrawer.dataset.generation import GenerateConfig, generate
 from darkdrawer.methods.checkpoint import CheckpointError
 
 TINY = GenerateConfig(episodes_per_object=6, steps=100, seed=1, unit_size=6)

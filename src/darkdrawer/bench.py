@@ -13,7 +13,8 @@ import mujoco
 import numpy as np
 import zarr
 
-from darkdrawer.dataset.store import ARRAYS, GenerateConfig, generate
+from darkdrawer.dataset.generation import GenerateConfig, generate
+from darkdrawer.dataset.store import ARRAYS
 from darkdrawer.objects import load_object_set
 from darkdrawer.sim import hand, probe, routine, scene, simulate
 

@@ -12,7 +12,7 @@ import numpy as np
 
 import darkdrawer  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from darkdrawer.cluster import EXECUTORS
-from darkdrawer.dataset.store import SCENES, GenerateConfig
+from darkdrawer.dataset.generation import SCENES, GenerateConfig
 from darkdrawer.devices import DEVICES
 from darkdrawer.drawer.grasping import ALL_KINDS
 from darkdrawer.drawer.scene import MODES
@@ -136,7 +136,7 @@ def cmd_probe(args) -> int:
 
 def cmd_generate(args) -> int:
     """`darkdrawer generate`: generate (or resume) a dataset store; exit status."""
-    from darkdrawer.dataset.store import generate
+    from darkdrawer.dataset.generation import generate
 
     cfg = GenerateConfig(object_set=_set_name(args), episodes_per_object=args.episodes_per_object,
                          steps=args.steps, seed=args.seed, rotation=args.rotation,

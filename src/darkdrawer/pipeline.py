@@ -11,14 +11,8 @@ from pathlib import Path
 from typing import Any
 
 from darkdrawer.dataset import location
-from darkdrawer.dataset.store import (
-    EpisodeData,
-    GenerateConfig,
-    StoreError,
-    generate,
-    load_episodes,
-    open_store,
-)
+from darkdrawer.dataset.generation import GenerateConfig, generate
+from darkdrawer.dataset.store import EpisodeData, StoreError, load_episodes, open_store
 from darkdrawer.methods.checkpoint import config_from_dict, save_checkpoint
 from darkdrawer.methods.compare import write_summary
 from darkdrawer.methods.protocol import (
