@@ -391,11 +391,12 @@ def _ray_unit(task: tuple) -> tuple[int, int, np.ndarray]:
 
 
 def _run_ray(root: zarr.Group, where, cfg: GenerateConfig, objects: ObjectSet,
-             units: np.ndarray, bar, address: str | None) -> None:
+             units: np.ndarray, bar, address: str | None, workers: int | None) -> None:
     """Run ``units`` as Ray tasks that write their own chunks; the driver marks them done."""
     if location.is_remote(where) and str(where).startswith("memory://"):
         raise StoreError("a memory:// store lives in one process; the ray executor's workers "
                          "need a store they can reach (a shared folder or object storage)")
+    cluster.connect(address, num_cpus=workers)  # a local Ray of ``workers`` CPUs, if started
     n = len(objects.objects) * cfg.episodes_per_object
     store = location.zarr_path(where)
     tasks = ((cfg, store, int(u), n, {i: objects.objects[i] for i in _unit_objects(int(u), cfg, n)})
@@ -411,7 +412,8 @@ def generate(cfg: GenerateConfig, out, workers: int | None = None, overwrite: bo
              address: str | None = None, repair: bool = False, device: str = "auto"):
     """Generate (or resume) the dataset ``cfg`` into the Zarr store ``out`` (a path or an
     fsspec URL) on ``executor`` ("local": ``workers`` threads here; "ray": one task per unit
-    on the Ray cluster at ``address``, a local one when None); return ``out``. ``repair``:
+    on the Ray cluster at ``address``, or on a local Ray of ``workers`` CPUs when None); return
+    ``out``. ``repair``:
     regenerate the units of a complete store whose chunks fail their checksums. ``device``:
     where the warp backend runs ("auto": a GPU when Warp sees one), recorded in the store."""
     cfg.validate()
@@ -435,7 +437,7 @@ def generate(cfg: GenerateConfig, out, workers: int | None = None, overwrite: bo
         left = sum(stop - start for start, stop in (_unit_span(int(u), cfg, n) for u in todo))
         with progress(n, "generate", "episode", initial=n - left, enabled=show_progress) as bar:
             if executor == "ray":
-                _run_ray(root, out, cfg, objects, todo, bar, address)
+                _run_ray(root, out, cfg, objects, todo, bar, address, workers)
             else:
                 _run_local(root, cfg, objects, todo, workers or simulate.default_threads(), bar,
                            device)
