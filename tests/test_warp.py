@@ -45,11 +45,15 @@ def test_warp_touch_agrees_with_the_c_engine():
 
 @needs_warp
 def test_a_warp_store_is_valid_and_says_how_it_was_made(tmp_path):
-    cfg = GenerateConfig(episodes_per_object=2, steps=60, seed=1, unit_size=2, backend="warp")
+    """Two units per object, simulated in one launch: each episode as it is alone."""
+    cfg = GenerateConfig(episodes_per_object=4, steps=60, seed=1, unit_size=2, backend="warp")
     path = generate(cfg, tmp_path / "warp.zarr", device="cpu", show_progress=False)
     assert inspect_store(path)["ok"]
     data = load_episodes(path)
-    assert data.touch.shape == (50, 60, 19) and data.touch.any()
+    assert data.touch.shape == (100, 60, 19) and data.touch.any()
+    model = scene.build_model(load_object_set("default").objects[3])
+    alone, _ = warp_backend.rollout_touch(model, data.pose[13:15], routine.controls(60), "cpu")
+    np.testing.assert_array_equal(alone, data.touch[13:15])  # across object 3's two units
     import zarr
 
     attrs = zarr.open_group(str(path), mode="r").attrs

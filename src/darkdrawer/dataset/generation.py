@@ -194,7 +194,7 @@ def _open_for_writing(path, cfg: GenerateConfig, objects: ObjectSet, overwrite: 
     return root
 
 
-def _simulate_object(obj_index: int, episodes: range, cfg: GenerateConfig,
+def _simulate_object(obj_index: int, episodes, cfg: GenerateConfig,
                      batch) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Simulate some episodes of one object, re-simulating unstable ones with derived seeds.
 
@@ -283,8 +283,30 @@ def _unit_objects(unit: int, cfg: GenerateConfig, n: int) -> range:
     return range(start // e, (stop - 1) // e + 1)
 
 
+class _WholeObjects:
+    """``_simulate_object`` for the warp backend: an object's first request simulates every
+    episode of it that ``units`` hold, in one launch of that many worlds; later requests are
+    served from it (results do not depend on the batch: each world is its own)."""
+
+    def __init__(self, cfg: GenerateConfig, units: np.ndarray, n: int):
+        e = cfg.episodes_per_object
+        self.pending: dict[int, list[int]] = {}
+        for unit in units:
+            start, stop = _unit_span(int(unit), cfg, n)
+            for i in range(start, stop):
+                self.pending.setdefault(i // e, []).append(i % e)
+        self.cached: tuple[int, tuple] | None = None
+
+    def __call__(self, obj_index: int, episodes: range, cfg: GenerateConfig, batch):
+        if self.cached is None or self.cached[0] != obj_index:
+            self.cached = (obj_index, _simulate_object(obj_index, self.pending[obj_index], cfg,
+                                                       batch))
+        rows = np.searchsorted(self.pending[obj_index], np.asarray(episodes))
+        return tuple(a[rows] for a in self.cached[1])
+
+
 def _simulate_unit(unit: int, cfg: GenerateConfig, n: int, objects: dict, nthread: int,
-                   pool, device: str = "auto") -> list[dict]:
+                   pool, device: str = "auto", simulate_object=_simulate_object) -> list[dict]:
     """The simulated blocks (one per object) of ``unit``; ``objects`` maps index -> object."""
     e = cfg.episodes_per_object
     start, stop = _unit_span(unit, cfg, n)
@@ -295,7 +317,7 @@ def _simulate_unit(unit: int, cfg: GenerateConfig, n: int, objects: dict, nthrea
         model = scene.build_model(objects[obj_index])
         batch = (_fixed_batch(model, controls, cfg, nthread, device) if cfg.scene == "fixed"
                  else _free_batch(objects[obj_index], cfg, pool))
-        touch, poses, seeds, attempts = _simulate_object(
+        touch, poses, seeds, attempts = simulate_object(
             obj_index, range(lo - obj_index * e, hi - obj_index * e), cfg, batch)
         blocks.append({"model": model, "touch": touch, "pose": poses, "seed": seeds,
                        "attempts": attempts, "object": np.full(hi - lo, obj_index, np.int32)})
@@ -361,11 +383,13 @@ def _run_local(root: zarr.Group, cfg: GenerateConfig, objects: ObjectSet, units:
     n = len(objects.objects) * cfg.episodes_per_object
     by_index = dict(enumerate(objects.objects))
     pool = processes.pool(nthread) if cfg.scene == "drawer-free" else None
+    simulate_object = _WholeObjects(cfg, units, n) if cfg.backend == "warp" else _simulate_object
     writer = _Writer(root, bar)
     writer.start()
     try:
         for unit in units:
-            blocks = _simulate_unit(int(unit), cfg, n, by_index, nthread, pool, device)
+            blocks = _simulate_unit(int(unit), cfg, n, by_index, nthread, pool, device,
+                                    simulate_object)
             writer.put((int(unit), _unit_span(int(unit), cfg, n), blocks))
     finally:
         writer.queue.put(None)

@@ -20,6 +20,7 @@ BACKENDS = ("c", "warp")  # c: MuJoCo's C engine through mujoco.rollout (the def
 INSTALL = 'pip install "darkdrawer[gpu]"'
 NCONMAX = 128  # contacts per world (the C engine's most over the default objects: 35)
 NJMAX = 640  # constraint rows per world (the C engine's most: 152)
+MAX_WORLDS = 2048  # worlds per launch: bounds the device memory of one launch
 
 
 class BackendError(RuntimeError):
@@ -63,8 +64,18 @@ def warp_device(device: str = "auto") -> str:
 
 def rollout_touch(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray,
                   device: str = "auto") -> tuple[np.ndarray, np.ndarray]:
-    """Open-loop episodes, one Warp world each: poses (B, 4), controls (T, nu) -> touch
-    (B, T, 19) float32 N and whether each episode stayed finite (B,) bool."""
+    """Open-loop episodes, one Warp world each (at most MAX_WORLDS a launch): poses (B, 4),
+    controls (T, nu) -> touch (B, T, 19) float32 N and whether each stayed finite (B,) bool."""
+    if not len(poses):
+        return np.zeros((0, len(controls), model.nsensordata), np.float32), np.zeros(0, bool)
+    parts = [_rollout(model, poses[i:i + MAX_WORLDS], controls, device)
+             for i in range(0, len(poses), MAX_WORLDS)]
+    return (np.concatenate([t for t, _ in parts]), np.concatenate([ok for _, ok in parts]))
+
+
+def _rollout(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray,
+             device: str) -> tuple[np.ndarray, np.ndarray]:
+    """rollout_touch for one launch of len(poses) worlds."""
     wp, mjw, kernels = _modules()
     poses = np.asarray(poses, np.float64)
     nworld, steps = len(poses), len(controls)
