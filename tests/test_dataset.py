@@ -246,3 +246,17 @@ def test_the_ray_executor_without_ray_is_one_clear_line(monkeypatch, capsys):
     assert main(["generate", "--episodes-per-object", "1", "--out", "memory://x.zarr",
                  "--executor", "ray"]) == 2
     assert 'pip install "darkdrawer[ray]"' in capsys.readouterr().err
+
+
+def test_a_url_whose_filesystem_is_not_installed_is_one_clear_line(monkeypatch, capsys):
+    import fsspec
+
+    from darkdrawer.cli import main
+
+    def missing(url, **kwargs):
+        raise ImportError("Install s3fs to access S3")
+
+    monkeypatch.setattr(fsspec.core, "url_to_fs", missing)
+    assert main(["inspect", "s3://bucket/x.zarr"]) == 1
+    assert main(["train", "--data", "s3://bucket/x.zarr", "--out", "unused"]) == 2
+    assert 'pip install "darkdrawer[cloud]"' in capsys.readouterr().err

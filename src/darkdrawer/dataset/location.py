@@ -54,9 +54,14 @@ def zarr_path(where: Where) -> str:
 
 
 def _fs(url: str):
+    """The fsspec filesystem and path of ``url``; StoreError when its package is missing."""
     import fsspec  # noqa: PLC0415 - zarr's own dependency; needed for remote stores only
 
-    return fsspec.core.url_to_fs(url)
+    try:
+        return fsspec.core.url_to_fs(url)
+    except ImportError as err:
+        raise StoreError(f"{url}: {err} (pip install \"darkdrawer[cloud]\" brings s3fs and "
+                         "gcsfs)") from None
 
 
 def exists(where: Where) -> bool:
