@@ -103,7 +103,8 @@ class RayPool:
     def __init__(self, workers: int | None = None, initializer: Callable | None = None,
                  initargs: tuple = (), address: str | None = None):
         self.ray = connect(address)
-        workers = min(workers or cpus(address), cpus(address))  # more would wait for ever
+        total = cpus(address)
+        workers = min(workers or total, total)  # more actors than CPUs would wait for ever
         actor = self.ray.remote(num_cpus=1, max_restarts=TASK_RETRIES,
                                 max_task_retries=TASK_RETRIES)(_Actor)
         shared = self.ray.put(initargs)

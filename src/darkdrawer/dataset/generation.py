@@ -417,7 +417,7 @@ def _ray_unit(task: tuple) -> tuple[int, int, np.ndarray]:
 def _run_ray(root: zarr.Group, where, cfg: GenerateConfig, objects: ObjectSet,
              units: np.ndarray, bar, address: str | None, workers: int | None) -> None:
     """Run ``units`` as Ray tasks that write their own chunks; the driver marks them done."""
-    if location.is_remote(where) and str(where).startswith("memory://"):
+    if str(where).startswith("memory://"):
         raise StoreError("a memory:// store lives in one process; the ray executor's workers "
                          "need a store they can reach (a shared folder or object storage)")
     cluster.connect(address, num_cpus=workers)  # a local Ray of ``workers`` CPUs, if started

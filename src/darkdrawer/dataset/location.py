@@ -42,11 +42,6 @@ def normalize(where: str | os.PathLike) -> Where:
     return text.rstrip("/") if "://" in text else Path(text)
 
 
-def is_remote(where: Where) -> bool:
-    """Whether the store is reached through fsspec (not a local folder)."""
-    return isinstance(normalize(where), str)
-
-
 def zarr_path(where: Where) -> str:
     """What ``zarr.open_group`` takes for the store: an absolute path or the URL."""
     where = normalize(where)
