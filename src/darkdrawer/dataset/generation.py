@@ -194,41 +194,50 @@ def _open_for_writing(path, cfg: GenerateConfig, objects: ObjectSet, overwrite: 
     return root
 
 
-def _simulate_object(obj_index: int, episodes, cfg: GenerateConfig,
-                     batch) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Simulate some episodes of one object, re-simulating unstable ones with derived seeds.
+def _simulate_episodes(keys: list[tuple[int, int]], cfg: GenerateConfig,
+                       batch) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Simulate episodes given as (object, episode), re-simulating unstable ones with derived
+    seeds: touch (k, T, 19), poses (k, 4), seeds (k,), attempts (k,).
 
-    ``batch(seeds)`` simulates the episodes of those seeds: touch (k, T, 19), the poses
-    (k, 4) to store and whether each is usable (k,).
+    ``batch(objects, seeds)`` simulates the episodes of those seeds, each of its object (k,):
+    touch (k, T, 19), the poses (k, 4) to store and whether each is usable (k,).
     """
-    count = len(episodes)
+    count = len(keys)
     attempts = np.zeros(count, np.uint8)
     seeds = np.zeros(count, np.uint64)
     poses = np.zeros((count, 4))
     touch = np.zeros((count, cfg.steps, len(hand.TOUCH_SENSORS)), np.float32)
+    owner = np.array([obj for obj, _ in keys], np.int64)
     todo = np.arange(count)
     while len(todo):
         if attempts[todo].max() >= MAX_ATTEMPTS:
-            raise StoreError(f"object {obj_index}: episodes {[episodes[i] for i in todo]} stayed "
+            raise StoreError(f"episodes {[keys[i] for i in todo]} (object, episode) stayed "
                              f"unstable after {MAX_ATTEMPTS} attempts")
         for i in todo:
-            seeds[i] = episode_seed(cfg.seed, obj_index, episodes[i], int(attempts[i]))
-        sensor, pose, ok = batch(seeds[todo])
+            seeds[i] = episode_seed(cfg.seed, *keys[i], int(attempts[i]))
+        sensor, pose, ok = batch(owner[todo], seeds[todo])
         touch[todo[ok]], poses[todo] = sensor[ok], pose
         attempts[todo] += 1
         todo = todo[~ok]
     return touch, poses, seeds, attempts
 
 
-def _fixed_batch(model, controls, cfg: GenerateConfig, nthread: int, device: str):
-    """The paper scene's episodes of ``model`` for given seeds: in mujoco.rollout's threads,
-    or one MuJoCo Warp world each on ``device`` (the warp backend)."""
+def _simulate_object(obj_index: int, episodes: range, cfg: GenerateConfig, batch):
+    """_simulate_episodes for episodes of one object, ``batch(seeds)`` simulating them."""
+    return _simulate_episodes([(obj_index, e) for e in episodes], cfg,
+                              lambda _, seeds: batch(seeds))
+
+
+def _poses(seeds: np.ndarray, rotation: str) -> np.ndarray:
+    """Each episode's start pose from its seed: (k, 4)."""
+    return np.stack([scene.random_poses(np.random.default_rng(s), 1, rotation)[0]
+                     for s in seeds])
+
+
+def _fixed_batch(model, controls, cfg: GenerateConfig, nthread: int):
+    """The paper scene's episodes of ``model`` for given seeds, in mujoco.rollout's threads."""
     def batch(seeds: np.ndarray):
-        poses = np.stack([scene.random_poses(np.random.default_rng(s), 1, cfg.rotation)[0]
-                          for s in seeds])
-        if cfg.backend == "warp":
-            sensor, ok = warp_backend.rollout_touch(model, poses, controls, device)
-            return sensor, poses, ok & (sensor.max(axis=(1, 2), initial=0.0) <= cfg.max_force)
+        poses = _poses(seeds, cfg.rotation)
         state, sensor = simulate.rollout_episodes(model, poses, controls, nthread)
         problems = episode_problems(sensor, state, model.opt.timestep, cfg.max_force)
         return sensor, poses, np.array([p == "" for p in problems], bool)
@@ -283,30 +292,57 @@ def _unit_objects(unit: int, cfg: GenerateConfig, n: int) -> range:
     return range(start // e, (stop - 1) // e + 1)
 
 
-class _WholeObjects:
-    """``_simulate_object`` for the warp backend: an object's first request simulates every
-    episode of it that ``units`` hold, in one launch of that many worlds; later requests are
-    served from it (results do not depend on the batch: each world is its own)."""
+class _WarpGroups:
+    """``simulate_object`` for the warp backend: an object's first request simulates every
+    episode that ``units`` hold of it and of the objects after it, as many as fit one launch
+    (warp_backend.fits), one world each; later requests are served from that (results do not
+    depend on the batch: each world is its own)."""
 
-    def __init__(self, cfg: GenerateConfig, units: np.ndarray, n: int):
+    def __init__(self, cfg: GenerateConfig, units: np.ndarray, n: int, objects: dict,
+                 device: str):
         e = cfg.episodes_per_object
         self.pending: dict[int, list[int]] = {}
         for unit in units:
             start, stop = _unit_span(int(unit), cfg, n)
             for i in range(start, stop):
                 self.pending.setdefault(i // e, []).append(i % e)
-        self.cached: tuple[int, tuple] | None = None
+        self.objects, self.device = objects, device
+        self.cached: dict[int, tuple] = {}
 
-    def __call__(self, obj_index: int, episodes: range, cfg: GenerateConfig, batch):
-        if self.cached is None or self.cached[0] != obj_index:
-            self.cached = (obj_index, _simulate_object(obj_index, self.pending[obj_index], cfg,
-                                                       batch))
+    def _group(self, first: int) -> list[int]:
+        """``first`` and the pending objects after it that fit one launch with it."""
+        order = sorted(k for k in self.pending if k >= first)
+        group = [order[0]]
+        for k in order[1:]:
+            if not warp_backend.fits([self.objects[g] for g in (*group, k)],
+                                     sum(len(self.pending[g]) for g in (*group, k))):
+                break
+            group.append(k)
+        return group
+
+    def __call__(self, obj_index: int, episodes: range, cfg: GenerateConfig, _batch):
+        if obj_index not in self.cached:
+            group = self._group(obj_index)
+            keys = [(k, ep) for k in group for ep in self.pending[k]]
+            controls = routine.controls(cfg.steps)
+
+            def batch(owners: np.ndarray, seeds: np.ndarray):
+                poses = _poses(seeds, cfg.rotation)
+                kinds = np.searchsorted(group, owners)
+                sensor, ok = warp_backend.rollout_touch_objects(
+                    [self.objects[k] for k in group], kinds, poses, controls, self.device)
+                return sensor, poses, ok & (sensor.max(axis=(1, 2), initial=0.0)
+                                            <= cfg.max_force)
+
+            arrays = _simulate_episodes(keys, cfg, batch)
+            owner = np.array([k for k, _ in keys])
+            self.cached = {k: tuple(a[owner == k] for a in arrays) for k in group}
         rows = np.searchsorted(self.pending[obj_index], np.asarray(episodes))
-        return tuple(a[rows] for a in self.cached[1])
+        return tuple(a[rows] for a in self.cached[obj_index])
 
 
 def _simulate_unit(unit: int, cfg: GenerateConfig, n: int, objects: dict, nthread: int,
-                   pool, device: str = "auto", simulate_object=_simulate_object) -> list[dict]:
+                   pool, simulate_object=_simulate_object) -> list[dict]:
     """The simulated blocks (one per object) of ``unit``; ``objects`` maps index -> object."""
     e = cfg.episodes_per_object
     start, stop = _unit_span(unit, cfg, n)
@@ -315,7 +351,7 @@ def _simulate_unit(unit: int, cfg: GenerateConfig, n: int, objects: dict, nthrea
     for obj_index in _unit_objects(unit, cfg, n):
         lo, hi = max(start, obj_index * e), min(stop, (obj_index + 1) * e)
         model = scene.build_model(objects[obj_index])
-        batch = (_fixed_batch(model, controls, cfg, nthread, device) if cfg.scene == "fixed"
+        batch = (_fixed_batch(model, controls, cfg, nthread) if cfg.scene == "fixed"
                  else _free_batch(objects[obj_index], cfg, pool))
         touch, poses, seeds, attempts = simulate_object(
             obj_index, range(lo - obj_index * e, hi - obj_index * e), cfg, batch)
@@ -383,12 +419,13 @@ def _run_local(root: zarr.Group, cfg: GenerateConfig, objects: ObjectSet, units:
     n = len(objects.objects) * cfg.episodes_per_object
     by_index = dict(enumerate(objects.objects))
     pool = processes.pool(nthread) if cfg.scene == "drawer-free" else None
-    simulate_object = _WholeObjects(cfg, units, n) if cfg.backend == "warp" else _simulate_object
+    simulate_object = (_WarpGroups(cfg, units, n, by_index, device) if cfg.backend == "warp"
+                       else _simulate_object)
     writer = _Writer(root, bar)
     writer.start()
     try:
         for unit in units:
-            blocks = _simulate_unit(int(unit), cfg, n, by_index, nthread, pool, device,
+            blocks = _simulate_unit(int(unit), cfg, n, by_index, nthread, pool,
                                     simulate_object)
             writer.put((int(unit), _unit_span(int(unit), cfg, n), blocks))
     finally:

@@ -15,6 +15,7 @@ from darkdrawer.sim import hand
 TIMESTEP = 0.01  # s, one control step = one physics step
 OBJECT_POS = (0.0, 0.0, 0.0)  # m, the object's centre (its ball joint)
 OBJECT_JOINT = "object_ball"  # the object's ball joint; its qpos is the pose (w, x, y, z)
+OBJECT_BODY = "object"  # the body that carries the object's parts
 OBJECT_DAMPING = 0.3  # N m s / rad, rotational damping of the ball joint
 OBJECT_FRICTIONLOSS = 0.03  # N m, dry friction of the ball joint
 OBJECT_DENSITY = 400.0  # kg / m^3, light household objects
@@ -104,7 +105,7 @@ def add_cameras_and_floor(spec: mujoco.MjSpec) -> None:
     )
     spec.worldbody.add_camera(
         name=SCENE_CAMERA, pos=[0.27, -0.25, 0.17], fovy=45.0,
-        mode=mujoco.mjtCamLight.mjCAMLIGHT_TARGETBODY, targetbody="object",
+        mode=mujoco.mjtCamLight.mjCAMLIGHT_TARGETBODY, targetbody=OBJECT_BODY,
     )
     spec.worldbody.add_light(pos=[0.3, -0.3, 0.8], dir=[-0.3, 0.3, -0.8], diffuse=[0.5] * 3)
     spec.worldbody.add_geom(
@@ -117,7 +118,7 @@ def build_spec(obj: ObjectModel, cfg: SceneConfig = SceneConfig()) -> mujoco.MjS
     """The exploration scene for one object: hand at home, object on a damped ball joint."""
     spec = new_spec(cfg)
     spec.modelname = f"darkdrawer_{obj.name}"
-    body = spec.worldbody.add_body(name="object", pos=list(OBJECT_POS))
+    body = spec.worldbody.add_body(name=OBJECT_BODY, pos=list(OBJECT_POS))
     body.add_joint(
         name=OBJECT_JOINT, type=mujoco.mjtJoint.mjJNT_BALL, damping=cfg.object_damping,
         frictionloss=cfg.object_frictionloss, armature=OBJECT_ARMATURE,

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from darkdrawer.devices import check_device
+from darkdrawer.objects import ObjectModel
 from darkdrawer.sim import scene
 
 BACKENDS = ("c", "warp")  # c: MuJoCo's C engine through mujoco.rollout (the default)
@@ -21,6 +22,12 @@ INSTALL = 'pip install "darkdrawer[gpu]"'
 NCONMAX = 128  # contacts per world (the C engine's most over the default objects: 35)
 NJMAX = 640  # constraint rows per world (the C engine's most: 152)
 MAX_WORLDS = 2048  # worlds per launch: bounds the device memory of one launch
+MAX_PARTS = 48  # object parts (geoms) in one launch: every world's broadphase checks them all
+PARKED_M = 10.0  # m: how far above its body another world's object parts are moved
+# Model fields set per world in a launch of several objects (MuJoCo Warp batches them): the
+# inertias of the world's own object, and the geom positions that park the other objects' parts.
+PER_WORLD = ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_subtreemass",
+             "body_invweight0", "dof_invweight0", "geom_pos")
 
 
 class BackendError(RuntimeError):
@@ -73,9 +80,54 @@ def rollout_touch(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray
     return (np.concatenate([t for t, _ in parts]), np.concatenate([ok for _, ok in parts]))
 
 
+def groupable(obj: ObjectModel) -> bool:
+    """Whether ``obj`` computes inside a launch of several objects exactly as in its own model:
+    not when its body frame is its inertial frame (a fast path of MuJoCo that is per model)."""
+    model = scene.build_model(obj)
+    return not model.body_sameframe[model.body(scene.OBJECT_BODY).id]
+
+
+def fits(objects: list[ObjectModel], worlds: int) -> bool:
+    """Whether ``worlds`` episodes of ``objects`` fit one launch of rollout_touch_objects."""
+    return worlds <= MAX_WORLDS and (len(objects) == 1 or (
+        sum(len(o.parts) for o in objects) <= MAX_PARTS and all(map(groupable, objects))))
+
+
+def rollout_touch_objects(objects: list[ObjectModel], kinds: np.ndarray, poses: np.ndarray,
+                          controls: np.ndarray, device: str = "auto"
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """rollout_touch for episodes of several objects in one launch: episode b explores
+    ``objects[kinds[b]]`` in ``poses[b]``. One model holds every object's parts; each world
+    has its own object's inertias and parks the other objects' parts PARKED_M above, out of
+    reach, so that it computes what the object's own model computes (tested bit for bit)."""
+    if len(objects) == 1:
+        return rollout_touch(scene.build_model(objects[0]), poses, controls, device)
+    if not fits(objects, len(poses)):
+        raise ValueError(f"{len(poses)} episodes of {len(objects)} objects do not fit one "
+                         f"launch (at most {MAX_WORLDS} worlds, {MAX_PARTS} parts, none whose "
+                         "body frame is its inertial frame)")
+    union = ObjectModel(name="+".join(o.name for o in objects), split="train",
+                        parts=tuple(p for o in objects for p in o.parts), family="union")
+    model = scene.build_spec(union).compile()
+    own = [scene.build_model(o) for o in objects]
+    geoms = np.flatnonzero(model.geom_bodyid == model.body(scene.OBJECT_BODY).id)
+    bounds = np.cumsum([0] + [len(o.parts) for o in objects])
+    per_world = {}
+    for name in PER_WORLD[:-1]:
+        per_world[name] = np.stack([getattr(own[k], name) for k in kinds])
+    parked = np.repeat(model.geom_pos[None], len(kinds), axis=0)
+    for w, k in enumerate(kinds):
+        others = np.setdiff1d(geoms, geoms[bounds[k]:bounds[k + 1]])
+        parked[w, others, 2] += PARKED_M
+    per_world["geom_pos"] = parked
+    return _rollout(model, poses, controls, device, per_world)
+
+
 def _rollout(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray,
-             device: str) -> tuple[np.ndarray, np.ndarray]:
-    """rollout_touch for one launch of len(poses) worlds."""
+             device: str, per_world: dict[str, np.ndarray] | None = None
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """rollout_touch for one launch of len(poses) worlds; ``per_world`` sets model fields
+    (PER_WORLD) world by world, each (nworld, ...)."""
     wp, mjw, kernels = _modules()
     poses = np.asarray(poses, np.float64)
     nworld, steps = len(poses), len(controls)
@@ -84,7 +136,11 @@ def _rollout(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray,
     qpos = np.tile(start.qpos, (nworld, 1))
     qpos[:, adr:adr + 4] = poses  # only the pose differs between episodes' start states
     with wp.ScopedDevice(warp_device(device)):
-        m = mjw.put_model(model)
+        m = mjw.put_model(model, batch_sizes={k: nworld for k in per_world or {}})
+        for name, values in (per_world or {}).items():
+            field = getattr(m, name)
+            like = field.numpy()
+            field.assign(values.reshape(like.shape).astype(like.dtype))
         m.opt.deterministic = int(mjw.DeterminismType.ALL)
         m.opt.warn_overflow = int(mjw.OverflowType.ALL & ~mjw.OverflowType.ITERATIONS
                                   & ~mjw.OverflowType.LS_ITERATIONS)  # as the C engine: silent
