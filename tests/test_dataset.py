@@ -260,3 +260,15 @@ def test_a_url_whose_filesystem_is_not_installed_is_one_clear_line(monkeypatch, 
     assert main(["inspect", "s3://bucket/x.zarr"]) == 1
     assert main(["train", "--data", "s3://bucket/x.zarr", "--out", "unused"]) == 2
     assert 'pip install "darkdrawer[cloud]"' in capsys.readouterr().err
+
+
+def test_a_stale_remote_lease_is_taken_over(monkeypatch):
+    """A driver killed without releasing its lease: once the lease is older than its time to
+    live, the next driver takes it."""
+    url = "memory://stale/a.zarr"
+    dead = location.lock(url)
+    dead.stop.set()  # the driver is gone: no more renewals
+    with pytest.raises(StoreError, match="another darkdrawer process"):
+        location.lock(url)
+    monkeypatch.setattr(location, "LEASE_TTL_S", 0.0)
+    location.lock(url).close()
