@@ -222,10 +222,20 @@ def _simulate_episodes(keys: list[tuple[int, int]], cfg: GenerateConfig,
     return touch, poses, seeds, attempts
 
 
-def _simulate_object(obj_index: int, episodes: range, cfg: GenerateConfig, batch):
-    """_simulate_episodes for episodes of one object, ``batch(seeds)`` simulating them."""
-    return _simulate_episodes([(obj_index, e) for e in episodes], cfg,
-                              lambda _, seeds: batch(seeds))
+class _PerObject:
+    """A simulator on MuJoCo's C engine, one object at a time: the paper scene in ``nthread``
+    rollout threads, the free drawer's scene in ``pool``'s processes."""
+
+    def __init__(self, cfg: GenerateConfig, objects: dict, nthread: int, pool):
+        self.cfg, self.objects, self.nthread, self.pool = cfg, objects, nthread, pool
+
+    def __call__(self, obj_index: int, episodes: range):
+        cfg, obj = self.cfg, self.objects[obj_index]
+        batch = (_fixed_batch(scene.build_model(obj), routine.controls(cfg.steps), cfg,
+                              self.nthread) if cfg.scene == "fixed"
+                 else _free_batch(obj, cfg, self.pool))
+        return _simulate_episodes([(obj_index, e) for e in episodes], cfg,
+                                  lambda _, seeds: batch(seeds))
 
 
 def _poses(seeds: np.ndarray, rotation: str) -> np.ndarray:
@@ -293,8 +303,8 @@ def _unit_objects(unit: int, cfg: GenerateConfig, n: int) -> range:
 
 
 class _WarpGroups:
-    """``simulate_object`` for the warp backend: an object's first request simulates every
-    episode that ``units`` hold of it and of the objects after it, as many as fit one launch
+    """A simulator for the warp backend: an object's first request simulates every episode
+    that ``units`` hold of it and of the objects after it, as many as fit one launch
     (warp_backend.fits), one world each; later requests are served from that (results do not
     depend on the batch: each world is its own)."""
 
@@ -306,7 +316,7 @@ class _WarpGroups:
             start, stop = _unit_span(int(unit), cfg, n)
             for i in range(start, stop):
                 self.pending.setdefault(i // e, []).append(i % e)
-        self.objects, self.device = objects, device
+        self.cfg, self.objects, self.device = cfg, objects, device
         self.cached: dict[int, tuple] = {}
 
     def _group(self, first: int) -> list[int]:
@@ -320,7 +330,8 @@ class _WarpGroups:
             group.append(k)
         return group
 
-    def __call__(self, obj_index: int, episodes: range, cfg: GenerateConfig, _batch):
+    def __call__(self, obj_index: int, episodes: range):
+        cfg = self.cfg
         if obj_index not in self.cached:
             group = self._group(obj_index)
             keys = [(k, ep) for k in group for ep in self.pending[k]]
@@ -341,20 +352,18 @@ class _WarpGroups:
         return tuple(a[rows] for a in self.cached[obj_index])
 
 
-def _simulate_unit(unit: int, cfg: GenerateConfig, n: int, objects: dict, nthread: int,
-                   pool, simulate_object=_simulate_object) -> list[dict]:
-    """The simulated blocks (one per object) of ``unit``; ``objects`` maps index -> object."""
+def _simulate_unit(unit: int, cfg: GenerateConfig, n: int, objects: dict,
+                   simulator) -> list[dict]:
+    """The simulated blocks (one per object) of ``unit``; ``objects`` maps index -> object,
+    ``simulator(obj_index, episodes)`` gives touch, poses, seeds and attempts."""
     e = cfg.episodes_per_object
     start, stop = _unit_span(unit, cfg, n)
-    controls = routine.controls(cfg.steps)
     blocks = []
     for obj_index in _unit_objects(unit, cfg, n):
         lo, hi = max(start, obj_index * e), min(stop, (obj_index + 1) * e)
-        model = scene.build_model(objects[obj_index])
-        batch = (_fixed_batch(model, controls, cfg, nthread) if cfg.scene == "fixed"
-                 else _free_batch(objects[obj_index], cfg, pool))
-        touch, poses, seeds, attempts = simulate_object(
-            obj_index, range(lo - obj_index * e, hi - obj_index * e), cfg, batch)
+        touch, poses, seeds, attempts = simulator(obj_index,
+                                                  range(lo - obj_index * e, hi - obj_index * e))
+        model = scene.build_model(objects[obj_index])  # cached: the imager renders from it
         blocks.append({"model": model, "touch": touch, "pose": poses, "seed": seeds,
                        "attempts": attempts, "object": np.full(hi - lo, obj_index, np.int32)})
     return blocks
@@ -419,14 +428,13 @@ def _run_local(root: zarr.Group, cfg: GenerateConfig, objects: ObjectSet, units:
     n = len(objects.objects) * cfg.episodes_per_object
     by_index = dict(enumerate(objects.objects))
     pool = processes.pool(nthread) if cfg.scene == "drawer-free" else None
-    simulate_object = (_WarpGroups(cfg, units, n, by_index, device) if cfg.backend == "warp"
-                       else _simulate_object)
+    simulator = (_WarpGroups(cfg, units, n, by_index, device) if cfg.backend == "warp"
+                 else _PerObject(cfg, by_index, nthread, pool))
     writer = _Writer(root, bar)
     writer.start()
     try:
         for unit in units:
-            blocks = _simulate_unit(int(unit), cfg, n, by_index, nthread, pool,
-                                    simulate_object)
+            blocks = _simulate_unit(int(unit), cfg, n, by_index, simulator)
             writer.put((int(unit), _unit_span(int(unit), cfg, n), blocks))
     finally:
         writer.queue.put(None)
@@ -444,7 +452,8 @@ def _ray_unit(task: tuple) -> tuple[int, int, np.ndarray]:
     root = zarr.open_group(store, mode="r+")
     imagers = _Imagers()
     try:
-        blocks = _simulate_unit(unit, cfg, n, objects, 1, processes.InProcess())
+        blocks = _simulate_unit(unit, cfg, n, objects,
+                                _PerObject(cfg, objects, 1, processes.InProcess()))
         span = _unit_span(unit, cfg, n)
         return unit, span[1] - span[0], _write_unit(root, unit, span, blocks, imagers)
     finally:
