@@ -60,13 +60,15 @@ def verify(root: zarr.Group) -> tuple[list[tuple[int, str]], str | None]:
     if CHECKSUM not in root:
         return [], "no chunk checksums recorded (a store written before darkdrawer kept them)"
     sums, columns = root[CHECKSUM][:], root[CHECKSUM].attrs["columns"]
+    arrays = {name: root[name] for name in columns if name in root}  # opened once each; a
+    # whole array gone is inspect's finding, not a chunk's
     problems = []
     for unit in map(int, np.flatnonzero(root["done"][:])):
         for i, name in enumerate(columns):
-            if name not in root:  # a whole array gone is inspect's finding, not a chunk's
+            if name not in arrays:
                 continue
-            raw = read_chunk(root[name], unit)
+            raw = read_chunk(arrays[name], unit)
             if raw is None or digest(raw) != sums[unit, i]:
                 what = "missing" if raw is None else "altered (its checksum differs)"
-                problems.append((unit, f"{name}/{chunk_key(root[name], unit)}: chunk {what}"))
+                problems.append((unit, f"{name}/{chunk_key(arrays[name], unit)}: chunk {what}"))
     return problems, None
