@@ -24,10 +24,10 @@ NJMAX = 640  # constraint rows per world (the C engine's most: 152)
 MAX_WORLDS = 2048  # worlds per launch: bounds the device memory of one launch
 MAX_PARTS = 48  # object parts (geoms) in one launch: every world's broadphase checks them all
 PARKED_M = 10.0  # m: how far above its body another world's object parts are moved
-# Model fields set per world in a launch of several objects (MuJoCo Warp batches them): the
-# inertias of the world's own object, and the geom positions that park the other objects' parts.
-PER_WORLD = ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_subtreemass",
-             "body_invweight0", "dof_invweight0", "geom_pos")
+# Model fields set per world in a launch of several objects (MuJoCo Warp batches them): these
+# inertias of the world's own object, and ``geom_pos``, which parks the other objects' parts.
+OWN_INERTIA = ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_subtreemass",
+               "body_invweight0", "dof_invweight0")
 
 
 class BackendError(RuntimeError):
@@ -112,9 +112,8 @@ def rollout_touch_objects(objects: list[ObjectModel], kinds: np.ndarray, poses: 
     own = [scene.build_model(o) for o in objects]
     geoms = np.flatnonzero(model.geom_bodyid == model.body(scene.OBJECT_BODY).id)
     bounds = np.cumsum([0] + [len(o.parts) for o in objects])
-    per_world = {}
-    for name in PER_WORLD[:-1]:
-        per_world[name] = np.stack([getattr(own[k], name) for k in kinds])
+    per_world = {name: np.stack([getattr(own[k], name) for k in kinds])
+                 for name in OWN_INERTIA}
     parked = np.repeat(model.geom_pos[None], len(kinds), axis=0)
     for w, k in enumerate(kinds):
         others = np.setdiff1d(geoms, geoms[bounds[k]:bounds[k + 1]])
@@ -127,7 +126,7 @@ def _rollout(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray,
              device: str, per_world: dict[str, np.ndarray] | None = None
              ) -> tuple[np.ndarray, np.ndarray]:
     """rollout_touch for one launch of len(poses) worlds; ``per_world`` sets model fields
-    (PER_WORLD) world by world, each (nworld, ...)."""
+    (OWN_INERTIA, geom_pos) world by world, each (nworld, ...)."""
     wp, mjw, kernels = _modules()
     poses = np.asarray(poses, np.float64)
     nworld, steps = len(poses), len(controls)
