@@ -1,3 +1,7 @@
+import signal
+import subprocess
+import time
+
 import numpy as np
 import pytest
 import zarr
@@ -82,3 +86,23 @@ def make_data():
 def write_store():
     """Writes an EpisodeData into a complete store (``write_episodes``)."""
     return write_episodes
+
+
+def kill_generation(cmd: list[str], store, units: int) -> None:
+    """Run the generate command ``cmd`` and kill -9 it once ``units`` of ``store`` are done."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    done = store / "done" / "c"
+    while time.time() < deadline and proc.poll() is None:
+        if done.exists() and len(list(done.iterdir())) >= units:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "generation finished before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+
+
+@pytest.fixture(scope="session")
+def kill_generate():
+    """Runs a generate command and kills it mid-run (``kill_generation``)."""
+    return kill_generation

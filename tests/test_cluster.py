@@ -90,21 +90,12 @@ def _catch(errors, fn, *args, **kwargs):
         errors.append(err)
 
 
-def test_a_killed_driver_resumes(cluster, local_store, tmp_path):
+def test_a_killed_driver_resumes(cluster, local_store, tmp_path, kill_generate):
     out = tmp_path / "killed-driver.zarr"
     cmd = [sys.executable, "-m", "darkdrawer.cli", "generate", "--episodes-per-object", "4",
            "--steps", "240", "--seed", "5", "--unit-size", "4", "--out", str(out),
            "--executor", "ray", "--address", cluster]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    while time.time() < deadline and proc.poll() is None:
-        done = out / "done" / "c"
-        if done.exists() and len(list(done.iterdir())) >= 3:
-            break
-        time.sleep(0.02)
-    assert proc.poll() is None, "generation finished before its driver could be killed"
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    kill_generate(cmd, out, 3)
     assert not inspect_store(out)["ok"]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     _assert_same(local_store, out)

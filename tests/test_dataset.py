@@ -1,9 +1,7 @@
 """Dataset generation: deterministic, worker-invariant, resumable after kill -9, never NaN."""
 
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -64,21 +62,12 @@ def test_complete_store_is_not_overwritten_silently(reference, tmp_path):
     np.testing.assert_array_equal(_arrays(other)["touch"], _arrays(reference)["touch"])
 
 
-def test_killed_run_resumes_to_the_same_store(reference, tmp_path):
+def test_killed_run_resumes_to_the_same_store(reference, tmp_path, kill_generate):
     path = tmp_path / "killed.zarr"
     cmd = [sys.executable, "-m", "darkdrawer.cli", "generate", "--episodes-per-object", "4",
            "--steps", "40", "--seed", "3", "--out", str(path), "--workers", "2",
            "--unit-size", "2"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    done_dir = path / "done" / "c"
-    while time.time() < deadline and proc.poll() is None:
-        if done_dir.exists() and len(list(done_dir.iterdir())) >= 10:
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, "generation finished before it could be killed"
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    kill_generate(cmd, path, 10)
     report = inspect_store(path)
     assert not report["ok"] and any("incomplete" in p for p in report["problems"])
     with pytest.raises(StoreError, match="not finished"):
