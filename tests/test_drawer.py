@@ -201,30 +201,106 @@ def test_grasps_are_tuned_on_training_objects_by_a_command(tmp_path):
     out = tmp_path / "grasp.json"
     from darkdrawer.cli import main
 
-    assert main(["tune-grasp", "--kind", "free-low", "--candidates", "2", "--trials", "1",
+    assert main(["tune-grasp", "--kind", "free", "--candidates", "2", "--trials", "2",
                  "--confirm", "1", "--workers", "1", "--out", str(out), "--json"]) == 0
     import json
 
     result = json.loads(out.read_text())
-    train = OBJECTS.split("train").names
-    assert set(result["objects"]) == set(train) and set(result["targets"]) < set(train)
-    assert "box" in result["targets"] and "mug" not in result["targets"]
-    assert drawer.load_grasp(out) == ("free-low", drawer.Grasp(**result["grasp"]))
+    assert result["objects"] == list(OBJECTS.split("train").names)
+    assert len(result["candidates"]) == 2 and 0.0 <= result["confirm_success"] <= 1.0
+    assert drawer.load_grasp(out) == ("free", drawer.FreeGrasp(**result["grasp"]))
     with pytest.raises(ValueError, match="not a grasp"):
         (tmp_path / "bad.json").write_text("{}")
+        drawer.load_grasp(tmp_path / "bad.json")
+    with pytest.raises(ValueError, match="missing dx, dy, dz"):
+        (tmp_path / "bad.json").write_text(json.dumps({"kind": "clamped", "grasp": {}}))
         drawer.load_grasp(tmp_path / "bad.json")
     with pytest.raises(ValueError, match="mode must be one of"):
         drawer.retrieve(PAIR, cfg=drawer.DrawerConfig(mode="loose"), progress=False)
 
 
-def test_the_claws_tips_are_where_the_agent_believes():
-    """CLAW_TIPS, the agent's knowledge of its own locating pose, matches the hand's kinematics."""
+def test_a_grasp_is_scored_on_any_objects_by_a_command(capsys):
+    """grasp-score: drawers of a set's objects; retries never undo a first-attempt success."""
+    import json
+
+    from darkdrawer.cli import main
+
+    assert main(["grasp-score", "--set", "procedural-val:4", "--trials", "3", "--workers", "1",
+                 "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert len(result["objects"]) == 4 and result["attempts"] == drawer.agent.GRASP_ATTEMPTS["free"]
+    assert 0.0 <= result["success_first_attempt"] <= result["success_within_attempts"] <= 1.0
+    assert result["grasp"] == drawer.grasping.DEFAULTS["free"].to_json()
+
+
+@pytest.mark.parametrize("mode", drawer.MODES)
+def test_a_tuning_grasp_from_its_snapshot_is_the_whole_trial(mode):
+    """The tuner grasps from a snapshot taken once per placement: the same arrays as visiting,
+    reaching and grasping in one run."""
+    from darkdrawer.drawer import tune
+
+    cfg = drawer.DrawerConfig(mode=mode)
+    train = OBJECTS.split("train")
+    (_, trial), = tune._placements(train.names, 1, 3, 0)
+    d = drawer.Drawer([train[n] for n in trial.objects], list(trial.compartments), trial.poses,
+                      cfg, trial.offsets)
+    data = mujoco.MjData(d.model)
+    d.reset(data)
+    agent = drawer.Agent(drawer.Hand(d, data), cfg)
+    agent.grasp(agent.reach(agent.visit(trial.compartments[trial.target])))
+    placement = tune.Placement(train, trial, cfg)
+    replay = mujoco.MjData(placement.drawer.model)
+    placement.drawer.restore(replay, placement.snap)
+    again = drawer.Agent(drawer.Hand(placement.drawer, replay), cfg)
+    again.cur = placement.cur
+    again.grasp(placement.reach)
+    assert np.array_equal(data.qpos, replay.qpos) and np.array_equal(data.qvel, replay.qvel)
+    assert placement.grasp(drawer.default_grasps(mode)[mode]) == d.retrieved(data, trial.target)
+
+
+def test_the_free_agent_grasps_again_while_its_hand_comes_up_empty():
+    """A grasp that never closes is tried GRASP_ATTEMPTS times and fails; the chosen one lifts
+    a lying bottle at once (a training object)."""
+    import dataclasses
+
+    cfg = drawer.DrawerConfig(mode="free")
+    never = dataclasses.replace(drawer.grasping.DEFAULTS["free"], fingers=0.0, grip_abd=0.0,
+                                grip_mcp=0.0, grip_pip=0.0, grip_dip=0.0, press=0.0)
+    for grasp, attempts, lifted in ((None, 1, True),
+                                    (never, drawer.agent.GRASP_ATTEMPTS["free"], False)):
+        d = drawer.Drawer([OBJECTS["bottle"]], [0], np.array([[1.0, 0.0, 0.0, 0.0]]), cfg)
+        data = mujoco.MjData(d.model)
+        d.reset(data)
+        agent = drawer.Agent(drawer.Hand(d, data), cfg, grasp and {"free": grasp})
+        assert agent.retrieve(agent.visit(0)) == attempts
+        assert d.retrieved(data, 0) == lifted
+
+
+def _hand_in_free_air() -> tuple:
+    """The agent's hand and agent above a free drawer with one cube, at rest."""
     d = drawer.Drawer([OBJECTS["cube"]], [0], scene.random_poses(np.random.default_rng(0), 1),
                       drawer.DrawerConfig(mode="free"))
     data = mujoco.MjData(d.model)
     d.reset(data)
     body = drawer.Hand(d, data)
-    agent = drawer.Agent(body)
+    return body, drawer.Agent(body)
+
+
+def test_the_pinch_point_is_where_the_hand_puts_it():
+    """Hand.pinch_point, the free grasp's kinematics, matches the simulated hand in free air."""
+    body, agent = _hand_in_free_air()
+    pre, grip, _ = drawer.grasping.DEFAULTS["free"].poses()
+    tips = [hand.TOUCH_SENSORS.index(f"S_{f}_distal") for f in ("thumb", "index", "middle")]
+    for pose in (pre, grip):
+        agent.play(np.repeat(pose[None], 150, axis=0))
+        thumb, index, middle = body.sensor_positions()[tips]
+        felt = (thumb + (index + middle) / 2) / 2 - body.mount()
+        assert np.abs(felt - body.pinch_point(pose)).max() < 0.01, (felt, body.pinch_point(pose))
+
+
+def test_the_claws_tips_are_where_the_agent_believes():
+    """CLAW_TIPS, the agent's knowledge of its own locating pose, matches the hand's kinematics."""
+    body, agent = _hand_in_free_air()
     agent.rest(1)
     agent.play(np.repeat(agent.claw[None], 150, axis=0))
     tips = [hand.TOUCH_SENSORS.index(f"S_{f}_distal") for f in ("thumb", *hand.FINGERS)]

@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import gymnasium
+import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -88,12 +89,16 @@ class EnvHand:
         sites = d.model.sensor_objid[[d.model.sensor(s).id for s in hand.TOUCH_SENSORS]]
         return self.env.data.site_xpos[sites].copy()
 
+    def pinch_point(self, pose):  # kinematics of the hand's model, from a state of its own
+        d = self.env.drawer
+        return drawer.Hand(d, mujoco.MjData(d.model)).pinch_point(pose)
+
 
 @pytest.mark.parametrize("mode", drawer.MODES)
 def test_scripted_agent_solves_the_retrieval_env(mode):
     """The scripted agent, acting through the env, searches all six compartments (the search
     shaping counts them), picks the target's and, in the clamped mode, lifts it: reward 1,
-    terminated. (The free mode's grasp fails more often than not: README.)"""
+    terminated."""
     env = envs.DrawerRetrievalEnv(object_set="default", split="novel", p=2, mode=mode,
                                   shaping=1.0)
     obs, info = env.reset(seed=0, options={"target": "can"})
@@ -106,9 +111,8 @@ def test_scripted_agent_solves_the_retrieval_env(mode):
     _, pick, _ = drawer.decide(agent, ident, obs["query"][..., 0])
     assert body.info["searched"] == drawer.MAX_OBJECTS and body.reward == drawer.MAX_OBJECTS
     assert pick.compartment == info["compartments"][info["objects"].index("can")]
-    if mode == "clamped":
-        agent.retrieve(pick)
-        assert body.done and body.info["success"] and body.reward == drawer.MAX_OBJECTS + 1
+    agent.retrieve(pick)
+    assert body.done and body.info["success"] and body.reward == drawer.MAX_OBJECTS + 1
 
 
 def test_wrong_object_lifted_out_fails():

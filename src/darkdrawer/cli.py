@@ -327,10 +327,31 @@ def cmd_tune_grasp(args) -> int:
              else f"{c['confirm_success']:.3f}", " ".join(f"{v:g}" for v in c["grasp"].values())]
             for c in ranked]
     print(_table(rows, ["search", "confirm", " ".join(result["grasp"])]))
-    print(f"\nchosen as the {args.kind} grasp on {len(result['targets'])} training objects of "
+    print(f"\nchosen as the {args.kind} grasp on {len(result['objects'])} training objects of "
           f"{objects.name!r}: success {result['confirm_success']:.3f} over {args.confirm} fresh "
           f"placements\n{json.dumps(result['grasp'])}" + (f"\nwrote {args.out}" if args.out
                                                            else ""))
+    return 0
+
+
+def cmd_grasp_score(args) -> int:
+    """`darkdrawer grasp-score`: a grasp's success on drawers of a set's objects; exit status."""
+    from darkdrawer.drawer.grasping import DEFAULTS, load_grasp
+    from darkdrawer.drawer.tune import score_grasp
+    from darkdrawer.objects import load_object_set
+
+    kind, grasp = load_grasp(args.grasp) if args.grasp else (args.kind, DEFAULTS[args.kind])
+    objects = load_object_set(_set_name(args), decompose=args.decompose)
+    result = score_grasp(objects, grasp, kind, args.trials, args.seed, _pool_workers(args),
+                         progress=not args.json, executor=args.executor, address=args.address,
+                         attempts=args.attempts)
+    if args.json:
+        _print_json(result)
+        return 0
+    print(f"the {kind} grasp{' of ' + args.grasp if args.grasp else ''} on {args.trials} drawers "
+          f"of {len(result['objects'])} objects of {objects.name!r}: success "
+          f"{result['success_first_attempt']:.3f} at the first attempt, "
+          f"{result['success_within_attempts']:.3f} within {result['attempts']}")
     return 0
 
 
@@ -564,8 +585,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("tune-grasp", help="choose a grasp on training objects")
     _add_set(p)
     p.add_argument("--kind", choices=ALL_KINDS, default="clamped",
-                   help="which grasp: the clamped mode's, or the free mode's for tall or low "
-                        "objects (default clamped)")
+                   help="which grasp: the clamped mode's or the free mode's (default clamped)")
     p.add_argument("--candidates", type=int, default=48, help="random grasps tried (default 48)")
     p.add_argument("--trials", type=int, default=16,
                    help="placements each candidate is scored on (default 16)")
@@ -580,6 +600,22 @@ def build_parser() -> argparse.ArgumentParser:
     _executor_arguments(p)
     _json_argument(p)
     p.set_defaults(func=cmd_tune_grasp)
+
+    p = sub.add_parser("grasp-score", help="a grasp's success on drawers of any set's objects")
+    _add_set(p)
+    p.add_argument("--kind", choices=ALL_KINDS, default="free",
+                   help="the grasp kind scored when no --grasp is given (default free)")
+    p.add_argument("--grasp", default=None,
+                   help="a grasp JSON of `tune-grasp --out` (default: the kind's chosen grasp)")
+    p.add_argument("--trials", type=int, default=96, help="drawers scored (default 96)")
+    p.add_argument("--attempts", type=int, default=None,
+                   help="grasps tried while the hand comes up empty (default: the agent's, "
+                        "5 in the free mode)")
+    _seed_argument(p, "the drawers")
+    _workers_argument(p)
+    _executor_arguments(p)
+    _json_argument(p)
+    p.set_defaults(func=cmd_grasp_score)
     return parser
 
 

@@ -7,7 +7,7 @@ Identifier contract and the oracle, ``retrieval`` the whole task: ``retrieve(obj
 """
 
 from darkdrawer.drawer.agent import Agent, Found, Hand
-from darkdrawer.drawer.grasping import Grasp, default_grasps, load_grasp
+from darkdrawer.drawer.grasping import FreeGrasp, Grasp, default_grasps, load_grasp
 from darkdrawer.drawer.identify import (
     Identifier,
     OracleIdentifier,
@@ -53,7 +53,8 @@ from darkdrawer.drawer.scene import (
 __all__ = [
     "DRAWER_CAMERA", "DRAWER_SLIDE_RANGE", "HOLDING", "LOWERING", "MAX_OBJECTS", "MIN_OBJECTS",
     "MODES", "OFF", "OUT_HEIGHT", "RAISING", "RIM_HEIGHT", "SLIDES", "Agent", "Drawer",
-    "DrawerConfig", "Found", "Grasp", "Hand", "Identifier", "OracleIdentifier", "Trial",
+    "DrawerConfig", "Found", "FreeGrasp", "Grasp", "Hand", "Identifier", "OracleIdentifier",
+    "Trial",
     "build_spec", "check_images", "check_p", "check_touch", "choose", "compartment_centres",
     "decide", "default_grasps", "dock_slides", "draw_distances", "hand_home", "load_grasp",
     "path_order", "query_image", "query_images", "rest_pose", "retrieve", "run_trial",

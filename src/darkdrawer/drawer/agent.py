@@ -20,12 +20,14 @@ From rest at home it visits all six compartments along a snake (``search``):
   compartment's centre during development, so the agent does not use it for exploring; the
   free-mode training data has the same offsets.)
 
-To retrieve the chosen compartment's object it returns to that compartment's dock (free mode:
-exploring may have pushed the object a few centimetres, so the claw probes a 3 x 3 grid about
-the centre (``feel``) and the grasp's base is the dock above the probes' height-weighted
-centroid, the palm at the exploration's home height above the highest touch), runs the grasp
-of the object's kind (grasping.kind_for: in the free mode, by the height felt), lifts it out
-and holds it up.
+To retrieve the chosen compartment's object it ``reach``es it: clamped, it returns to that
+compartment's dock; free, exploring may have pushed the object a few centimetres, so the claw
+probes a 3 x 3 grid about the centre (``feel``) for where the object lies and how tall it is.
+It then runs its mode's grasp from there (grasping.py: the clamped grasp from the dock, the
+free grasp placed by the hand's own kinematics at what was felt), lifts the object out and
+holds it up. In the free mode, when nothing is felt in the hand at the end of the hold, it
+feels for the object again and grasps again (GRASP_ATTEMPTS in all); the clamped mode grasps
+once, as its clamp hands the object over once.
 """
 
 from __future__ import annotations
@@ -36,7 +38,13 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from darkdrawer.drawer.grasping import Grasp, default_grasps, kind_for
+from darkdrawer.drawer.grasping import (
+    CLOSE_STEPS,
+    WEDGE_STEPS,
+    FreeGrasp,
+    Grasp,
+    default_grasps,
+)
 from darkdrawer.drawer.scene import (
     HOME_OFFSET,
     LIFT_INTENT,
@@ -73,6 +81,7 @@ FEEL_START = 0.15  # m above the floor: each probe of ``feel`` starts above ever
 LIFT_Z = 0.20  # m, slide_z target of the lift: the mount 20 cm above travel height
 LIFT_STEPS = 80  # control steps of the lift
 HOLD_STEPS = 100  # control steps the object is held up before success is judged
+GRASP_ATTEMPTS = {"clamped": 1, "free": 5}  # grasps tried while the hand comes up empty
 
 
 class Hand:
@@ -87,6 +96,11 @@ class Hand:
         self.home = hand_home()
         self.limits = drawer.model.actuator_ctrlrange.T.copy()  # (2, 16) its actuators' range
         self.steps = 0
+        self._kinematics = mujoco.MjData(drawer.model)  # scratch state for pinch_point
+        self._hinges = drawer.hand_qpos
+        self._mount_body = drawer.model.body("hand_mount").id
+        self._tips = [self._sites[hand.TOUCH_SENSORS.index(f"S_{f}_distal")]
+                      for f in ("thumb", "index", "middle")]
 
     def step(self, ctrl: np.ndarray) -> np.ndarray:
         """One control step with targets ``ctrl`` (16,): the touch forces after it (19,) N."""
@@ -103,6 +117,27 @@ class Hand:
     def sensor_positions(self) -> np.ndarray:
         """Where the 19 touch sensors are, from the hand's own kinematics: (19, 3) m."""
         return self._data.site_xpos[self._sites].copy()
+
+    def pinch_point(self, pose: np.ndarray) -> np.ndarray:
+        """Where the point midway between the thumb's tip and the index and middle tips would
+        be, from the mount, with the joints at targets ``pose`` (16,): (3,) m (kinematics)."""
+        m, d = self._drawer.model, self._kinematics
+        angles = hand.joint_angles(dict(zip((a.removeprefix("A_") for a in hand.ACTUATOR_NAMES),
+                                            pose, strict=True)))
+        d.qpos[:] = m.qpos0
+        d.qpos[self._hinges] = [angles[j] for j in hand.JOINT_NAMES]
+        mujoco.mj_kinematics(m, d)
+        thumb, index, middle = d.site_xpos[self._tips]
+        return (thumb + (index + middle) / 2) / 2 - d.xpos[self._mount_body]
+
+
+@dataclass
+class Reach:
+    """Where a grasp starts: the dock (clamped), or where the object was felt (free)."""
+
+    dock: np.ndarray | None = None  # (3,) m slide targets, clamped mode
+    at: np.ndarray | None = None  # (2,) m, world frame: the object felt there (free mode)
+    top: float | None = None  # m above the floor: its top as felt (free mode)
 
 
 @dataclass
@@ -132,7 +167,8 @@ class Agent:
     """The scripted searcher: ``search`` every compartment, then ``retrieve`` one."""
 
     def __init__(self, body: Hand, cfg: DrawerConfig | None = None,
-                 grasps: dict[str, Grasp] | None = None, steps: int = routine.DEFAULT_STEPS):
+                 grasps: dict[str, Grasp | FreeGrasp] | None = None,
+                 steps: int = routine.DEFAULT_STEPS):
         self.hand, self.cfg, self.steps = body, cfg or DrawerConfig(), steps
         self.grasps = default_grasps(self.cfg.mode, grasps)
         self.cur = rest_pose()
@@ -228,12 +264,11 @@ class Agent:
                 return top
         return None
 
-    def free_dock(self, c: int, height: float = FREE_CENTRE_HEIGHT,
-                  at: np.ndarray | None = None) -> np.ndarray:
-        """Free mode: slide targets (3,) m of the routine's home about a point ``height`` m
-        above compartment ``c``'s centre (or above ``at`` (2,) m)."""
-        xy = compartment_centres()[c] if at is None else at
-        return np.array([*xy, height]) + HOME_OFFSET - self.hand.home
+    def free_dock(self, c: int) -> np.ndarray:
+        """Free mode: slide targets (3,) m of the routine's home about a point
+        FREE_CENTRE_HEIGHT above compartment ``c``'s centre."""
+        centre = (*compartment_centres()[c], FREE_CENTRE_HEIGHT)
+        return np.array(centre) + HOME_OFFSET - self.hand.home
 
     def feel(self, c: int, start: float) -> tuple[np.ndarray, float] | None:
         """Free mode: where the object in compartment ``c`` lies now, by claw descents on a
@@ -265,21 +300,52 @@ class Agent:
         return self.routine_at(dock)
 
     # -- retrieval ------------------------------------------------------------------------
-    def retrieve(self, found: Found) -> None:
-        """Return to ``found``'s compartment, grasp its object, lift it out, hold it up."""
+    def retrieve(self, found: Found, reach: Reach | None = None,
+                 attempts: int | None = None) -> int:
+        """Return to ``found``'s compartment (or start from ``reach``), grasp its object, lift
+        it out, hold it up; try again (up to ``attempts``, default GRASP_ATTEMPTS of the mode)
+        while nothing is felt in the hand: the attempts made."""
+        for attempt in range(1, (attempts or GRASP_ATTEMPTS[self.cfg.mode]) + 1):
+            if self.grasp(reach if reach is not None and attempt == 1 else self.reach(found)):
+                break
+        return attempt
+
+    def reach(self, found: Found) -> Reach:
+        """Clamped: dock at ``found``'s compartment; free: feel where its object is now
+        (exploring may have moved it; nothing felt: the centre, FREE_CENTRE_HEIGHT)."""
         if self.cfg.mode == "clamped":
-            base, top = self.dock(found.compartment), None
-        else:  # feel where the object is now (exploring may have moved it); grasp from there
-            felt = self.feel(found.compartment, FEEL_START)
-            at, top = felt if felt is not None else (None, None)
-            base = self.free_dock(found.compartment, FREE_CENTRE_HEIGHT if top is None else top,
-                                  at)
-            self.lower_to(base)
-        ctrl = self.grasps[kind_for(self.cfg.mode, top)].controls(base)
-        self.play(ctrl)
-        up = ctrl[-1].copy()
+            return Reach(dock=self.dock(found.compartment))
+        felt = self.feel(found.compartment, FEEL_START)
+        if felt is None:
+            return Reach(at=compartment_centres()[found.compartment], top=FREE_CENTRE_HEIGHT)
+        return Reach(at=felt[0], top=felt[1])
+
+    def grasp(self, reach: Reach) -> bool:
+        """Run the mode's grasp from ``reach``, lift the object out, hold it up: whether the
+        hand feels anything at the end."""
+        grasp = self.grasps[self.cfg.mode]
+        if isinstance(grasp, FreeGrasp):
+            self.free_grasp(grasp, reach)
+        else:
+            self.play(grasp.controls(reach.dock))
+        last = self.cur.copy()
+        up = last.copy()
         up[SLIDE_Z] = LIFT_Z
-        lift = ramp(ctrl[-1], up, LIFT_STEPS)
-        lift[:, SLIDE_Z] = np.maximum(lift[:, SLIDE_Z], ctrl[-1, SLIDE_Z] + 2 * LIFT_INTENT)
+        lift = ramp(last, up, LIFT_STEPS)
+        lift[:, SLIDE_Z] = np.maximum(lift[:, SLIDE_Z], last[SLIDE_Z] + 2 * LIFT_INTENT)
         self.play(lift)
-        self.rest(HOLD_STEPS)
+        hold = self.play(np.repeat(self.cur[None], HOLD_STEPS, axis=0), record=True)
+        return bool(hold[-1].sum() > CONTACT_FORCE)
+
+    def free_grasp(self, grasp: FreeGrasp, reach: Reach) -> None:
+        """Free mode: preshape while crossing above the object felt, descend until the pinch
+        point is at ``grasp.point``, close while pressing, wedge."""
+        pre, grip, wedge = grasp.poses()
+        slides = grasp.point(reach.at, reach.top) - self.hand.pinch_point(pre) - self.hand.home
+        slides = np.clip(slides, *self.hand.limits[:, SLIDES])
+        self.go((*slides[:2], self.cur[SLIDES][2]), TRAVEL_SPEED, pre)
+        self.go(slides, VERTICAL_SPEED)
+        for pose, steps in ((grip, CLOSE_STEPS), (wedge, WEDGE_STEPS)):
+            target = pose.copy()
+            target[SLIDES] = slides - (0.0, 0.0, grasp.press)
+            self.play(ramp(self.cur, target, steps))

@@ -1,19 +1,25 @@
-"""Grasps: a preshape, a descent, a closing and a wedging, in 14 numbers, one per grasp kind.
+"""Grasps: the clamped mode's from the dock in 14 numbers, the free mode's from the object felt.
 
-A grasp runs from a base (slide targets, m): the compartment's dock in the clamped mode (the
-object held at its clamp point), in the free mode the dock about the object's top as the claw
-felt it (agent.py). Its keyframes: the thumb and fingers preshape, the hand lowers ``dz`` below
-the base (and ``dx``, ``dy`` aside), the thumb and fingers close, then wrist flexion and
-pronation wedge the object. Kinds (KINDS): the clamped mode has one grasp; the free mode two,
-``free-low`` for objects whose top the claw felt below LOW_TOP and ``free`` for the taller
-ones. Each kind's default was chosen by ``darkdrawer tune-grasp`` on training objects only
-(tune.py); none is ever fit on the novel objects that the drawer's results are reported on.
+``Grasp`` (clamped) runs from the compartment's dock, the object held at its clamp point: the
+thumb and fingers preshape, the hand lowers ``dz`` below the dock (and ``dx``, ``dy`` aside),
+the thumb and fingers close, then wrist flexion and pronation wedge the object.
+
+``FreeGrasp`` (free) is placed by the hand's own kinematics: the wrist turns and the thumb and
+fingers preshape while the hand crosses above the object, then it descends until the pinch
+point (midway between the thumb's tip and the index and middle tips, computed for the
+preshape: Hand.pinch_point) lies ``height`` of the way up the object felt by the claw, ``dx``
+and ``dy`` from where the claw felt it; the thumb and fingers close while the hand presses
+``press`` lower, and the wrist wedges. One free grasp serves every height, its depth relative
+to the height felt (the earlier free/free-low split by height reached 0.52 and 0.08).
+
+Each kind's default was chosen by ``darkdrawer tune-grasp`` on training objects only (tune.py);
+none is ever fit on the novel objects that the drawer's results are reported on.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +31,8 @@ GRASP_STEPS = 200  # control steps of the grasp keyframes
 
 
 @dataclass(frozen=True)
-class Grasp:
-    """One grasp's 14 numbers (rad, m)."""
+class _Hold:
+    """The thumb's and fingers' targets of a grasp, in its preshape and closed (rad)."""
 
     pre_fingers: float  # MCP target of the four fingers in the preshape (rad)
     pre_abd: float  # thumb preshape: ABD, MCP, PIP (rad)
@@ -37,6 +43,27 @@ class Grasp:
     grip_pip: float
     grip_dip: float
     fingers: float  # MCP target of the four fingers closed (rad)
+
+    def preshape(self) -> dict[str, float]:
+        """The preshape's thumb and finger targets by joint (rad)."""
+        return {"thumb_ABD": self.pre_abd, "thumb_MCP": self.pre_mcp, "thumb_PIP": self.pre_pip,
+                "thumb_DIP": 0.0, **{f"{f}_MCP": self.pre_fingers for f in hand.FINGERS}}
+
+    def closed(self) -> dict[str, float]:
+        """The closed hand's thumb and finger targets by joint (rad)."""
+        return {"thumb_ABD": self.grip_abd, "thumb_MCP": self.grip_mcp,
+                "thumb_PIP": self.grip_pip, "thumb_DIP": self.grip_dip,
+                **{f"{f}_MCP": self.fingers for f in hand.FINGERS}}
+
+    def to_json(self) -> dict:
+        """The grasp's numbers by name."""
+        return {k: round(float(v), 4) for k, v in asdict(self).items()}
+
+
+@dataclass(frozen=True)
+class Grasp(_Hold):
+    """The clamped mode's grasp: 14 numbers (rad, m)."""
+
     dx: float  # m, the grasp's offset from the base along x
     dy: float  # m, the grasp's offset from the base along y
     dz: float  # m, slide_z target of the closing, relative to the base
@@ -46,11 +73,8 @@ class Grasp:
     def keyframes(self) -> tuple[routine.Keyframe, ...]:
         """The grasp's keyframes, slides relative to the base."""
         at = {"slide_x": self.dx, "slide_y": self.dy}
-        pre = {"thumb_ABD": self.pre_abd, "thumb_MCP": self.pre_mcp, "thumb_PIP": self.pre_pip,
-               "thumb_DIP": 0.0, **at, **{f"{f}_MCP": self.pre_fingers for f in hand.FINGERS}}
-        grip = {"thumb_ABD": self.grip_abd, "thumb_MCP": self.grip_mcp,
-                "thumb_PIP": self.grip_pip, "thumb_DIP": self.grip_dip, **at,
-                "slide_z": self.dz, **{f"{f}_MCP": self.fingers for f in hand.FINGERS}}
+        pre = {**self.preshape(), **at}
+        grip = {**self.closed(), **at, "slide_z": self.dz}
         return (routine.Keyframe("preshape", 2, pre),
                 routine.Keyframe("lower", 4, {**pre, "slide_z": self.dz}),
                 routine.Keyframe("close", 5, grip),
@@ -63,79 +87,121 @@ class Grasp:
         ctrl[:, SLIDES] += base
         return ctrl
 
-    def to_json(self) -> dict:
-        """The 14 numbers by name."""
-        return {k: round(float(v), 4) for k, v in asdict(self).items()}
+
+def _pose(**targets: float) -> np.ndarray:
+    """Actuator targets (16,): every joint at zero (the rest pose) but ``targets`` (rad)."""
+    names = [a.removeprefix("A_") for a in hand.ACTUATOR_NAMES]
+    return np.array([targets.get(n, 0.0) for n in names])
 
 
-# The random search's box (tune.py samples uniformly in it); the closing's depth DZ by mode,
-# below the clamp point (clamped) or below the felt top (free).
-SPACE = {
-    "pre_fingers": (0.0, 0.9), "pre_abd": (0.3, 1.8), "pre_mcp": (0.0, 0.8),
-    "pre_pip": (0.0, 0.8), "grip_abd": (1.0, 2.05), "grip_mcp": (0.3, 1.03),
-    "grip_pip": (0.3, 1.03), "grip_dip": (-0.8, 0.8), "fingers": (0.9, 1.6),
-    "dx": (-0.07, 0.05), "dy": (-0.04, 0.14), "flex": (-0.2, 0.6), "pro": (-0.7, 0.7),
+@dataclass(frozen=True)
+class FreeGrasp(_Hold):
+    """The free mode's grasp in 19 numbers (rad, m, and ``height`` a fraction)."""
+
+    wrist_flex: float  # wrist held while approaching and closing: flexion, pronation, deviation
+    wrist_pro: float
+    wrist_udev: float
+    spread: float  # index and pinky abduction (rad)
+    height: float  # the pinch point's height as a fraction of the height felt
+    dx: float  # m, the pinch point's offset from where the object was felt, along x
+    dy: float  # m, along y
+    press: float  # m, the hand's descent while closing
+    flex: float  # wrist flexion added by the wedge (rad)
+    pro: float  # wrist pronation added by the wedge (rad)
+
+    def poses(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Joint targets (16,) each, slides at zero: the preshape, the grip, the wedge."""
+        wrist = {"wrist_FLEX": self.wrist_flex, "wrist_PRO": self.wrist_pro,
+                 "wrist_UDEV": self.wrist_udev, "index_ABD": self.spread,
+                 "pinky_ABD": self.spread}
+        pre, grip = _pose(**wrist, **self.preshape()), _pose(**wrist, **self.closed())
+        return pre, grip, grip + _pose(wrist_FLEX=self.flex, wrist_PRO=self.pro)
+
+    def point(self, at: np.ndarray, top: float) -> np.ndarray:
+        """Where the pinch point goes (3,) m, world frame, for an object felt at ``at`` (2,) m
+        with its top ``top`` m above the floor."""
+        return np.array([at[0] + self.dx, at[1] + self.dy, self.height * top])
+
+
+CLOSE_STEPS = 100  # control steps of the free grasp's closing
+WEDGE_STEPS = 40  # control steps of its wedge
+
+# The random search's boxes (tune.py samples uniformly in them), by kind. Clamped: dz below
+# the clamp point.
+SPACES = {
+    "clamped": {
+        "pre_fingers": (0.0, 0.9), "pre_abd": (0.3, 1.8), "pre_mcp": (0.0, 0.8),
+        "pre_pip": (0.0, 0.8), "grip_abd": (1.0, 2.05), "grip_mcp": (0.3, 1.03),
+        "grip_pip": (0.3, 1.03), "grip_dip": (-0.8, 0.8), "fingers": (0.9, 1.6),
+        "dx": (-0.07, 0.05), "dy": (-0.04, 0.14), "dz": (-0.09, -0.02), "flex": (-0.2, 0.6),
+        "pro": (-0.7, 0.7)},
+    "free": {
+        "wrist_flex": (0.0, 1.0), "wrist_pro": (-0.6, 0.6), "wrist_udev": (-0.26, 0.5),
+        "pre_fingers": (0.0, 0.8), "pre_abd": (0.3, 2.0), "pre_mcp": (0.0, 0.8),
+        "pre_pip": (0.0, 0.8), "grip_abd": (0.8, 2.07), "grip_mcp": (0.2, 1.0),
+        "grip_pip": (0.2, 1.0), "grip_dip": (-0.8, 1.0), "fingers": (0.6, 1.6),
+        "spread": (0.0, 0.34), "height": (0.05, 0.9), "dx": (-0.03, 0.03),
+        "dy": (-0.03, 0.03), "press": (0.0, 0.03), "flex": (-0.3, 0.3), "pro": (-0.5, 0.5)},
 }
-DZ = {"clamped": (-0.09, -0.02), "free": (-0.14, -0.02), "free-low": (-0.12, -0.03)}  # m
-KINDS = {"clamped": ("clamped",), "free": ("free", "free-low")}  # the grasp kinds of each mode
-ALL_KINDS = tuple(kind for kinds in KINDS.values() for kind in kinds)
-LOW_TOP = 0.05  # m, free mode: an object felt lower than this gets the free-low grasp
+CLASSES = {"clamped": Grasp, "free": FreeGrasp}  # the grasp of each drawer mode (its kind)
+ALL_KINDS = tuple(CLASSES)
 
 
-def mode_of(kind: str) -> str:
-    """The drawer mode a grasp kind belongs to (ValueError for an unknown kind)."""
-    for mode, kinds in KINDS.items():
-        if kind in kinds:
-            return mode
-    raise ValueError(f"unknown grasp kind {kind!r}; kinds: {', '.join(ALL_KINDS)}")
-
-
-def kind_for(mode: str, top: float | None) -> str:
-    """The grasp kind for an object felt with its top ``top`` m above the floor (free mode)."""
-    if mode == "clamped":
-        return "clamped"
-    return "free-low" if top is not None and top < LOW_TOP else "free"
+def check_kind(kind: str) -> str:
+    """``kind`` if it is a grasp kind (a drawer mode), else ValueError."""
+    if kind not in CLASSES:
+        raise ValueError(f"unknown grasp kind {kind!r}; kinds: {', '.join(ALL_KINDS)}")
+    return kind
 
 
 def space(kind: str) -> dict[str, tuple[float, float]]:
     """The search box of a ``kind`` grasp: name -> (low, high)."""
-    return {**SPACE, "dz": DZ[kind]}
+    return SPACES[check_kind(kind)]
 
 
-def sample(rng: np.random.Generator, kind: str) -> Grasp:
+def make(kind: str, values: dict[str, float]):
+    """The ``kind`` grasp with these numbers by name."""
+    return CLASSES[check_kind(kind)](**{k: float(values[k]) for k in space(kind)})
+
+
+def sample(rng: np.random.Generator, kind: str):
     """A grasp drawn uniformly from ``kind``'s search box."""
-    return Grasp(**{k: float(rng.uniform(lo, hi)) for k, (lo, hi) in space(kind).items()})
+    return make(kind, {k: rng.uniform(lo, hi) for k, (lo, hi) in space(kind).items()})
 
 
-# Chosen on the 11 default training objects (each comment: the success over the 48 fresh
-# confirmation placements) by `darkdrawer tune-grasp --workers 2` with, per kind:
-#   clamped:  --kind clamped --candidates 64 --rounds 1
-#   free:     --kind free --candidates 96 --rounds 3 --seed 1
-#   free-low: --kind free-low --candidates 96 --rounds 3 --seed 1
+# Chosen on training objects only by `darkdrawer tune-grasp --workers 2` (each comment: the
+# success over the 48 fresh confirmation placements of its training objects):
+#   clamped: --kind clamped --candidates 64 --rounds 1 (the 11 default training objects)
+#   free:    --set procedural:300 --kind free --candidates 400 --rounds 5 --trials 64 --seed 1
+# The free grasp's training pool was chosen on validation drawers of procedural-val:100
+# (`darkdrawer grasp-score --set procedural-val:100 --grasp G`, 96 drawers): tuned on the 300
+# procedural shapes 0.615 at the first attempt (0.729 within GRASP_ATTEMPTS), tuned on the 11
+# default training objects (--candidates 400 --rounds 6 --trials 48 --seed 1; 0.792 on them)
+# 0.594 (0.656).
 DEFAULTS = {
     "clamped": Grasp(0.3836, 1.5458, 0.0993, 0.053, 1.041, 0.878, 0.3653, 0.5091, 1.1305, -0.0196,
-                     0.0725, -0.0477, 0.6, -0.6328),  # 0.979 on training objects
-    "free": Grasp(0.3995, 0.3, 0.3601, 0.1534, 1.2667, 0.3, 0.6161, 0.2938, 1.3754, -0.0434, 0.1097,
-                  -0.1347, 0.5099, -0.42),  # 0.521 on training objects
-    "free-low": Grasp(0.3171, 1.679, 0.1239, 0.7815, 1.3422, 0.7343, 0.7692, -0.0628, 1.0294,
-                      0.0035, 0.0462, -0.0792, -0.2, 0.7),  # 0.083 on training objects
+                     0.0725, -0.0477, 0.6, -0.6328),  # 0.979
+    "free": FreeGrasp(0.0114, 2.0, 0.5112, 0.5972, 1.3287, 0.747, 0.5498, 0.2924, 0.9569, 0.3311,
+                      -0.0844, -0.26, 0.2627, 0.4135, -0.0002, -0.0091, 0.0245, -0.1322,
+                      -0.0175),  # 0.667
 }
 
 
-def default_grasps(mode: str, overrides: dict[str, Grasp] | None = None) -> dict[str, Grasp]:
-    """The grasps of drawer mode ``mode`` by kind: those chosen on training objects, with
-    ``overrides`` (kind -> Grasp) in their place."""
-    return {kind: DEFAULTS[kind] for kind in KINDS[mode]} | (overrides or {})
+def default_grasps(mode: str, overrides: dict | None = None) -> dict:
+    """The grasp of drawer mode ``mode`` by kind: the one chosen on training objects, or the
+    override (kind -> grasp) of that kind."""
+    return {mode: (overrides or {}).get(mode, DEFAULTS[check_kind(mode)])}
 
 
-def load_grasp(path: str | Path) -> tuple[str, Grasp]:
+def load_grasp(path: str | Path):
     """A grasp kind and grasp from a JSON file of ``tune-grasp --out``."""
     raw = json.loads(Path(path).read_text())
-    names = [f.name for f in fields(Grasp)]
+    kind = raw.get("kind") if isinstance(raw, dict) else None
     numbers = raw.get("grasp", {}) if isinstance(raw, dict) else {}
-    missing = sorted(set(names) - set(numbers))
-    if missing or "kind" not in raw:
-        raise ValueError(f"{path}: not a grasp of tune-grasp (missing "
-                         f"{', '.join(missing or ['kind'])})")
-    mode_of(raw["kind"])
-    return raw["kind"], Grasp(**{k: float(numbers[k]) for k in names})
+    if kind not in CLASSES:
+        raise ValueError(f"{path}: not a grasp of tune-grasp (its kind {kind!r} is not one of "
+                         f"{', '.join(ALL_KINDS)})")
+    missing = sorted(set(space(kind)) - set(numbers))
+    if missing:
+        raise ValueError(f"{path}: not a grasp of tune-grasp (missing {', '.join(missing)})")
+    return kind, make(kind, numbers)

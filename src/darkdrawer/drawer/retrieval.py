@@ -156,10 +156,11 @@ def _run_trial(drawer: Drawer, data: mujoco.MjData, trial: Trial, query: np.ndar
     found, pick, distances = decide(agent, identifier, query)
     felt_empty = sorted(f.compartment for f in found if f.touch is None)
     chosen_c = None if pick is None else pick.compartment
+    attempts = 0
     if pick is not None:
         if shown is not None:
             shown.update(distances=distances, chosen=chosen_c)
-        agent.retrieve(pick)
+        attempts = agent.retrieve(pick)
     # judged by the simulator, which knows where everything is
     where = dict(zip(trial.compartments, range(len(trial.objects)), strict=True))
     chosen = where.get(chosen_c)
@@ -174,7 +175,7 @@ def _run_trial(drawer: Drawer, data: mujoco.MjData, trial: Trial, query: np.ndar
             "empty_correct": felt_empty == sorted(set(range(MAX_OBJECTS))
                                                   - set(trial.compartments)),
             "distances": {str(c): round(x, 4) for c, x in distances.items()},
-            "identified": identified, "grasped": bool(grasped),
+            "identified": identified, "grasped": bool(grasped), "grasp_attempts": attempts,
             "success": bool(identified and grasped) if known else None,
             "unstable": scene.unstable(data), "sim_steps": agent.hand.steps}
 

@@ -96,6 +96,7 @@ FREE_LINVEL, FREE_ANGVEL = slice(0, 3), slice(3, 6)
 BALL_QUAT, BALL_ANGVEL = slice(0, 4), slice(0, 3)
 CONNECT_ANCHOR2 = slice(3, 6)  # m, the connect's target point (world: no body 2)
 IDENTITY_QUAT = (1.0, 0.0, 0.0, 0.0)
+SNAPSHOT_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # all that stepping reads from MjData
 
 
 @dataclass(frozen=True)
@@ -320,6 +321,24 @@ class Drawer:
         mujoco.mj_step(self.model, data, nstep=self.cfg.settle_steps)
         data.time = 0.0
         mujoco.mj_forward(self.model, data)
+
+    def snapshot(self, data: mujoco.MjData) -> tuple:
+        """Everything that evolves in an episode: ``data``'s integration state and the clamps'
+        (their rule's state, the twins' switches and anchors in the model)."""
+        state = np.empty(mujoco.mj_stateSize(self.model, SNAPSHOT_STATE))
+        mujoco.mj_getState(self.model, data, state, SNAPSHOT_STATE)
+        m = self.model
+        return (state, self.state.copy(), self.progress.copy(), self.rest_points.copy(),
+                self._busy, m.geom_contype.copy(), m.geom_conaffinity.copy(),
+                m.geom_group.copy(), m.eq_data.copy())
+
+    def restore(self, data: mujoco.MjData, snap: tuple) -> None:
+        """Put ``data`` and the clamps back where ``snapshot`` found them."""
+        m = self.model
+        state, self.state[:], self.progress[:], self.rest_points[:], self._busy, \
+            m.geom_contype[:], m.geom_conaffinity[:], m.geom_group[:], m.eq_data[:] = snap
+        mujoco.mj_setState(m, data, state, SNAPSHOT_STATE)
+        mujoco.mj_forward(m, data)
 
     def mount(self, data: mujoco.MjData) -> np.ndarray:
         """World position of the hand mount (3,) m."""

@@ -4,13 +4,14 @@ The search: ``candidates`` grasps drawn uniformly, then ``rounds`` of refinement
 ``candidates // 2`` perturbations (Gaussian, REFINE_SCALE of each range) of the best four so
 far. Each candidate is scored by its success over the same ``trials`` placements: a drawer of
 TUNE_P training objects (in the mode's conditions: free mode with offsets), the agent visits
-the target's compartment as in a trial (finds it, explores it), then grasps and lifts it out;
-success as in a trial (the target held above the rim, the other still in the drawer). The
-best TOP candidates are scored again on ``confirm`` fresh placements and the best of those
-is chosen, so that the chosen grasp's score is not the maximum of noisy estimates. The novel
-objects are never used. A free-mode kind is tuned on the training objects it is meant for (by
-their height against grasping.LOW_TOP: the tuner, unlike the agent, may read the objects); at
-run time the agent picks the kind by the height it felt.
+the target's compartment as in a trial (finds it, explores it), reaches it again (docks, or
+feels where the object lies now), then grasps and lifts it out; success as in a trial (the
+target held above the rim, the other still in the drawer). Everything up to the grasp is the
+same for every candidate, so it runs once per placement and each candidate starts from its
+snapshot (Drawer.snapshot: the same arrays as running the whole trial). The best TOP
+candidates are scored again on ``confirm`` fresh placements and the best of those is chosen,
+so that the chosen grasp's score is not the maximum of noisy estimates. The novel objects are
+never used.
 """
 
 from __future__ import annotations
@@ -19,94 +20,98 @@ import mujoco
 import numpy as np
 
 from darkdrawer import processes
-from darkdrawer.drawer.agent import Agent, Hand
-from darkdrawer.drawer.grasping import LOW_TOP, Grasp, mode_of, sample, space
+from darkdrawer.drawer.agent import GRASP_ATTEMPTS, Agent, Hand
+from darkdrawer.drawer.grasping import check_kind, make, sample, space
 from darkdrawer.drawer.retrieval import Trial, sample_trial
 from darkdrawer.drawer.scene import Drawer, DrawerConfig
+from darkdrawer.lru import LruCache
 from darkdrawer.progress import progress as progress_bar
 
 TUNE_P = 2  # objects per tuning drawer: the target and one neighbour that must stay in
 TOP = 5  # candidates re-scored on fresh placements
 PARENTS = 4  # candidates a refinement round perturbs
 REFINE_SCALE = 0.1  # perturbations' std, as a fraction of each number's search range
+PREPARED = 128  # placements a worker keeps prepared (visited and reached) between rounds
 _POOL: dict = {}
 
 
-def grasp_trial(objects, trial: Trial, grasp: Grasp, kind: str, cfg: DrawerConfig) -> bool:
-    """Visit the target's compartment, grasp and lift its object with ``grasp`` as the ``kind``
-    grasp: whether that succeeded."""
-    drawer = Drawer([objects[n] for n in trial.objects], list(trial.compartments), trial.poses,
-                    cfg, trial.offsets)
-    data = mujoco.MjData(drawer.model)
-    drawer.reset(data)
-    agent = Agent(Hand(drawer, data), cfg, {kind: grasp})
-    found = agent.visit(trial.compartments[trial.target])
-    if found.touch is None:
-        return False
-    agent.retrieve(found)
-    return drawer.retrieved(data, trial.target)
+class Placement:
+    """One tuning drawer, visited and reached once: grasps start from its snapshot."""
+
+    def __init__(self, objects, trial: Trial, cfg: DrawerConfig):
+        self.drawer = Drawer([objects[n] for n in trial.objects], list(trial.compartments),
+                             trial.poses, cfg, trial.offsets)
+        self.target, self.cfg = trial.target, cfg
+        data = mujoco.MjData(self.drawer.model)
+        self.drawer.reset(data)
+        agent = Agent(Hand(self.drawer, data), cfg)
+        self.found = agent.visit(trial.compartments[trial.target])
+        self.reach = None if self.found.touch is None else agent.reach(self.found)
+        self.cur, self.steps = agent.cur.copy(), agent.hand.steps
+        self.snap = self.drawer.snapshot(data)
+
+    def grasp(self, grasp, attempts: int = 1) -> bool:
+        """Whether ``grasp`` (of the mode's kind) retrieves the target from the snapshot within
+        ``attempts`` (the agent's retries)."""
+        if self.reach is None:
+            return False
+        data = mujoco.MjData(self.drawer.model)
+        self.drawer.restore(data, self.snap)
+        agent = Agent(Hand(self.drawer, data), self.cfg, {self.cfg.mode: grasp})
+        agent.cur, agent.hand.steps = self.cur.copy(), self.steps
+        agent.retrieve(self.found, self.reach, attempts)
+        return self.drawer.retrieved(data, self.target)
 
 
-def _init(objects, kind, cfg) -> None:
-    _POOL.update(objects=objects, kind=kind, cfg=cfg)
+def _init(objects, cfg) -> None:
+    _POOL.update(objects=objects, cfg=cfg, prepared=LruCache(PREPARED))
 
 
-def _task(args) -> bool:
-    trial, grasp = args
-    return grasp_trial(_POOL["objects"], trial, grasp, _POOL["kind"], _POOL["cfg"])
+def _task(args) -> list[bool]:
+    key, trial, grasps, attempts = args
+    placement = _POOL["prepared"].get(key, lambda: Placement(_POOL["objects"], trial,
+                                                             _POOL["cfg"]))
+    return [placement.grasp(g, attempts) for g in grasps]
 
 
-def targets(objects, kind: str) -> list[str]:
-    """The training objects a ``kind`` grasp is tuned on."""
-    names = objects.names
-    if kind == "free-low":
-        return [n for n in names if objects[n].extent[2] < LOW_TOP]
-    if kind == "free":
-        return [n for n in names if objects[n].extent[2] >= LOW_TOP]
-    return list(names)
+def _placements(names, n: int, seed: int, stream: int) -> list[tuple]:
+    """``n`` tuning drawers of training objects ``names``, each with its key."""
+    return [((stream, k), sample_trial(names, TUNE_P, rng, target=str(rng.choice(names))))
+            for k, rng in enumerate(np.random.default_rng([seed, stream, k]) for k in range(n))]
 
 
-def _placements(names, aims, n: int, seed: int, stream: int) -> list[Trial]:
-    return [sample_trial(names, TUNE_P, rng, target=str(rng.choice(aims)))
-            for rng in (np.random.default_rng([seed, stream, k]) for k in range(n))]
-
-
-def perturb(grasp: Grasp, rng: np.random.Generator, kind: str) -> Grasp:
+def perturb(grasp, rng: np.random.Generator, kind: str):
     """``grasp`` with Gaussian noise of REFINE_SCALE of each range, clipped to the box."""
     values = grasp.to_json()
-    return Grasp(**{k: float(np.clip(values[k] + rng.normal(0.0, REFINE_SCALE * (hi - lo)),
-                                     lo, hi)) for k, (lo, hi) in space(kind).items()})
+    return make(kind, {k: np.clip(values[k] + rng.normal(0.0, REFINE_SCALE * (hi - lo)), lo, hi)
+                       for k, (lo, hi) in space(kind).items()})
 
 
 def tune_grasp(objects, kind: str = "clamped", candidates: int = 48, trials: int = 16,
                confirm: int = 48, seed: int = 0, workers: int | None = 1, rounds: int = 0,
                progress: bool = True, executor: str = "local",
                address: str | None = None) -> dict:
-    """Random search for the ``kind`` grasp on the training split of ObjectSet ``objects``:
-    the chosen grasp, its confirmation score and every candidate's score. Trials run on
-    ``workers`` processes (Ray actors with ``executor="ray"``), with the same result."""
-    mode = mode_of(kind)
-    cfg = DrawerConfig(mode=mode)
+    """Random search for the ``kind`` grasp (a drawer mode's) on the training split of
+    ObjectSet ``objects``: the chosen grasp, its confirmation score and every candidate's
+    score. Placements run on ``workers`` processes (Ray actors with ``executor="ray"``), with
+    the same result."""
+    cfg = DrawerConfig(mode=check_kind(kind))
     if min(candidates, trials, confirm) < 1:
         raise ValueError("candidates, trials and confirm must be >= 1")
     pool = objects.split("train")
-    aims = targets(pool, kind)
-    if not aims:
-        raise ValueError(f"no training object of {objects.name!r} is for the {kind} grasp")
     rng = np.random.default_rng([seed, 1])
     grasps = [sample(rng, kind) for _ in range(candidates)]
-    search = _placements(pool.names, aims, trials, seed, 0)
-    fresh = _placements(pool.names, aims, confirm, seed, 1)
+    search = _placements(pool.names, trials, seed, 0)
+    fresh = _placements(pool.names, confirm, seed, 1)
     total = (candidates + rounds * (candidates // 2)) * trials + min(TOP, candidates) * confirm
-    with progress_bar(total, f"tune-grasp ({kind})", "trial", enabled=progress) as bar, \
-            processes.pool(workers, _init, (pool, kind, cfg), executor, address) as ex:
+    with progress_bar(total, f"tune-grasp ({kind})", "grasp", enabled=progress) as bar, \
+            processes.pool(workers, _init, (pool, cfg), executor, address) as ex:
         def score(grasp_list, placements) -> list[float]:
-            tasks = [(t, g) for g in grasp_list for t in placements]
             flags = []
-            for ok in ex.map(_task, tasks, chunksize=4):
+            for ok in ex.map(_task, [(key, t, grasp_list, 1) for key, t in placements]):
                 flags.append(ok)
-                bar.update(1)
-            return list(np.mean(np.reshape(flags, (len(grasp_list), -1)), axis=1))
+                bar.update(len(grasp_list))
+            return list(np.mean(flags, axis=0))
 
         first = score(grasps, search)
         for _ in range(rounds):
@@ -117,8 +122,8 @@ def tune_grasp(objects, kind: str = "clamped", candidates: int = 48, trials: int
         top = list(np.argsort(first)[::-1][:TOP])
         second = score([grasps[i] for i in top], fresh)
     best = top[int(np.argmax(second))]
-    return {"kind": kind, "mode": mode, "object_set": objects.name, "split": "train",
-            "seed": seed, "objects": list(pool.names), "targets": aims,
+    return {"kind": kind, "mode": kind, "object_set": objects.name, "split": "train",
+            "seed": seed, "objects": list(pool.names),
             "space": {k: list(v) for k, v in space(kind).items()},
             "trials": trials, "confirm": confirm, "rounds": rounds,
             "grasp": grasps[best].to_json(),
@@ -127,3 +132,29 @@ def tune_grasp(objects, kind: str = "clamped", candidates: int = 48, trials: int
                             "confirm_success": (float(second[top.index(i)]) if i in top
                                                 else None)}
                            for i, (g, s) in enumerate(zip(grasps, first, strict=True))]}
+
+
+def score_grasp(objects, grasp, kind: str, trials: int = 96, seed: int = 0,
+                workers: int | None = 1, progress: bool = True, executor: str = "local",
+                address: str | None = None, attempts: int | None = None) -> dict:
+    """How often ``grasp`` (the ``kind`` grasp) retrieves the target from tuning drawers of
+    every object of ObjectSet ``objects`` (e.g. a validation pool), at the first attempt
+    and within ``attempts`` (default: the agent's GRASP_ATTEMPTS)."""
+    cfg = DrawerConfig(mode=check_kind(kind))
+    if trials < 1 or (attempts is not None and attempts < 1):
+        raise ValueError("trials and attempts must be >= 1")
+    placements = _placements(objects.names, trials, seed, 2)
+    attempts = {"first": 1, "within": attempts or GRASP_ATTEMPTS[kind]}
+    out = {}
+    with progress_bar(2 * trials, f"grasp-score ({kind})", "drawer", enabled=progress) as bar, \
+            processes.pool(workers, _init, (objects, cfg), executor, address) as ex:
+        for name, n in attempts.items():
+            flags = []
+            for (ok,) in ex.map(_task, [(key, t, [grasp], n) for key, t in placements]):
+                flags.append(ok)
+                bar.update(1)
+            out[name] = float(np.mean(flags))
+    return {"kind": kind, "object_set": objects.name, "objects": list(objects.names),
+            "trials": trials, "seed": seed, "attempts": attempts["within"],
+            "grasp": grasp.to_json(), "success_first_attempt": out["first"],
+            "success_within_attempts": out["within"]}

@@ -323,6 +323,20 @@ def _position_actuator(spec, joint, ctrlrange, kp):
     act.set_to_position(kp=kp)
 
 
+def joint_angles(targets: dict[str, float]) -> dict[str, float]:
+    """Every hinge's angle (rad, within its range) when the actuated joints are at
+    ``targets`` (joint name -> rad) and the couplings hold: PIP = MCP, DIP from PIP, ring ABD
+    from pinky ABD."""
+    dip_per_pip = -DIP_PIP_COEF[1] / DIP_PIP_COEF[0]
+    pip_per_mcp = -PIP_MCP_COEF[1] / PIP_MCP_COEF[0]
+    angles = {joint: targets.get(joint, 0.0) for joint, _ in JOINT_ACTUATORS}
+    for f in FINGERS:
+        angles[f"{f}_PIP"] = pip_per_mcp * angles[f"{f}_MCP"]
+        angles[f"{f}_DIP"] = dip_per_pip * angles[f"{f}_PIP"]
+    angles["ring_ABD"] = RING_PINKY_ABD * angles["pinky_ABD"]
+    return {j: min(max(a, JOINT_RANGES[j][0]), JOINT_RANGES[j][1]) for j, a in angles.items()}
+
+
 def hand_facts() -> dict:
     """The hand's interface as JSON: joints, actuators, couplings, touch sensors in order."""
     couplings = [
