@@ -266,6 +266,28 @@ def test_reproduce_with_a_folder_as_the_novel_pool(tmp_path, monkeypatch, make_d
     assert next(iter((tmp_path / "data").glob("folder_*quick.zarr"))).is_dir()
 
 
+def test_a_grid_from_the_command_line_is_what_the_selection_searches(tmp_path, data, make_data):
+    from darkdrawer.methods.select import with_grid
+    from darkdrawer.pipeline import reproduce
+
+    val = make_data(n_objects=6, n_train=0, episodes=8, seed=11,
+                    object_names=tuple(f"val{i}" for i in range(6)), object_set_hash="val")
+    method = with_grid(fast("joint", epochs=1), ["temperature=0.2", "shift_px=0,4"])
+    results = run_method(method, data, tmp_path / "run", ONE, progress=False,
+                         protocol=ProtocolConfig(n_trials=2, n_queries=200), select_on=val)
+    tried = [c["settings"] for c in results["selection"]["candidates"]]
+    assert tried == [{"temperature": 0.2, "lr": lr, "shift_px": px}
+                     for lr in (1e-3, 2e-3) for px in (0, 4)]
+    saved = load_model(tmp_path / "run").checkpoint["method_config"]
+    assert {k: saved[k] for k in tried[0]} == results["selection"]["chosen"]
+    for bad, message in ((["nosuch=1"], "has no setting"), (["steps"], "NAME=V1"),
+                         (["steps=0"], "must be >= 1")):
+        with pytest.raises(ValueError, match=message):
+            with_grid(fast("joint"), bad)
+    with pytest.raises(ValueError, match="--select-on"):
+        reproduce(tmp_path / "x", method="joint", grid=["steps=420,840"], progress=False)
+
+
 def test_settings_are_chosen_on_validation_objects_then_tested_once(tmp_path, data, make_data):
     val = make_data(n_objects=6, n_train=0, episodes=8, seed=11,
                     object_names=tuple(f"val{i}" for i in range(6)), object_set_hash="val")

@@ -218,7 +218,7 @@ def cmd_reproduce(args) -> int:
                         workers=args.workers, novel_set=args.novel_set,
                         novel_data=args.novel_data, select_on=args.select_on,
                         decompose=args.decompose, verify=not args.skip_verify,
-                        executor=args.executor, address=args.address)
+                        executor=args.executor, address=args.address, grid=args.grid)
     print(format_tables(results))
     print(f"\nreport: {Path(args.out) / 'report.md'}")
     return 0
@@ -522,6 +522,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a store of validation objects (e.g. generated from procedural-val): "
                         "each method's declared settings are chosen there first, never on "
                         "the test objects")
+    p.add_argument("--grid", action="append", default=None, metavar="NAME=V1,V2",
+                   help="with --select-on: search these values of a setting (e.g. "
+                        "steps=420,840) instead of the method's declared ones (repeatable)")
     _novel_arguments(p)
     _threads_argument(p)
     _workers_argument(p)

@@ -28,6 +28,7 @@ from darkdrawer.methods.protocol import (
 )
 from darkdrawer.methods.registry import DEFAULT_METHOD, get_method, load_model, parse_methods
 from darkdrawer.methods.run import run_method, tables
+from darkdrawer.methods.select import with_grid
 from darkdrawer.methods.training import checkpoint_meta, torch_settings
 
 FULL_EPISODES = 500  # per object: the paper's dataset
@@ -85,14 +86,16 @@ def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | 
               method: str = DEFAULT_METHOD, data_path=None,
               workers: int | None = None, progress: bool = True, novel_set: str | None = None,
               novel_data=None, select_on=None, decompose: str = "auto", verify: bool = True,
-              executor: str = "local", address: str | None = None) -> dict[str, Any]:
+              executor: str = "local", address: str | None = None,
+              grid: list[str] | None = None) -> dict[str, Any]:
     """Generate the dataset when missing, train ``method`` (a name, "a,b,c" or "all"), run its
     tables, write the report. Several methods: each in out/<name>/, the comparison in out/.
     ``select_on``: a store of validation objects on which each method's settings are chosen
     first (methods.select); Table 3 then runs once with the chosen ones. ``decompose``: how
     the meshes of a folder set to generate become convex parts. Stores are paths or URLs,
     generated on ``executor`` (at ``address``) when missing; ``verify``: check their chunk
-    checksums before reading.
+    checksums before reading. ``grid``: axes ("name=v1,v2") searched with ``select_on`` in
+    place of (or beside) each method's declared ones.
 
     ``object_set`` (default "default") is what a missing store is generated from; a missing
     ``data_path`` is refused unless ``object_set`` is given (a mistyped path is not a wish to
@@ -101,6 +104,10 @@ def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | 
     settings = settings or RunSettings()
     settings.validate()
     methods = parse_methods(method)
+    if grid:
+        if select_on is None:
+            raise ValueError("a grid is searched on a validation pool: give --select-on STORE")
+        methods = [with_grid(m, grid) for m in methods]
     if data_path is not None and object_set is None and not location.exists(data_path):
         raise FileNotFoundError(f"no dataset store at {data_path}; give --set NAME to generate "
                                 "one there, or check the path")

@@ -3,6 +3,7 @@ validation pool of held-out objects (e.g. "procedural-val"), never on Table 3's 
 
 from __future__ import annotations
 
+import copy
 import itertools
 from typing import Any
 
@@ -30,6 +31,36 @@ def candidates(method: Method) -> list[dict[str, Any]]:
     names = [name for name, _ in method.search_space]
     return [dict(zip(names, values, strict=True))
             for values in itertools.product(*(v for _, v in method.search_space))]
+
+
+def _value(text: str) -> Any:
+    """A grid value from the command line: an int, else a float, else the text itself."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def with_grid(method: Method, specs: list[str]) -> Method:
+    """``method`` searching the axes ``specs`` ("name=v1,v2", e.g. "steps=420,840") in place of
+    its declared axes of the same name, beside the others (ValueError for a bad axis)."""
+    axes = dict(method.search_space)
+    for spec in specs:
+        name, sep, values = spec.partition("=")
+        if not sep or not name or not values:
+            raise ValueError(f"a grid axis is NAME=V1[,V2...], got {spec!r}")
+        axes[name.strip()] = tuple(_value(v.strip()) for v in values.split(","))
+    out = copy.copy(method)
+    out.search_space = tuple(axes.items())
+    for point in candidates(out):
+        try:
+            method.variant(point)
+        except TypeError as err:  # a name the method's settings do not have
+            raise ValueError(f"method {method.name!r} has no setting among {sorted(point)}: "
+                             f"{err}") from None
+    return out
 
 
 def check_validation(data: EpisodeData, val: EpisodeData, record: dict[str, Any],
