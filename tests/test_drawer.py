@@ -242,10 +242,7 @@ def test_a_tuning_grasp_from_its_snapshot_is_the_whole_trial(mode):
     cfg = drawer.DrawerConfig(mode=mode)
     train = OBJECTS.split("train")
     (_, trial), = tune._placements(train.names, 1, 3, 0)
-    d = drawer.Drawer([train[n] for n in trial.objects], list(trial.compartments), trial.poses,
-                      cfg, trial.offsets)
-    data = mujoco.MjData(d.model)
-    d.reset(data)
+    d, data = drawer.trial_drawer(train, trial, cfg)
     agent = drawer.Agent(drawer.Hand(d, data), cfg)
     agent.grasp(agent.reach(agent.visit(trial.compartments[trial.target])))
     placement = tune.Placement(train, trial, cfg)

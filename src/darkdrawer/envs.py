@@ -119,11 +119,8 @@ class DrawerRetrievalEnv(gym.Env):
         target = options.get("target")
         drawer.split_objects(self.objects, self.split, target)
         self.trial = drawer.sample_trial(self.pool.names, self.p, self.np_random, target)
-        d = self.drawer = drawer.Drawer([self.pool[n] for n in self.trial.objects],
-                                        list(self.trial.compartments), self.trial.poses,
-                                        self.cfg, self.trial.offsets)
-        self.data = mujoco.MjData(d.model)
-        d.reset(self.data)
+        self.drawer, self.data = drawer.trial_drawer(self.pool, self.trial, self.cfg)
+        d = self.drawer
         self._query = drawer.query_image(self.pool[self.trial.objects[self.trial.target]],
                                          self.trial.query_pose)[..., None]
         if self._renderer is not None:

@@ -25,6 +25,7 @@ from darkdrawer.drawer.retrieval import (
     run_trial,
     sample_trial,
     split_objects,
+    trial_drawer,
 )
 from darkdrawer.drawer.scene import (
     DRAWER_CAMERA,
@@ -58,5 +59,5 @@ __all__ = [
     "build_spec", "check_images", "check_p", "check_touch", "choose", "compartment_centres",
     "decide", "default_grasps", "dock_slides", "draw_distances", "hand_home", "load_grasp",
     "path_order", "query_image", "query_images", "rest_pose", "retrieve", "run_trial",
-    "sample_trial", "split_objects",
+    "sample_trial", "split_objects", "trial_drawer",
 ]

@@ -70,6 +70,17 @@ def sample_trial(names: list[str], p: int, rng: np.random.Generator,
                  index, query_pose, offsets)
 
 
+def trial_drawer(objects, trial: Trial,
+                 cfg: DrawerConfig | None = None) -> tuple[Drawer, mujoco.MjData]:
+    """The drawer of ``trial`` (objects from ObjectSet ``objects``) and its data, reset: the
+    objects settled, the hand at rest at home."""
+    drawer = Drawer([objects[n] for n in trial.objects], list(trial.compartments), trial.poses,
+                    cfg or DrawerConfig(), trial.offsets)
+    data = mujoco.MjData(drawer.model)
+    drawer.reset(data)
+    return drawer, data
+
+
 def query_image(obj: ObjectModel, pose: np.ndarray) -> np.ndarray:
     """The dataset's image of ``obj`` in ``pose`` (4,), from the exploration scene: (64, 64)."""
     return simulate.object_images(scene.build_model(obj), pose[None])[0]
@@ -114,11 +125,7 @@ def run_trial(objects, trial: Trial, query: np.ndarray, identifier: Identifier,
     ``frames`` (a list), video frames with the query inset (and, once chosen, the distances)
     are appended.
     """
-    cfg = cfg or DrawerConfig()
-    drawer = Drawer([objects[n] for n in trial.objects], list(trial.compartments), trial.poses,
-                    cfg, trial.offsets)
-    data = mujoco.MjData(drawer.model)
-    drawer.reset(data)
+    drawer, data = trial_drawer(objects, trial, cfg)
     if frames is None:
         return _run_trial(drawer, data, trial, query, identifier, steps, grasps)
     shown: dict = {}

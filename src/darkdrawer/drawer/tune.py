@@ -22,8 +22,8 @@ import numpy as np
 from darkdrawer import processes
 from darkdrawer.drawer.agent import GRASP_ATTEMPTS, Agent, Hand
 from darkdrawer.drawer.grasping import check_kind, make, sample, space
-from darkdrawer.drawer.retrieval import Trial, sample_trial
-from darkdrawer.drawer.scene import Drawer, DrawerConfig
+from darkdrawer.drawer.retrieval import Trial, sample_trial, trial_drawer
+from darkdrawer.drawer.scene import DrawerConfig
 from darkdrawer.lru import LruCache
 from darkdrawer.progress import progress as progress_bar
 
@@ -39,11 +39,8 @@ class Placement:
     """One tuning drawer, visited and reached once: grasps start from its snapshot."""
 
     def __init__(self, objects, trial: Trial, cfg: DrawerConfig):
-        self.drawer = Drawer([objects[n] for n in trial.objects], list(trial.compartments),
-                             trial.poses, cfg, trial.offsets)
+        self.drawer, data = trial_drawer(objects, trial, cfg)
         self.target, self.cfg = trial.target, cfg
-        data = mujoco.MjData(self.drawer.model)
-        self.drawer.reset(data)
         agent = Agent(Hand(self.drawer, data), cfg)
         self.found = agent.visit(trial.compartments[trial.target])
         self.reach = None if self.found.touch is None else agent.reach(self.found)
