@@ -71,6 +71,16 @@ def _task(args) -> list[bool]:
     return [placement.grasp(g, attempts) for g in grasps]
 
 
+def _scores(ex, bar, grasps: list, placements: list[tuple], attempts: int = 1) -> list[float]:
+    """Each of ``grasps``' success over ``placements`` (within ``attempts``), the placements
+    mapped over executor ``ex``, progress bar ``bar`` advanced by a grasp each."""
+    flags = []
+    for ok in ex.map(_task, [(key, t, grasps, attempts) for key, t in placements]):
+        flags.append(ok)
+        bar.update(len(grasps))
+    return [float(x) for x in np.mean(flags, axis=0)]
+
+
 def _placements(names, n: int, seed: int, stream: int) -> list[tuple]:
     """``n`` tuning drawers of training objects ``names``, each with its key."""
     return [((stream, k), sample_trial(names, TUNE_P, rng, target=str(rng.choice(names))))
@@ -103,21 +113,14 @@ def tune_grasp(objects, kind: str = "clamped", candidates: int = 48, trials: int
     total = (candidates + rounds * (candidates // 2)) * trials + min(TOP, candidates) * confirm
     with progress_bar(total, f"tune-grasp ({kind})", "grasp", enabled=progress) as bar, \
             processes.pool(workers, _init, (pool, cfg), executor, address) as ex:
-        def score(grasp_list, placements) -> list[float]:
-            flags = []
-            for ok in ex.map(_task, [(key, t, grasp_list, 1) for key, t in placements]):
-                flags.append(ok)
-                bar.update(len(grasp_list))
-            return list(np.mean(flags, axis=0))
-
-        first = score(grasps, search)
+        first = _scores(ex, bar, grasps, search)
         for _ in range(rounds):
             parents = [grasps[i] for i in np.argsort(first)[::-1][:PARENTS]]
             children = [perturb(parents[k % PARENTS], rng, kind) for k in range(candidates // 2)]
             grasps += children
-            first += score(children, search)
+            first += _scores(ex, bar, children, search)
         top = list(np.argsort(first)[::-1][:TOP])
-        second = score([grasps[i] for i in top], fresh)
+        second = _scores(ex, bar, [grasps[i] for i in top], fresh)
     best = top[int(np.argmax(second))]
     return {"kind": kind, "mode": kind, "object_set": objects.name, "split": "train",
             "seed": seed, "objects": list(pool.names),
@@ -142,15 +145,10 @@ def score_grasp(objects, grasp, kind: str, trials: int = 96, seed: int = 0,
         raise ValueError("trials and attempts must be >= 1")
     placements = _placements(objects.names, trials, seed, 2)
     attempts = {"first": 1, "within": attempts or GRASP_ATTEMPTS[kind]}
-    out = {}
     with progress_bar(2 * trials, f"grasp-score ({kind})", "drawer", enabled=progress) as bar, \
             processes.pool(workers, _init, (objects, cfg), executor, address) as ex:
-        for name, n in attempts.items():
-            flags = []
-            for (ok,) in ex.map(_task, [(key, t, [grasp], n) for key, t in placements]):
-                flags.append(ok)
-                bar.update(1)
-            out[name] = float(np.mean(flags))
+        out = {name: _scores(ex, bar, [grasp], placements, n)[0]
+               for name, n in attempts.items()}
     return {"kind": kind, "object_set": objects.name, "objects": list(objects.names),
             "trials": trials, "seed": seed, "attempts": attempts["within"],
             "grasp": grasp.to_json(), "success_first_attempt": out["first"],
