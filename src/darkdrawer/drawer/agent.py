@@ -122,8 +122,7 @@ class Hand:
         """Where the point midway between the thumb's tip and the index and middle tips would
         be, from the mount, with the joints at targets ``pose`` (16,): (3,) m (kinematics)."""
         m, d = self._drawer.model, self._kinematics
-        angles = hand.joint_angles(dict(zip((a.removeprefix("A_") for a in hand.ACTUATOR_NAMES),
-                                            pose, strict=True)))
+        angles = hand.joint_angles(dict(zip(hand.CONTROLS, pose, strict=True)))
         d.qpos[:] = m.qpos0
         d.qpos[self._hinges] = [angles[j] for j in hand.JOINT_NAMES]
         mujoco.mj_kinematics(m, d)

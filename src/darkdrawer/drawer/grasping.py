@@ -90,8 +90,7 @@ class Grasp(_Hold):
 
 def _pose(**targets: float) -> np.ndarray:
     """Actuator targets (16,): every joint at zero (the rest pose) but ``targets`` (rad)."""
-    names = [a.removeprefix("A_") for a in hand.ACTUATOR_NAMES]
-    return np.array([targets.get(n, 0.0) for n in names])
+    return np.array([targets.get(n, 0.0) for n in hand.CONTROLS])
 
 
 @dataclass(frozen=True)

@@ -63,7 +63,8 @@ JOINT_ACTUATORS = (  # (joint, ctrlrange rad)
 )
 SLIDES = (("slide_x", (1, 0, 0)), ("slide_y", (0, 1, 0)), ("slide_z", (0, 0, 1)))
 SLIDE_RANGE = (-0.12, 0.12)  # m, travel of the whole hand about its home position
-ACTUATOR_NAMES = tuple(f"A_{j}" for j, _ in JOINT_ACTUATORS) + tuple(f"A_{s}" for s, _ in SLIDES)
+CONTROLS = tuple(j for j, _ in JOINT_ACTUATORS) + tuple(s for s, _ in SLIDES)  # actuator order
+ACTUATOR_NAMES = tuple(f"A_{c}" for c in CONTROLS)
 
 TOUCH_SENSORS = (
     "S_palm_thumb", "S_palm_pinky", "S_palm_side", "S_palm_back",

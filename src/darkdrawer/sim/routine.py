@@ -87,12 +87,11 @@ ROUTINE = (
 
 def pose_vector(pose: dict[str, float]) -> np.ndarray:
     """Actuator targets of the open pose with ``pose`` overrides: (16,) in actuator order."""
-    names = [a.removeprefix("A_") for a in hand.ACTUATOR_NAMES]
     full = {**OPEN, **pose}
-    unknown = set(full) - set(names)
+    unknown = set(full) - set(hand.CONTROLS)
     if unknown:
         raise ValueError(f"unknown actuators in routine pose: {sorted(unknown)}")
-    return np.array([full.get(n, 0.0) for n in names])
+    return np.array([full.get(n, 0.0) for n in hand.CONTROLS])
 
 
 def phase_bounds(steps: int = DEFAULT_STEPS,
