@@ -159,6 +159,32 @@ def test_checkpoint_names_its_method_and_refuses_another(tmp_path, data, splits)
         load_model(tmp_path / "wrong")
 
 
+def test_architecture_and_touch_transform_are_settings_a_checkpoint_keeps(tmp_path, data,
+                                                                        splits):
+    image, touch = METHODS["joint-sequence"].encoders(500)  # the registered architecture
+    assert image.config == encoders.ImageEncoderConfig()
+    assert touch.config == encoders.SequenceTouchEncoderConfig()
+    f1, f2, _ = train("joint-sequence", data, splits, epochs=1, width=0.5, bins=10,
+                      touch_transform="linear")
+    assert f1.config.conv_channels == (16, 32, 64, 64) and f1.config.hidden == 128
+    assert (f2.config.conv_channels, f2.config.bins) == ((32, 32, 64), 10)
+    assert f1.config.touch_transform == f2.config.touch_transform == "linear"
+    save_checkpoint(tmp_path, "joint-sequence", f1, f2, checkpoint_meta(data))
+    model = load_model(tmp_path)
+    np.testing.assert_array_equal(model.embed_touch(data.touch[:4]), f2.embed(data.touch[:4]))
+    np.testing.assert_array_equal(model.predict_touch(data.image[:4]),
+                                  f1.predict_touch(data.image[:4]))
+    forces = np.array([0.0, 0.5, 3.0, 40.0])
+    for transform in encoders.TOUCH_TRANSFORMS:  # predicted touch comes back in newtons
+        back = encoders.touch_from_features(
+            torch.from_numpy(encoders.touch_features(forces, transform)), transform)
+        np.testing.assert_allclose(back.numpy(), forces, rtol=1e-12)
+    for bad, message in (({"touch_transform": "sqrt"}, "touch_transform"),
+                         ({"width": 0}, "width"), ({"bins": 0}, "bins")):
+        with pytest.raises(ValueError, match=message):
+            MethodConfig(**bad).validate()
+
+
 @pytest.fixture(scope="module")
 def method_runs(tmp_path_factory, data, make_data):
     out = tmp_path_factory.mktemp("methods")

@@ -14,7 +14,7 @@ L2-normalised; Euclidean distance there is a monotone function of cosine similar
   with a touch encoder over the whole sequence (50 bins of 10 steps, 1-D convolutions over time)
   instead of the episode average.
 
-Every method's image encoder also regresses the episode's standardised log-touch from the image
+Every method's image encoder also regresses the episode's standardised touch features from the image
 (self-supervised: touch is the target, not labels); that head is Table 3's "raw" space. Images
 are augmented with small shifts and brightness changes. AdamW with a one-cycle learning rate
 over a fixed budget of batches (420 of 256 episodes: 6 epochs of 300 objects x 60 episodes,
@@ -44,6 +44,7 @@ from darkdrawer.methods.encoders import (
     SequenceTouchEncoderConfig,
     TouchEncoder,
     TouchEncoderConfig,
+    check_transform,
 )
 from darkdrawer.methods.paper_networks import module_device
 from darkdrawer.methods.protocol import (
@@ -73,7 +74,10 @@ class MethodConfig:
     weight_decay: float = 1e-4
     temperature: float = 0.1  # of every softmax over cosine similarities (cosine / T)
     align_weight: float = 1.0  # joint: weight of the image-touch InfoNCE
-    raw_weight: float = 0.1  # weight of the raw head's MSE on standardised log-touch
+    raw_weight: float = 0.1  # weight of the raw head's MSE on standardised touch features
+    touch_transform: str = "log"  # touch features: "log" (log(1 + F / 1 N)) or "linear" (F)
+    width: float = 1.0  # every encoder's channels and hidden widths, times this
+    bins: int = 50  # the sequence encoder's time bins (500 steps: 10 each); unused by "mean"
     shift_px: int = 4  # image augmentation: random shift of up to this many pixels
     brightness: float = 0.2  # image augmentation: gain drawn from 1 +- this
     seed: int = 0
@@ -91,6 +95,11 @@ class MethodConfig:
             raise ValueError("steps and epochs must be >= 1 and batch_size >= 2")
         if not self.temperature > 0:
             raise ValueError(f"temperature must be > 0, got {self.temperature}")
+        check_transform(self.touch_transform)
+        if not (isinstance(self.width, int | float) and self.width > 0):
+            raise ValueError(f"width must be a number > 0, got {self.width!r}")
+        if not (isinstance(self.bins, int) and self.bins >= 1):
+            raise ValueError(f"bins must be an integer >= 1, got {self.bins!r}")
 
     def quick(self) -> MethodConfig:
         """Two epochs only, for smoke runs."""
@@ -310,11 +319,11 @@ class EmbeddingModel(Model):
         return self.f2.embed(touch)
 
     def raw_query(self, images: np.ndarray) -> np.ndarray:
-        """The raw head's standardised log-touch: (N, 64, 64) uint8 -> (N, 19)."""
+        """The raw head's standardised touch features: (N, 64, 64) uint8 -> (N, 19)."""
         return self.f1.encode(images)[1]
 
     def raw_touch(self, touch: np.ndarray) -> np.ndarray:
-        """True standardised log-touch of the averaged touch: (N, T, 19) N -> (N, 19)."""
+        """True standardised touch features of the averaged touch: (N, T, 19) N -> (N, 19)."""
         with torch.no_grad():
             return self.f1.touch_target(torch.from_numpy(mean_touch(touch)).to(
                 module_device(self.f1))).cpu().numpy()
@@ -333,6 +342,17 @@ class EmbeddingModel(Model):
         image = self.f1.embed(data.image[test])
         return {"ground_truth_haptics": (truth @ centroids.T).argmax(1),
                 "predicted_haptics": (image @ centroids.T).argmax(1)}
+
+
+def _widened(config: Any, width: float) -> Any:
+    """An encoder config with its ``conv_channels`` and ``hidden`` widths times ``width``."""
+    def scaled(value: int | tuple[int, ...]) -> int | tuple[int, ...]:
+        if isinstance(value, tuple):
+            return tuple(max(1, round(v * width)) for v in value)
+        return max(1, round(value * width))
+
+    return replace(config, **{name: scaled(getattr(config, name))
+                              for name in ("conv_channels", "hidden") if hasattr(config, name)})
 
 
 class EmbeddingMethod(Method):
@@ -356,11 +376,13 @@ class EmbeddingMethod(Method):
 
     def encoders(self, steps: int) -> tuple[ImageEncoder, TouchEncoder]:
         """Fresh image and touch encoders for touch sequences of ``steps`` steps."""
-        cls, cfg_cls = TOUCH_ENCODERS[self.method_config.touch_input]
-        touch_cfg = cfg_cls()
+        cfg = self.method_config
+        cls, cfg_cls = TOUCH_ENCODERS[cfg.touch_input]
+        touch_cfg = _widened(cfg_cls(touch_transform=cfg.touch_transform), cfg.width)
         if hasattr(touch_cfg, "bins"):  # a sequence encoder: no more bins than steps
-            touch_cfg = replace(touch_cfg, bins=min(touch_cfg.bins, steps))
-        return ImageEncoder(ImageEncoderConfig()), cls(touch_cfg)
+            touch_cfg = replace(touch_cfg, bins=min(cfg.bins, steps))
+        image_cfg = _widened(ImageEncoderConfig(touch_transform=cfg.touch_transform), cfg.width)
+        return ImageEncoder(image_cfg), cls(touch_cfg)
 
     def train(self, data: EpisodeData, splits: dict[str, np.ndarray], settings: RunSettings,
               progress: bool = True) -> tuple[EmbeddingModel, dict[str, dict]]:

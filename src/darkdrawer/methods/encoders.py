@@ -3,9 +3,10 @@
 The methods beyond the paper (darkdrawer.methods) map an image and the touch of an episode
 into one shared space of EMBED_DIM values: an image encoder (the method's "f1") and a touch
 encoder (its "f2"), both ending in an L2-normalised embedding. Touch enters them as
-log(1 + F / 1 N), standardised per sensor with training statistics (buffers, so a saved
-encoder takes newtons); the image encoder also has a small head that predicts the
-standardised log-touch of the episode from the image (the "raw" space of Table 3).
+features, log(1 + F / 1 N) by default or the forces themselves (``touch_transform``),
+standardised per sensor with training statistics (buffers, so a saved encoder takes
+newtons); the image encoder also has a small head that predicts the standardised touch
+features of the episode from the image (the "raw" space of Table 3).
 """
 
 from __future__ import annotations
@@ -23,11 +24,30 @@ from darkdrawer.sim.render import IMAGE_SIZE
 EMBED_DIM = 64  # values of the shared image-touch embedding
 
 
-def log_touch(touch: np.ndarray | torch.Tensor) -> Any:
-    """Touch features of the encoders: log(1 + F / 1 N), same shape, for forces F >= 0 N."""
+TOUCH_TRANSFORMS = ("log", "linear")  # touch features: log(1 + F / 1 N), or F / 1 N itself
+
+
+def check_transform(transform: str) -> None:
+    """Raise ValueError unless ``transform`` is one of TOUCH_TRANSFORMS."""
+    if transform not in TOUCH_TRANSFORMS:
+        raise ValueError(f"touch_transform must be one of {TOUCH_TRANSFORMS}, not {transform!r}")
+
+
+def touch_features(touch: np.ndarray | torch.Tensor, transform: str = "log") -> Any:
+    """Touch features of the encoders, same shape, for forces F >= 0 N: log(1 + F / 1 N)
+    ("log") or F / 1 N ("linear")."""
+    check_transform(transform)
     if isinstance(touch, torch.Tensor):
-        return torch.log1p(touch.clamp_min(0.0))
-    return np.log1p(np.maximum(touch, 0.0))
+        touch = touch.clamp_min(0.0)
+        return torch.log1p(touch) if transform == "log" else touch
+    touch = np.maximum(touch, 0.0)
+    return np.log1p(touch) if transform == "log" else touch
+
+
+def touch_from_features(features: torch.Tensor, transform: str = "log") -> torch.Tensor:
+    """The forces (N, >= 0) whose touch_features are ``features``, same shape."""
+    check_transform(transform)
+    return (torch.expm1(features) if transform == "log" else features).clamp_min(0.0)
 
 
 def bin_touch(touch: np.ndarray, bins: int, chunk: int = 1024) -> np.ndarray:
@@ -51,7 +71,8 @@ class ImageEncoderConfig:
     conv_channels: tuple[int, ...] = (32, 64, 128, 128)  # 64x64 -> 32 -> 16 -> 8 -> 4
     hidden: int = 256
     embed_dim: int = EMBED_DIM
-    n_touch: int = N_TOUCH  # outputs of the raw head: standardised log-touch of the episode
+    n_touch: int = N_TOUCH  # outputs of the raw head: standardised touch features of the episode
+    touch_transform: str = "log"  # the raw head's touch features (TOUCH_TRANSFORMS)
 
 
 class ImageEncoder(nn.Module):
@@ -60,6 +81,7 @@ class ImageEncoder(nn.Module):
     def __init__(self, config: ImageEncoderConfig | None = None) -> None:
         super().__init__()
         self.config = config = config or ImageEncoderConfig()
+        check_transform(config.touch_transform)
         layers: list[nn.Module] = []
         channels, size = 1, config.image_size
         for out in config.conv_channels:
@@ -72,13 +94,13 @@ class ImageEncoder(nn.Module):
         self.touch_head = nn.Linear(config.hidden, config.n_touch)
         self.register_buffer("image_mean", torch.zeros(1))
         self.register_buffer("image_std", torch.ones(1))
-        self.register_buffer("touch_mean", torch.zeros(config.n_touch))  # of log-touch
+        self.register_buffer("touch_mean", torch.zeros(config.n_touch))  # of the touch features
         self.register_buffer("touch_std", torch.ones(config.n_touch))
 
     def fit_normalisation(self, images: np.ndarray, mean_touch: np.ndarray) -> None:
         """Set statistics from training images (N, 64, 64) uint8 and averaged touch (N, 19) N."""
         pixels = images.astype(np.float64)
-        logs = log_touch(mean_touch.astype(np.float64))
+        logs = touch_features(mean_touch.astype(np.float64), self.config.touch_transform)
         self.image_mean.fill_(float(pixels.mean()))
         self.image_std.fill_(float(safe_std(np.asarray(pixels.std()))))
         self.touch_mean.copy_(torch.from_numpy(logs.mean(axis=0)))
@@ -89,8 +111,9 @@ class ImageEncoder(nn.Module):
         return (image - self.image_mean) / self.image_std
 
     def touch_target(self, mean_touch: torch.Tensor) -> torch.Tensor:
-        """(B, 19) averaged touch in N -> (B, 19) standardised log-touch (the raw head's target)."""
-        return (log_touch(mean_touch) - self.touch_mean) / self.touch_std
+        """(B, 19) averaged touch in N -> (B, 19) standardised features (the raw head's target)."""
+        return (touch_features(mean_touch, self.config.touch_transform) - self.touch_mean) \
+            / self.touch_std
 
     def forward_normalised(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Standardised pixels (B, 1, 64, 64) -> embedding (B, D) and raw-head output (B, 19)."""
@@ -126,8 +149,8 @@ class ImageEncoder(nn.Module):
     def predict_touch(self, images: np.ndarray) -> np.ndarray:
         """Episode-averaged touch predicted by the raw head from images (N, 64, 64): (N, 19) N."""
         z = torch.from_numpy(self.encode(images)[1]).to(module_device(self))
-        return torch.expm1(z * self.touch_std + self.touch_mean).clamp_min(0.0).float().cpu(
-            ).numpy()
+        return touch_from_features(z * self.touch_std + self.touch_mean,
+                                   self.config.touch_transform).float().cpu().numpy()
 
 
 @dataclass(frozen=True)
@@ -137,6 +160,7 @@ class TouchEncoderConfig:
     n_touch: int = N_TOUCH
     hidden: tuple[int, ...] = (256, 256)
     embed_dim: int = EMBED_DIM
+    touch_transform: str = "log"  # TOUCH_TRANSFORMS
 
 
 class TouchEncoder(nn.Module):
@@ -145,9 +169,10 @@ class TouchEncoder(nn.Module):
     def __init__(self, config: TouchEncoderConfig | None = None) -> None:
         super().__init__()
         self.config = config = config or TouchEncoderConfig()
+        check_transform(config.touch_transform)
         widths = [config.n_touch, *config.hidden]
         self.body = nn.Sequential(*relu_layers(widths), nn.Linear(widths[-1], config.embed_dim))
-        self.register_buffer("touch_mean", torch.zeros(config.n_touch))  # of log-touch
+        self.register_buffer("touch_mean", torch.zeros(config.n_touch))  # of the touch features
         self.register_buffer("touch_std", torch.ones(config.n_touch))
 
     def prepare(self, touch: np.ndarray) -> np.ndarray:
@@ -155,14 +180,19 @@ class TouchEncoder(nn.Module):
         return touch.mean(axis=1, dtype=np.float64).astype(np.float32)
 
     def fit_normalisation(self, prepared: np.ndarray) -> None:
-        """Set the log-touch statistics from prepared training touch (N, 19) N."""
-        logs = log_touch(prepared.astype(np.float64))
+        """Set the touch features' statistics from prepared training touch (N, 19) N."""
+        logs = touch_features(prepared.astype(np.float64), self.config.touch_transform)
         self.touch_mean.copy_(torch.from_numpy(logs.mean(axis=0)))
         self.touch_std.copy_(torch.from_numpy(safe_std(logs.std(axis=0))))
 
     def forward(self, touch: torch.Tensor) -> torch.Tensor:
         """(B, 19) averaged touch in N -> (B, D) embedding before L2 normalisation."""
-        return self.body((log_touch(touch) - self.touch_mean) / self.touch_std)
+        return self.body(self.standardise(touch))
+
+    def standardise(self, touch: torch.Tensor) -> torch.Tensor:
+        """Prepared touch in N -> standardised touch features, same shape."""
+        return (touch_features(touch, self.config.touch_transform) - self.touch_mean) \
+            / self.touch_std
 
     @torch.no_grad()
     def embed_prepared(self, prepared: np.ndarray, batch_size: int = 2048) -> np.ndarray:
@@ -191,6 +221,7 @@ class SequenceTouchEncoderConfig:
     strides: tuple[int, ...] = (1, 2, 2)  # 50 bins -> 50 -> 25 -> 13 time positions
     hidden: int = 256
     embed_dim: int = EMBED_DIM
+    touch_transform: str = "log"  # TOUCH_TRANSFORMS
 
 
 class SequenceTouchEncoder(TouchEncoder):
@@ -199,6 +230,7 @@ class SequenceTouchEncoder(TouchEncoder):
     def __init__(self, config: SequenceTouchEncoderConfig | None = None) -> None:
         nn.Module.__init__(self)
         self.config = config = config or SequenceTouchEncoderConfig()
+        check_transform(config.touch_transform)
         if len(config.conv_channels) != len(config.strides):
             raise ValueError("conv_channels and strides must have the same length")
         layers: list[nn.Module] = []
@@ -210,7 +242,7 @@ class SequenceTouchEncoder(TouchEncoder):
         self.body = nn.Sequential(*layers, nn.Flatten(), nn.Linear(channels * length,
                                                                    config.hidden),
                                   nn.ReLU(), nn.Linear(config.hidden, config.embed_dim))
-        self.register_buffer("touch_mean", torch.zeros(config.n_touch))  # of log-touch
+        self.register_buffer("touch_mean", torch.zeros(config.n_touch))  # of the touch features
         self.register_buffer("touch_std", torch.ones(config.n_touch))
 
     def prepare(self, touch: np.ndarray) -> np.ndarray:
@@ -218,12 +250,12 @@ class SequenceTouchEncoder(TouchEncoder):
         return bin_touch(touch, self.config.bins)
 
     def fit_normalisation(self, prepared: np.ndarray) -> None:
-        """Set per-sensor log-touch statistics over all bins of prepared touch (N, bins, 19)."""
-        logs = log_touch(prepared.astype(np.float64)).reshape(-1, prepared.shape[-1])
+        """Set per-sensor feature statistics over all bins of prepared touch (N, bins, 19)."""
+        logs = touch_features(prepared.astype(np.float64), self.config.touch_transform
+                              ).reshape(-1, prepared.shape[-1])
         self.touch_mean.copy_(torch.from_numpy(logs.mean(axis=0)))
         self.touch_std.copy_(torch.from_numpy(safe_std(logs.std(axis=0))))
 
     def forward(self, touch: torch.Tensor) -> torch.Tensor:
         """(B, bins, 19) bin-averaged touch in N -> (B, D) embedding before L2 normalisation."""
-        x = (log_touch(touch) - self.touch_mean) / self.touch_std
-        return self.body(x.transpose(1, 2))
+        return self.body(self.standardise(touch).transpose(1, 2))
