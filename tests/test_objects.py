@@ -207,6 +207,18 @@ def test_a_torus_that_is_not_watertight_keeps_its_hole(tmp_path):
     assert np.linalg.norm(felt[0] - felt[1]) > 0.2 * np.linalg.norm(felt[1])  # the hole is felt
 
 
+def test_holes_are_closed_before_decomposing():
+    full = trimesh.creation.torus(1.0, 0.3, major_sections=24, minor_sections=12)
+    leaky = full.copy()
+    leaky.update_faces(np.arange(len(leaky.faces)) % 50 != 0)  # twelve holes
+    closed = meshes.close_holes(leaky)
+    assert not leaky.is_watertight and closed.is_watertight
+    assert abs(closed.volume - full.volume) < 0.01 * full.volume
+    bowtie = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0]],
+                             [[0, 1, 2], [0, 3, 4]])  # two holes through one vertex
+    assert meshes.close_holes(bowtie) is None
+
+
 def test_a_convex_mesh_with_missing_faces_stays_one_part(tmp_path):
     ball = trimesh.creation.icosphere(3)
     ball.update_faces(np.arange(len(ball.faces)) >= 10)

@@ -34,7 +34,7 @@ TARGET_SIZE = 0.08  # m, largest extent of a user mesh after normalising
 CONCAVE_DEPTH = 0.1
 SURFACE_SAMPLES = 4000  # points sampled on the mesh (a quarter as many on its hull)
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf")
-CACHE_VERSION = 2  # bump when cached hulls change; part of every cache key
+CACHE_VERSION = 3  # bump when cached hulls change; part of every cache key
 FOLDER_OPTIONS = (("on_error", ("raise", "skip")), ("decompose", ("auto", "coacd", "none")),
                   ("split", ("train", "novel")), ("up", ("auto", "y", "z")))  # allowed values
 
@@ -80,13 +80,47 @@ def load_mesh_file(path: Path) -> list[trimesh.Trimesh]:
     return parts
 
 
+def close_holes(mesh: trimesh.Trimesh) -> trimesh.Trimesh | None:
+    """``mesh`` made watertight by closing each hole (a loop of boundary edges) with a fan of
+    triangles around the loop's centre; None when its boundary is not made of simple loops."""
+    if mesh.is_watertight:
+        return mesh
+    boundary = mesh.edges[trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)]
+    following: dict[int, int] = {}  # a -> b for each boundary edge a -> b of a face
+    for a, b in boundary.tolist():
+        if a in following:  # two holes touch at a vertex: not a simple loop
+            return None
+        following[a] = b
+    vertices, faces, seen = list(mesh.vertices), [mesh.faces], set()
+    for start in following:
+        if start in seen:
+            continue
+        loop, v = [], start
+        while v not in seen:
+            if v not in following:
+                return None
+            seen.add(v)
+            loop.append(v)
+            v = following[v]
+        if v != start:
+            return None
+        centre = len(vertices)
+        vertices.append(mesh.vertices[loop].mean(axis=0))
+        faces.append(np.array([(following[a], a, centre) for a in loop]))  # b -> a: outward
+    closed = trimesh.Trimesh(np.array(vertices), np.vstack(faces), process=True)
+    return closed if closed.is_watertight else None
+
+
 def _coacd_parts(mesh: trimesh.Trimesh) -> list[np.ndarray]:
-    """Convex decomposition of one mesh with coacd: a list of (N, 3) point sets."""
+    """Convex decomposition of one mesh with coacd: a list of (N, 3) point sets. Holes are
+    closed first when they can be (close_holes): coacd's own repair of a leaky mesh remeshes it
+    on a voxel grid, 20 to 40 times slower for a small torus."""
     try:
         import coacd
     except ImportError as e:
         raise ImportError('decompose="coacd" needs coacd: pip install darkdrawer[coacd]') from e
     coacd.set_log_level("error")
+    mesh = close_holes(mesh) or mesh
     parts = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), max_convex_hull=MAX_PARTS,
                             seed=0)
     return [np.asarray(v, float) for v, _ in parts]
