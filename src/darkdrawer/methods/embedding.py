@@ -425,8 +425,11 @@ def _describe(summary: str, label_free: bool) -> Description:
 # Defaults: the settings `reproduce --select-on` chose on the validation pool procedural-val:100
 # (15 episodes each) for training on procedural:1200 (15 episodes each), over the declared grid
 # temperature {0.1, 0.2} x lr {1e-3, 2e-3}: a softmax temperature of 0.2 for every method, the
-# higher peak learning rate (MethodConfig's 2e-3) for all but contrastive-sequence.
+# higher peak learning rate (MethodConfig's 2e-3) for all but contrastive-sequence. Then, for
+# joint-sequence, each of the budget, the touch transform with the bins, the width and the
+# training set searched in turn from these on 40 out-of-family meshes (random-val40): 100 bins.
 SELECTED_TEMPERATURE = 0.2
+SELECTED_BINS = 100  # joint-sequence's; the other sequence method keeps 50 (not searched)
 METHODS = (
     EmbeddingMethod("joint", MethodConfig(objective="joint", temperature=SELECTED_TEMPERATURE),
                     _describe("Both encoders trained together with labels: identification on "
@@ -436,7 +439,8 @@ METHODS = (
                     _describe("Self-supervised image-touch InfoNCE, no labels; averaged touch.",
                               True)),
     EmbeddingMethod("joint-sequence", MethodConfig(objective="joint", touch_input="sequence",
-                                                   temperature=SELECTED_TEMPERATURE),
+                                                   temperature=SELECTED_TEMPERATURE,
+                                                   bins=SELECTED_BINS),
                     _describe("As joint, with a 1-D convolutional encoder over the whole touch "
                               "sequence.", False)),
     EmbeddingMethod("contrastive-sequence", MethodConfig(
