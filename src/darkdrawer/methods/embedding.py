@@ -11,7 +11,7 @@ L2-normalised; Euclidean distance there is a monotone function of cosine similar
   InfoNCE between the image of episode i and the touch of episode i, other episodes of the
   batch being the negatives (with many training objects, few of them are the same object).
 - ``<objective>-sequence`` (``joint-sequence``, ``contrastive-sequence``): the same objective
-  with a touch encoder over the whole sequence (50 bins of 10 steps, 1-D convolutions over time)
+  with a touch encoder over the whole sequence (time bins, 1-D convolutions over time)
   instead of the episode average.
 
 Every method's image encoder also regresses the episode's standardised touch features from the image
