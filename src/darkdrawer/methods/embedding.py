@@ -14,8 +14,8 @@ L2-normalised; Euclidean distance there is a monotone function of cosine similar
   with a touch encoder over the whole sequence (time bins, 1-D convolutions over time)
   instead of the episode average.
 
-Every method's image encoder also regresses the episode's standardised touch features from the image
-(self-supervised: touch is the target, not labels); that head is Table 3's "raw" space. Images
+Every method's image encoder also regresses the episode's standardised touch features from the
+image (self-supervised: touch is the target, not labels); that head is Table 3's "raw" space. Images
 are augmented with small shifts and brightness changes. AdamW with a one-cycle learning rate
 over a fixed budget of batches (420 of 256 episodes: 6 epochs of 300 objects x 60 episodes,
 whatever the store's size, so training time does not grow with the data), final weights; same

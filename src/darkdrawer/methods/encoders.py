@@ -100,11 +100,11 @@ class ImageEncoder(nn.Module):
     def fit_normalisation(self, images: np.ndarray, mean_touch: np.ndarray) -> None:
         """Set statistics from training images (N, 64, 64) uint8 and averaged touch (N, 19) N."""
         pixels = images.astype(np.float64)
-        logs = touch_features(mean_touch.astype(np.float64), self.config.touch_transform)
+        feats = touch_features(mean_touch.astype(np.float64), self.config.touch_transform)
         self.image_mean.fill_(float(pixels.mean()))
         self.image_std.fill_(float(safe_std(np.asarray(pixels.std()))))
-        self.touch_mean.copy_(torch.from_numpy(logs.mean(axis=0)))
-        self.touch_std.copy_(torch.from_numpy(safe_std(logs.std(axis=0))))
+        self.touch_mean.copy_(torch.from_numpy(feats.mean(axis=0)))
+        self.touch_std.copy_(torch.from_numpy(safe_std(feats.std(axis=0))))
 
     def normalise_image(self, image: torch.Tensor) -> torch.Tensor:
         """(B, 1, 64, 64) pixels 0-255 -> standardised pixels, the input of the convolutions."""
@@ -181,9 +181,9 @@ class TouchEncoder(nn.Module):
 
     def fit_normalisation(self, prepared: np.ndarray) -> None:
         """Set the touch features' statistics from prepared training touch (N, 19) N."""
-        logs = touch_features(prepared.astype(np.float64), self.config.touch_transform)
-        self.touch_mean.copy_(torch.from_numpy(logs.mean(axis=0)))
-        self.touch_std.copy_(torch.from_numpy(safe_std(logs.std(axis=0))))
+        feats = touch_features(prepared.astype(np.float64), self.config.touch_transform)
+        self.touch_mean.copy_(torch.from_numpy(feats.mean(axis=0)))
+        self.touch_std.copy_(torch.from_numpy(safe_std(feats.std(axis=0))))
 
     def forward(self, touch: torch.Tensor) -> torch.Tensor:
         """(B, 19) averaged touch in N -> (B, D) embedding before L2 normalisation."""
@@ -251,10 +251,10 @@ class SequenceTouchEncoder(TouchEncoder):
 
     def fit_normalisation(self, prepared: np.ndarray) -> None:
         """Set per-sensor feature statistics over all bins of prepared touch (N, bins, 19)."""
-        logs = touch_features(prepared.astype(np.float64), self.config.touch_transform
+        feats = touch_features(prepared.astype(np.float64), self.config.touch_transform
                               ).reshape(-1, prepared.shape[-1])
-        self.touch_mean.copy_(torch.from_numpy(logs.mean(axis=0)))
-        self.touch_std.copy_(torch.from_numpy(safe_std(logs.std(axis=0))))
+        self.touch_mean.copy_(torch.from_numpy(feats.mean(axis=0)))
+        self.touch_std.copy_(torch.from_numpy(safe_std(feats.std(axis=0))))
 
     def forward(self, touch: torch.Tensor) -> torch.Tensor:
         """(B, bins, 19) bin-averaged touch in N -> (B, D) embedding before L2 normalisation."""
