@@ -427,7 +427,8 @@ def _describe(summary: str, label_free: bool) -> Description:
 # temperature {0.1, 0.2} x lr {1e-3, 2e-3}: a softmax temperature of 0.2 for every method, the
 # higher peak learning rate (MethodConfig's 2e-3) for all but contrastive-sequence. Then, for
 # joint-sequence, each of the budget, the touch transform with the bins, the width and the
-# training set searched in turn from these on 40 out-of-family meshes (random-val40): 100 bins.
+# training set searched in turn from these on 40 out-of-family meshes (random-val40), then the
+# image shifts and the alignment weight from their combination: 100 bins, the rest as it was.
 SELECTED_TEMPERATURE = 0.2
 SELECTED_BINS = 100  # joint-sequence's; the other sequence method keeps 50 (not searched)
 METHODS = (
