@@ -161,10 +161,12 @@ def test_checkpoint_names_its_method_and_refuses_another(tmp_path, data, splits)
 
 def test_architecture_and_touch_transform_are_settings_a_checkpoint_keeps(tmp_path, data,
                                                                         splits):
-    image, touch = METHODS["contrastive-sequence"].encoders(500)  # the registered ones
+    image, touch = METHODS["joint"].encoders(500)  # the registered architecture
     assert image.config == encoders.ImageEncoderConfig()
-    assert touch.config == encoders.SequenceTouchEncoderConfig()
-    assert METHODS["joint-sequence"].encoders(500)[1].config.bins == 100  # chosen on validation
+    assert touch.config == encoders.TouchEncoderConfig()
+    for name in ("joint-sequence", "contrastive-sequence"):  # 100 bins, chosen on validation
+        touch = METHODS[name].encoders(500)[1]
+        assert touch.config == dataclasses.replace(encoders.SequenceTouchEncoderConfig(), bins=100)
     assert METHODS["joint-sequence"].encoders(40)[1].config.bins == 40  # no more bins than steps
     f1, f2, _ = train("joint-sequence", data, splits, epochs=1, width=0.5, bins=10,
                       touch_transform="linear")

@@ -428,9 +428,10 @@ def _describe(summary: str, label_free: bool) -> Description:
 # higher peak learning rate (MethodConfig's 2e-3) for all but contrastive-sequence. Then, for
 # joint-sequence, each of the budget, the touch transform with the bins, the width and the
 # training set searched in turn from these on 40 out-of-family meshes (random-val40), then the
-# image shifts and the alignment weight from their combination: 100 bins, the rest as it was.
+# image shifts and the alignment weight from their combination: 100 bins, the rest as it was;
+# contrastive-sequence's bins searched the same way: 100 too.
 SELECTED_TEMPERATURE = 0.2
-SELECTED_BINS = 100  # joint-sequence's; the other sequence method keeps 50 (not searched)
+SELECTED_BINS = 100  # both sequence methods' time bins
 METHODS = (
     EmbeddingMethod("joint", MethodConfig(objective="joint", temperature=SELECTED_TEMPERATURE),
                     _describe("Both encoders trained together with labels: identification on "
@@ -446,6 +447,7 @@ METHODS = (
                               "sequence.", False)),
     EmbeddingMethod("contrastive-sequence", MethodConfig(
         objective="contrastive", touch_input="sequence", temperature=SELECTED_TEMPERATURE,
-        lr=1e-3), _describe("As contrastive, with a 1-D convolutional encoder over the whole "
-                            "touch sequence.", True)),
+        lr=1e-3, bins=SELECTED_BINS),
+        _describe("As contrastive, with a 1-D convolutional encoder over the whole touch "
+                  "sequence.", True)),
 )
