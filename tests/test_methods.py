@@ -169,10 +169,12 @@ def test_architecture_and_touch_transform_are_settings_a_checkpoint_keeps(tmp_pa
         assert touch.config == dataclasses.replace(encoders.SequenceTouchEncoderConfig(), bins=100)
     assert METHODS["joint-sequence"].encoders(40)[1].config.bins == 40  # no more bins than steps
     f1, f2, _ = train("joint-sequence", data, splits, epochs=1, width=0.5, bins=10,
-                      touch_transform="linear")
-    assert f1.config.conv_channels == (16, 32, 64, 64) and f1.config.hidden == 128
-    assert (f2.config.conv_channels, f2.config.bins) == ((32, 32, 64), 10)
+                      touch_transform="linear", embed_dim=16, image_layers=5, kernel_size=3)
+    assert f1.config.conv_channels == (16, 32, 64, 64, 64) and f1.config.hidden == 128
+    assert (f2.config.conv_channels, f2.config.bins, f2.config.kernel_size) == ((32, 32, 64),
+                                                                                10, 3)
     assert f1.config.touch_transform == f2.config.touch_transform == "linear"
+    assert f1.config.embed_dim == f2.config.embed_dim == f2.embed(data.touch[:1]).shape[1] == 16
     save_checkpoint(tmp_path, "joint-sequence", f1, f2, checkpoint_meta(data))
     model = load_model(tmp_path)
     np.testing.assert_array_equal(model.embed_touch(data.touch[:4]), f2.embed(data.touch[:4]))
@@ -184,7 +186,9 @@ def test_architecture_and_touch_transform_are_settings_a_checkpoint_keeps(tmp_pa
             torch.from_numpy(encoders.touch_features(forces, transform)), transform)
         np.testing.assert_allclose(back.numpy(), forces, rtol=1e-12)
     for bad, message in (({"touch_transform": "sqrt"}, "touch_transform"),
-                         ({"width": 0}, "width"), ({"bins": 0}, "bins")):
+                         ({"width": 0}, "width"), ({"bins": 0}, "bins"),
+                         ({"embed_dim": 1}, "embed_dim"), ({"image_layers": 7}, "image_layers"),
+                         ({"kernel_size": 4}, "kernel_size")):
         with pytest.raises(ValueError, match=message):
             MethodConfig(**bad).validate()
 

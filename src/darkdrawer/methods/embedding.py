@@ -38,6 +38,7 @@ from darkdrawer.dataset.store import EpisodeData
 from darkdrawer.methods.base import Description, Method, Model, mean_touch
 from darkdrawer.methods.checkpoint import build_network
 from darkdrawer.methods.encoders import (
+    EMBED_DIM,
     ImageEncoder,
     ImageEncoderConfig,
     SequenceTouchEncoder,
@@ -45,6 +46,7 @@ from darkdrawer.methods.encoders import (
     TouchEncoder,
     TouchEncoderConfig,
     check_transform,
+    image_channels,
 )
 from darkdrawer.methods.paper_networks import module_device
 from darkdrawer.methods.protocol import (
@@ -78,6 +80,9 @@ class MethodConfig:
     touch_transform: str = "log"  # touch features: "log" (log(1 + F / 1 N)) or "linear" (F)
     width: float = 1.0  # every encoder's channels and hidden widths, times this
     bins: int = 50  # the sequence encoder's time bins (500 steps: 10 each); unused by "mean"
+    embed_dim: int = EMBED_DIM  # values of the shared embedding
+    image_layers: int = 4  # the image encoder's stride-2 convolutions (64 px -> 4 px)
+    kernel_size: int = 5  # the sequence encoder's 1-D kernel, in bins (odd); unused by "mean"
     shift_px: int = 4  # image augmentation: random shift of up to this many pixels
     brightness: float = 0.2  # image augmentation: gain drawn from 1 +- this
     seed: int = 0
@@ -100,6 +105,14 @@ class MethodConfig:
             raise ValueError(f"width must be a number > 0, got {self.width!r}")
         if not (isinstance(self.bins, int) and self.bins >= 1):
             raise ValueError(f"bins must be an integer >= 1, got {self.bins!r}")
+        if not (isinstance(self.embed_dim, int) and self.embed_dim >= 2):
+            raise ValueError(f"embed_dim must be an integer >= 2, got {self.embed_dim!r}")
+        if not (isinstance(self.image_layers, int) and 1 <= self.image_layers <= 6):
+            raise ValueError(f"image_layers must be an integer from 1 to 6 (64 px halved each "
+                             f"time), got {self.image_layers!r}")
+        if not (isinstance(self.kernel_size, int) and self.kernel_size >= 1
+                and self.kernel_size % 2 == 1):
+            raise ValueError(f"kernel_size must be an odd integer >= 1, got {self.kernel_size!r}")
 
     def quick(self) -> MethodConfig:
         """Two epochs only, for smoke runs."""
@@ -378,10 +391,13 @@ class EmbeddingMethod(Method):
         """Fresh image and touch encoders for touch sequences of ``steps`` steps."""
         cfg = self.method_config
         cls, cfg_cls = TOUCH_ENCODERS[cfg.touch_input]
-        touch_cfg = _widened(cfg_cls(touch_transform=cfg.touch_transform), cfg.width)
+        touch_cfg = _widened(cfg_cls(touch_transform=cfg.touch_transform,
+                                     embed_dim=cfg.embed_dim), cfg.width)
         if hasattr(touch_cfg, "bins"):  # a sequence encoder: no more bins than steps
-            touch_cfg = replace(touch_cfg, bins=min(cfg.bins, steps))
-        image_cfg = _widened(ImageEncoderConfig(touch_transform=cfg.touch_transform), cfg.width)
+            touch_cfg = replace(touch_cfg, bins=min(cfg.bins, steps), kernel_size=cfg.kernel_size)
+        image_cfg = _widened(ImageEncoderConfig(
+            conv_channels=image_channels(cfg.image_layers), embed_dim=cfg.embed_dim,
+            touch_transform=cfg.touch_transform), cfg.width)
         return ImageEncoder(image_cfg), cls(touch_cfg)
 
     def train(self, data: EpisodeData, splits: dict[str, np.ndarray], settings: RunSettings,

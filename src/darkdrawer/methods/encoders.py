@@ -63,6 +63,11 @@ def bin_touch(touch: np.ndarray, bins: int, chunk: int = 1024) -> np.ndarray:
     return out
 
 
+def image_channels(layers: int) -> tuple[int, ...]:
+    """The image encoder's channels for ``layers`` stride-2 convolutions: 32, 64, then 128s."""
+    return tuple(min(32 << i, 128) for i in range(layers))
+
+
 @dataclass(frozen=True)
 class ImageEncoderConfig:
     """Image encoder: 3x3 stride-2 convolutions (BatchNorm, ReLU), one hidden layer, heads."""
