@@ -165,8 +165,9 @@ def test_architecture_and_touch_transform_are_settings_a_checkpoint_keeps(tmp_pa
     assert image.config == encoders.ImageEncoderConfig()
     assert touch.config == encoders.TouchEncoderConfig()
     for name in ("joint-sequence", "contrastive-sequence"):  # 100 bins, chosen on validation
-        touch = METHODS[name].encoders(500)[1]
+        image, touch = METHODS[name].encoders(500)
         assert touch.config == dataclasses.replace(encoders.SequenceTouchEncoderConfig(), bins=100)
+        assert image.config == encoders.ImageEncoderConfig()
     assert METHODS["joint-sequence"].encoders(40)[1].config.bins == 40  # no more bins than steps
     f1, f2, _ = train("joint-sequence", data, splits, epochs=1, width=0.5, bins=10,
                       touch_transform="linear", embed_dim=16, image_layers=5, kernel_size=3)

@@ -15,11 +15,11 @@ L2-normalised; Euclidean distance there is a monotone function of cosine similar
   instead of the episode average.
 
 Every method's image encoder also regresses the episode's standardised touch features from the
-image (self-supervised: touch is the target, not labels); that head is Table 3's "raw" space. Images
-are augmented with small shifts and brightness changes. AdamW with a one-cycle learning rate
-over a fixed budget of batches (420 of 256 episodes: 6 epochs of 300 objects x 60 episodes,
-whatever the store's size, so training time does not grow with the data), final weights; same
-seed, threads and data give identical weights.
+image (self-supervised: touch is the target, not labels); that head is Table 3's "raw" space.
+Images are augmented with small shifts and brightness changes. AdamW with a one-cycle learning
+rate over a fixed budget of batches (420 of 256 episodes: 6 epochs of 300 objects x 60
+episodes, whatever the store's size, so training time does not grow with the data), final
+weights; same seed, threads and data give identical weights.
 """
 
 from __future__ import annotations
@@ -422,7 +422,7 @@ class EmbeddingMethod(Method):
 
 
 _SHARED = ("The image encoder's embedding of the query against the touch encoder's "
-           "embedding of explored touch, in one 64-d L2-normalised space.")
+           "embedding of explored touch, in one L2-normalised space.")
 _TABLE1 = ("Nearest class centroid of the training episodes' touch embeddings (labels used for "
            "this evaluation only), from true touch and from the image.")
 _TABLE3 = ("Templates are the touch of three episodes per object, queries images of other "
@@ -448,6 +448,10 @@ def _describe(summary: str, label_free: bool) -> Description:
 # contrastive-sequence's bins searched the same way: 100 too.
 SELECTED_TEMPERATURE = 0.2
 SELECTED_BINS = 100  # both sequence methods' time bins
+# joint-sequence's other settings, each searched from the above on random-val40 (two values
+# beside the registered one); the best point evaluated, the winners' combination included,
+# changes only the warm-up (0.15 -> 0.05)
+JOINT_SEQUENCE = {"warmup": 0.05}
 METHODS = (
     EmbeddingMethod("joint", MethodConfig(objective="joint", temperature=SELECTED_TEMPERATURE),
                     _describe("Both encoders trained together with labels: identification on "
@@ -458,7 +462,7 @@ METHODS = (
                               True)),
     EmbeddingMethod("joint-sequence", MethodConfig(objective="joint", touch_input="sequence",
                                                    temperature=SELECTED_TEMPERATURE,
-                                                   bins=SELECTED_BINS),
+                                                   bins=SELECTED_BINS, **JOINT_SEQUENCE),
                     _describe("As joint, with a 1-D convolutional encoder over the whole touch "
                               "sequence.", False)),
     EmbeddingMethod("contrastive-sequence", MethodConfig(
