@@ -450,7 +450,7 @@ SELECTED_TEMPERATURE = 0.2
 SELECTED_BINS = 100  # both sequence methods' time bins
 # joint-sequence's other settings, each searched from the above on random-val40 (two values
 # beside the registered one); the best point evaluated, the winners' combination included,
-# changes only the warm-up (0.15 -> 0.05)
+# changes only the warm-up (0.15 -> 0.05); the batch size, searched from there, stays 256
 JOINT_SEQUENCE = {"warmup": 0.05}
 METHODS = (
     EmbeddingMethod("joint", MethodConfig(objective="joint", temperature=SELECTED_TEMPERATURE),
