@@ -189,7 +189,7 @@ def test_architecture_and_touch_transform_are_settings_a_checkpoint_keeps(tmp_pa
     for bad, message in (({"touch_transform": "sqrt"}, "touch_transform"),
                          ({"width": 0}, "width"), ({"bins": 0}, "bins"),
                          ({"embed_dim": 1}, "embed_dim"), ({"image_layers": 7}, "image_layers"),
-                         ({"kernel_size": 4}, "kernel_size")):
+                         ({"kernel_size": 4}, "kernel_size"), ({"warmup": 1.0}, "warmup")):
         with pytest.raises(ValueError, match=message):
             MethodConfig(**bad).validate()
 

@@ -98,6 +98,8 @@ class MethodConfig:
         if self.steps < 1 or (self.epochs is not None and self.epochs < 1) \
                 or self.batch_size < 2:
             raise ValueError("steps and epochs must be >= 1 and batch_size >= 2")
+        if not 0 <= self.warmup < 1:
+            raise ValueError(f"warmup must be a fraction in [0, 1), got {self.warmup}")
         if not self.temperature > 0:
             raise ValueError(f"temperature must be > 0, got {self.temperature}")
         check_transform(self.touch_transform)
@@ -234,8 +236,7 @@ def train_encoders(image_enc: ImageEncoder, touch_enc: TouchEncoder, cfg: Method
         per_epoch = n // bs  # the last partial batch is dropped (InfoNCE wants full batches)
         epochs = cfg.n_epochs(per_epoch)
         opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
-        sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, pct_start=cfg.warmup,
-                                                    total_steps=epochs * per_epoch)
+        sched = one_cycle(opt, cfg.lr, cfg.warmup, epochs * per_epoch)
         gen = torch.Generator().manual_seed(cfg.seed)
         hist: dict[str, Any] = {"train_loss": [], "val_loss": [], "epoch_seconds": [],
                                 "parts": []}
@@ -277,6 +278,16 @@ def train_encoders(image_enc: ImageEncoder, touch_enc: TouchEncoder, cfg: Method
                 best_val_loss=hist["val_loss"][-1], batches_per_epoch=per_epoch,
                 seconds=float(sum(hist["epoch_seconds"])))
     return hist
+
+
+def one_cycle(opt: torch.optim.Optimizer, lr: float, warmup: float,
+              total: int) -> torch.optim.lr_scheduler.OneCycleLR:
+    """One-cycle schedule of ``total`` steps peaking at ``lr`` after the fraction ``warmup``;
+    a warm-up of exactly one step (which torch's OneCycleLR divides by) becomes half a step."""
+    if float(warmup * total) == 1.0:
+        warmup = 0.5 / total
+    return torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, pct_start=warmup,
+                                               total_steps=total)
 
 
 @torch.no_grad()
