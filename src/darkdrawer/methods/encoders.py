@@ -73,7 +73,7 @@ class ImageEncoderConfig:
     """Image encoder: 3x3 stride-2 convolutions (BatchNorm, ReLU), one hidden layer, heads."""
 
     image_size: int = IMAGE_SIZE
-    conv_channels: tuple[int, ...] = (32, 64, 128, 128)  # 64x64 -> 32 -> 16 -> 8 -> 4
+    conv_channels: tuple[int, ...] = image_channels(4)  # 64x64 -> 32 -> 16 -> 8 -> 4
     hidden: int = 256
     embed_dim: int = EMBED_DIM
     n_touch: int = N_TOUCH  # outputs of the raw head: standardised touch features of the episode
