@@ -10,7 +10,7 @@ import torch
 from darkdrawer.methods import encoders
 from darkdrawer.methods.checkpoint import CheckpointError, save_checkpoint
 from darkdrawer.methods.compare import write_summary
-from darkdrawer.methods.embedding import EmbeddingMethod, MethodConfig
+from darkdrawer.methods.embedding import EmbeddingMethod, MethodConfig, lr_schedule
 from darkdrawer.methods.paper import METHOD as PAPER
 from darkdrawer.methods.protocol import (
     ProtocolConfig,
@@ -159,6 +159,33 @@ def test_checkpoint_names_its_method_and_refuses_another(tmp_path, data, splits)
         load_model(tmp_path / "wrong")
 
 
+def test_the_learning_rate_rises_to_its_peak_then_falls_or_holds():
+    def rates(shape, total=420):
+        opt = torch.optim.AdamW([torch.nn.Parameter(torch.zeros(1))], lr=2e-3)
+        schedule = lr_schedule(opt, 2e-3, 0.05, total, shape)
+        out = []
+        for _ in range(total):
+            out.append(opt.param_groups[0]["lr"])
+            opt.step()
+            schedule.step()
+        return np.array(out)
+
+    peak, quarter = 21, (420 - 21) // 4
+    for shape in ("cosine", "linear", "constant"):
+        lr = rates(shape)
+        assert lr[0] == pytest.approx(2e-3 / 25) and lr.max() == pytest.approx(2e-3)
+        assert np.all(np.diff(lr[:peak - 1]) > 0), shape
+        if shape == "constant":
+            assert np.allclose(lr[peak:], 2e-3)
+        else:
+            assert np.all(np.diff(lr[peak:]) < 0) and lr[-1] < 1e-6, shape
+        # one warm-up step of 20 (torch's OneCycleLR alone divides by zero there)
+        assert rates(shape, 20)[-1] <= 2e-3
+    cosine, linear = rates("cosine"), rates("linear")  # a cosine lags a line, then leads it
+    assert cosine[peak + quarter] > linear[peak + quarter]
+    assert cosine[peak + 3 * quarter] < linear[peak + 3 * quarter]
+
+
 def test_architecture_and_touch_transform_are_settings_a_checkpoint_keeps(tmp_path, data,
                                                                         splits):
     image, touch = METHODS["joint"].encoders(500)  # the registered architecture
@@ -170,8 +197,10 @@ def test_architecture_and_touch_transform_are_settings_a_checkpoint_keeps(tmp_pa
         assert image.config == encoders.ImageEncoderConfig()
     assert METHODS["joint-sequence"].encoders(40)[1].config.bins == 40  # no more bins than steps
     f1, f2, _ = train("joint-sequence", data, splits, epochs=1, width=0.5, bins=10,
-                      touch_transform="linear", embed_dim=16, image_layers=5, kernel_size=3)
+                      touch_transform="linear", embed_dim=16, image_layers=5, kernel_size=3,
+                      image_kernel=5, schedule="constant", beta1=0.8, beta2=0.99)
     assert f1.config.conv_channels == (16, 32, 64, 64, 64) and f1.config.hidden == 128
+    assert f1.config.kernel_size == 5 and f1.features[0].kernel_size == (5, 5)
     assert (f2.config.conv_channels, f2.config.bins, f2.config.kernel_size) == ((32, 32, 64),
                                                                                 10, 3)
     assert f1.config.touch_transform == f2.config.touch_transform == "linear"
@@ -189,7 +218,9 @@ def test_architecture_and_touch_transform_are_settings_a_checkpoint_keeps(tmp_pa
     for bad, message in (({"touch_transform": "sqrt"}, "touch_transform"),
                          ({"width": 0}, "width"), ({"bins": 0}, "bins"),
                          ({"embed_dim": 1}, "embed_dim"), ({"image_layers": 7}, "image_layers"),
-                         ({"kernel_size": 4}, "kernel_size"), ({"warmup": 1.0}, "warmup")):
+                         ({"kernel_size": 4}, "kernel_size"), ({"warmup": 1.0}, "warmup"),
+                         ({"image_kernel": 2}, "image_kernel"), ({"schedule": "step"}, "schedule"),
+                         ({"beta2": 1.0}, "beta2")):
         with pytest.raises(ValueError, match=message):
             MethodConfig(**bad).validate()
 

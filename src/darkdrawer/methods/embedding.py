@@ -24,6 +24,7 @@ weights; same seed, threads and data give identical weights.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -60,6 +61,9 @@ from darkdrawer.progress import progress_bar
 
 OBJECTIVES = ("joint", "contrastive")
 TOUCH_INPUTS = ("mean", "sequence")
+# the learning rate after the warm-up: one-cycle's cosine or linear fall to ~0, or held at the peak
+SCHEDULES = ("cosine", "linear", "constant")
+ONE_CYCLE_DIV = 25.0  # the warm-up starts at peak / this (torch's OneCycleLR default)
 
 
 @dataclass(frozen=True)
@@ -73,7 +77,10 @@ class MethodConfig:
     batch_size: int = 256
     lr: float = 2e-3  # peak of the one-cycle schedule (AdamW)
     warmup: float = 0.15  # fraction of the steps spent rising to the peak
+    schedule: str = "cosine"  # the learning rate after the warm-up (SCHEDULES)
     weight_decay: float = 1e-4
+    beta1: float = 0.9  # AdamW's moment decays
+    beta2: float = 0.999
     temperature: float = 0.1  # of every softmax over cosine similarities (cosine / T)
     align_weight: float = 1.0  # joint: weight of the image-touch InfoNCE
     raw_weight: float = 0.1  # weight of the raw head's MSE on standardised touch features
@@ -82,6 +89,7 @@ class MethodConfig:
     bins: int = 50  # the sequence encoder's time bins (500 steps: 10 each); unused by "mean"
     embed_dim: int = EMBED_DIM  # values of the shared embedding
     image_layers: int = 4  # the image encoder's stride-2 convolutions (64 px -> 4 px)
+    image_kernel: int = 3  # the image encoder's convolution kernel, px (odd)
     kernel_size: int = 5  # the sequence encoder's 1-D kernel, in bins (odd); unused by "mean"
     shift_px: int = 4  # image augmentation: random shift of up to this many pixels
     brightness: float = 0.2  # image augmentation: gain drawn from 1 +- this
@@ -100,6 +108,10 @@ class MethodConfig:
             raise ValueError("steps and epochs must be >= 1 and batch_size >= 2")
         if not 0 <= self.warmup < 1:
             raise ValueError(f"warmup must be a fraction in [0, 1), got {self.warmup}")
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"schedule must be one of {SCHEDULES}, not {self.schedule!r}")
+        if not (0 <= self.beta1 < 1 and 0 <= self.beta2 < 1):
+            raise ValueError(f"beta1 and beta2 must be in [0, 1), got {self.beta1}, {self.beta2}")
         if not self.temperature > 0:
             raise ValueError(f"temperature must be > 0, got {self.temperature}")
         check_transform(self.touch_transform)
@@ -112,9 +124,10 @@ class MethodConfig:
         if not (isinstance(self.image_layers, int) and 1 <= self.image_layers <= 6):
             raise ValueError(f"image_layers must be an integer from 1 to 6 (64 px halved each "
                              f"time), got {self.image_layers!r}")
-        if not (isinstance(self.kernel_size, int) and self.kernel_size >= 1
-                and self.kernel_size % 2 == 1):
-            raise ValueError(f"kernel_size must be an odd integer >= 1, got {self.kernel_size!r}")
+        for name in ("kernel_size", "image_kernel"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1 and value % 2 == 1):
+                raise ValueError(f"{name} must be an odd integer >= 1, got {value!r}")
 
     def quick(self) -> MethodConfig:
         """Two epochs only, for smoke runs."""
@@ -235,8 +248,9 @@ def train_encoders(image_enc: ImageEncoder, touch_enc: TouchEncoder, cfg: Method
         n, bs = len(idx_train), min(cfg.batch_size, len(idx_train))
         per_epoch = n // bs  # the last partial batch is dropped (InfoNCE wants full batches)
         epochs = cfg.n_epochs(per_epoch)
-        opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
-        sched = one_cycle(opt, cfg.lr, cfg.warmup, epochs * per_epoch)
+        opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay,
+                                betas=(cfg.beta1, cfg.beta2))
+        sched = lr_schedule(opt, cfg.lr, cfg.warmup, epochs * per_epoch, cfg.schedule)
         gen = torch.Generator().manual_seed(cfg.seed)
         hist: dict[str, Any] = {"train_loss": [], "val_loss": [], "epoch_seconds": [],
                                 "parts": []}
@@ -280,14 +294,26 @@ def train_encoders(image_enc: ImageEncoder, touch_enc: TouchEncoder, cfg: Method
     return hist
 
 
-def one_cycle(opt: torch.optim.Optimizer, lr: float, warmup: float,
-              total: int) -> torch.optim.lr_scheduler.OneCycleLR:
-    """One-cycle schedule of ``total`` steps peaking at ``lr`` after the fraction ``warmup``;
-    a warm-up of exactly one step (which torch's OneCycleLR divides by) becomes half a step."""
+def lr_schedule(opt: torch.optim.Optimizer, lr: float, warmup: float, total: int,
+                shape: str = "cosine") -> torch.optim.lr_scheduler.LRScheduler:
+    """The learning rate over ``total`` steps: from lr / 25 up to the peak ``lr`` over the
+    fraction ``warmup``, then down to ~0 (torch's one-cycle, both ways along a cosine for
+    "cosine", a line for "linear"), or up along a cosine and the peak held ("constant"); a
+    warm-up of exactly one step (which torch's OneCycleLR divides by) becomes half a step."""
+    if shape == "constant":
+        rise = max(warmup * total, 1e-9)
+        start = 1 / ONE_CYCLE_DIV
+
+        def factor(step: int) -> float:
+            t = min(step / rise, 1.0)
+            return 1.0 + (start - 1.0) * (1 + math.cos(math.pi * t)) / 2
+
+        return torch.optim.lr_scheduler.LambdaLR(opt, factor)
     if float(warmup * total) == 1.0:
         warmup = 0.5 / total
-    return torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, pct_start=warmup,
-                                               total_steps=total)
+    anneal = {"cosine": "cos", "linear": "linear"}[shape]
+    return torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, pct_start=warmup, total_steps=total,
+                                               anneal_strategy=anneal, div_factor=ONE_CYCLE_DIV)
 
 
 @torch.no_grad()
@@ -407,8 +433,8 @@ class EmbeddingMethod(Method):
         if hasattr(touch_cfg, "bins"):  # a sequence encoder: no more bins than steps
             touch_cfg = replace(touch_cfg, bins=min(cfg.bins, steps), kernel_size=cfg.kernel_size)
         image_cfg = _widened(ImageEncoderConfig(
-            conv_channels=image_channels(cfg.image_layers), embed_dim=cfg.embed_dim,
-            touch_transform=cfg.touch_transform), cfg.width)
+            conv_channels=image_channels(cfg.image_layers), kernel_size=cfg.image_kernel,
+            embed_dim=cfg.embed_dim, touch_transform=cfg.touch_transform), cfg.width)
         return ImageEncoder(image_cfg), cls(touch_cfg)
 
     def train(self, data: EpisodeData, splits: dict[str, np.ndarray], settings: RunSettings,

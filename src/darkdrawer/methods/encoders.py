@@ -70,10 +70,11 @@ def image_channels(layers: int) -> tuple[int, ...]:
 
 @dataclass(frozen=True)
 class ImageEncoderConfig:
-    """Image encoder: 3x3 stride-2 convolutions (BatchNorm, ReLU), one hidden layer, heads."""
+    """Image encoder: k x k stride-2 convolutions (BatchNorm, ReLU), one hidden layer, heads."""
 
     image_size: int = IMAGE_SIZE
     conv_channels: tuple[int, ...] = image_channels(4)  # 64x64 -> 32 -> 16 -> 8 -> 4
+    kernel_size: int = 3  # every convolution's kernel, px (odd: "same" padding halves the size)
     hidden: int = 256
     embed_dim: int = EMBED_DIM
     n_touch: int = N_TOUCH  # outputs of the raw head: standardised touch features of the episode
@@ -90,7 +91,8 @@ class ImageEncoder(nn.Module):
         layers: list[nn.Module] = []
         channels, size = 1, config.image_size
         for out in config.conv_channels:
-            layers += [nn.Conv2d(channels, out, 3, stride=2, padding=1, bias=False),
+            layers += [nn.Conv2d(channels, out, config.kernel_size, stride=2,
+                                 padding=config.kernel_size // 2, bias=False),
                        nn.BatchNorm2d(out), nn.ReLU()]
             channels, size = out, (size + 1) // 2
         self.features = nn.Sequential(*layers, nn.Flatten(),
