@@ -198,11 +198,12 @@ def test_architecture_and_touch_transform_are_settings_a_checkpoint_keeps(tmp_pa
     assert METHODS["joint-sequence"].encoders(40)[1].config.bins == 40  # no more bins than steps
     f1, f2, _ = train("joint-sequence", data, splits, epochs=1, width=0.5, bins=10,
                       touch_transform="linear", embed_dim=16, image_layers=5, kernel_size=3,
-                      image_kernel=5, schedule="constant", beta1=0.8, beta2=0.99)
+                      image_kernel=5, schedule="constant", beta1=0.8, beta2=0.99,
+                      sequence_stride=3)
     assert f1.config.conv_channels == (16, 32, 64, 64, 64) and f1.config.hidden == 128
     assert f1.config.kernel_size == 5 and f1.features[0].kernel_size == (5, 5)
-    assert (f2.config.conv_channels, f2.config.bins, f2.config.kernel_size) == ((32, 32, 64),
-                                                                                10, 3)
+    assert (f2.config.conv_channels, f2.config.bins, f2.config.kernel_size,
+            f2.config.strides) == ((32, 32, 64), 10, 3, (1, 3, 3))
     assert f1.config.touch_transform == f2.config.touch_transform == "linear"
     assert f1.config.embed_dim == f2.config.embed_dim == f2.embed(data.touch[:1]).shape[1] == 16
     save_checkpoint(tmp_path, "joint-sequence", f1, f2, checkpoint_meta(data))
@@ -220,7 +221,7 @@ def test_architecture_and_touch_transform_are_settings_a_checkpoint_keeps(tmp_pa
                          ({"embed_dim": 1}, "embed_dim"), ({"image_layers": 7}, "image_layers"),
                          ({"kernel_size": 4}, "kernel_size"), ({"warmup": 1.0}, "warmup"),
                          ({"image_kernel": 2}, "image_kernel"), ({"schedule": "step"}, "schedule"),
-                         ({"beta2": 1.0}, "beta2")):
+                         ({"beta2": 1.0}, "beta2"), ({"sequence_stride": 0}, "sequence_stride")):
         with pytest.raises(ValueError, match=message):
             MethodConfig(**bad).validate()
 

@@ -91,6 +91,7 @@ class MethodConfig:
     image_layers: int = 4  # the image encoder's stride-2 convolutions (64 px -> 4 px)
     image_kernel: int = 3  # the image encoder's convolution kernel, px (odd)
     kernel_size: int = 5  # the sequence encoder's 1-D kernel, in bins (odd); unused by "mean"
+    sequence_stride: int = 2  # the stride of its second and third convolutions (the first: 1)
     shift_px: int = 4  # image augmentation: random shift of up to this many pixels
     brightness: float = 0.2  # image augmentation: gain drawn from 1 +- this
     seed: int = 0
@@ -124,6 +125,9 @@ class MethodConfig:
         if not (isinstance(self.image_layers, int) and 1 <= self.image_layers <= 6):
             raise ValueError(f"image_layers must be an integer from 1 to 6 (64 px halved each "
                              f"time), got {self.image_layers!r}")
+        if not (isinstance(self.sequence_stride, int) and self.sequence_stride >= 1):
+            raise ValueError(f"sequence_stride must be an integer >= 1, got "
+                             f"{self.sequence_stride!r}")
         for name in ("kernel_size", "image_kernel"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1 and value % 2 == 1):
@@ -431,7 +435,8 @@ class EmbeddingMethod(Method):
         touch_cfg = _widened(cfg_cls(touch_transform=cfg.touch_transform,
                                      embed_dim=cfg.embed_dim), cfg.width)
         if hasattr(touch_cfg, "bins"):  # a sequence encoder: no more bins than steps
-            touch_cfg = replace(touch_cfg, bins=min(cfg.bins, steps), kernel_size=cfg.kernel_size)
+            touch_cfg = replace(touch_cfg, bins=min(cfg.bins, steps), kernel_size=cfg.kernel_size,
+                                strides=(1, cfg.sequence_stride, cfg.sequence_stride))
         image_cfg = _widened(ImageEncoderConfig(
             conv_channels=image_channels(cfg.image_layers), kernel_size=cfg.image_kernel,
             embed_dim=cfg.embed_dim, touch_transform=cfg.touch_transform), cfg.width)
