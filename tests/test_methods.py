@@ -160,12 +160,12 @@ def test_checkpoint_names_its_method_and_refuses_another(tmp_path, data, splits)
 
 
 def test_the_learning_rate_rises_to_its_peak_then_falls_or_holds():
-    def rates(shape, total=420):
-        opt = torch.optim.AdamW([torch.nn.Parameter(torch.zeros(1))], lr=2e-3)
-        schedule = lr_schedule(opt, 2e-3, 0.05, total, shape)
+    def rates(shape, total=420, betas=False):
+        opt = torch.optim.AdamW([torch.nn.Parameter(torch.zeros(1))], lr=2e-3, betas=(0.8, 0.9))
+        schedule = lr_schedule(opt, 2e-3, 0.05, total, shape, beta1=0.8)
         out = []
         for _ in range(total):
-            out.append(opt.param_groups[0]["lr"])
+            out.append(opt.param_groups[0]["betas"][0] if betas else opt.param_groups[0]["lr"])
             opt.step()
             schedule.step()
         return np.array(out)
@@ -181,7 +181,11 @@ def test_the_learning_rate_rises_to_its_peak_then_falls_or_holds():
             assert np.all(np.diff(lr[peak:]) < 0) and lr[-1] < 1e-6, shape
         # one warm-up step of 20 (torch's OneCycleLR alone divides by zero there)
         assert rates(shape, 20)[-1] <= 2e-3
-    cosine, linear = rates("cosine"), rates("linear")  # a cosine lags a line, then leads it
+    cosine, linear = rates("cosine"), rates("linear")
+    beta1 = rates("cosine", betas=True)  # one-cycle moves beta1 against the rate
+    assert beta1[0] == pytest.approx(0.95) and beta1.min() == pytest.approx(0.8)
+    assert beta1.argmin() == cosine.argmax() and np.all(rates("constant", betas=True) == 0.8)
+    # a cosine fall lags a line, then leads it
     assert cosine[peak + quarter] > linear[peak + quarter]
     assert cosine[peak + 3 * quarter] < linear[peak + 3 * quarter]
 

@@ -64,6 +64,7 @@ TOUCH_INPUTS = ("mean", "sequence")
 # the learning rate after the warm-up: one-cycle's cosine or linear fall to ~0, or held at the peak
 SCHEDULES = ("cosine", "linear", "constant")
 ONE_CYCLE_DIV = 25.0  # the warm-up starts at peak / this (torch's OneCycleLR default)
+BETA1_MAX = 0.95  # one-cycle's beta1 where the rate is lowest (torch's default; 0.85 at the peak)
 
 
 @dataclass(frozen=True)
@@ -79,8 +80,8 @@ class MethodConfig:
     warmup: float = 0.15  # fraction of the steps spent rising to the peak
     schedule: str = "cosine"  # the learning rate after the warm-up (SCHEDULES)
     weight_decay: float = 1e-4
-    beta1: float = 0.9  # AdamW's moment decays
-    beta2: float = 0.999
+    beta1: float = 0.85  # AdamW's first-moment decay at the peak (one-cycle: up to BETA1_MAX)
+    beta2: float = 0.999  # AdamW's second-moment decay
     temperature: float = 0.1  # of every softmax over cosine similarities (cosine / T)
     align_weight: float = 1.0  # joint: weight of the image-touch InfoNCE
     raw_weight: float = 0.1  # weight of the raw head's MSE on standardised touch features
@@ -111,8 +112,9 @@ class MethodConfig:
             raise ValueError(f"warmup must be a fraction in [0, 1), got {self.warmup}")
         if self.schedule not in SCHEDULES:
             raise ValueError(f"schedule must be one of {SCHEDULES}, not {self.schedule!r}")
-        if not (0 <= self.beta1 < 1 and 0 <= self.beta2 < 1):
-            raise ValueError(f"beta1 and beta2 must be in [0, 1), got {self.beta1}, {self.beta2}")
+        if not (0 <= self.beta1 <= BETA1_MAX and 0 <= self.beta2 < 1):
+            raise ValueError(f"beta1 must be in [0, {BETA1_MAX}] and beta2 in [0, 1), got "
+                             f"{self.beta1}, {self.beta2}")
         if not self.temperature > 0:
             raise ValueError(f"temperature must be > 0, got {self.temperature}")
         check_transform(self.touch_transform)
@@ -254,7 +256,8 @@ def train_encoders(image_enc: ImageEncoder, touch_enc: TouchEncoder, cfg: Method
         epochs = cfg.n_epochs(per_epoch)
         opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay,
                                 betas=(cfg.beta1, cfg.beta2))
-        sched = lr_schedule(opt, cfg.lr, cfg.warmup, epochs * per_epoch, cfg.schedule)
+        sched = lr_schedule(opt, cfg.lr, cfg.warmup, epochs * per_epoch, cfg.schedule,
+                            cfg.beta1)
         gen = torch.Generator().manual_seed(cfg.seed)
         hist: dict[str, Any] = {"train_loss": [], "val_loss": [], "epoch_seconds": [],
                                 "parts": []}
@@ -299,11 +302,13 @@ def train_encoders(image_enc: ImageEncoder, touch_enc: TouchEncoder, cfg: Method
 
 
 def lr_schedule(opt: torch.optim.Optimizer, lr: float, warmup: float, total: int,
-                shape: str = "cosine") -> torch.optim.lr_scheduler.LRScheduler:
+                shape: str = "cosine", beta1: float = 0.85) -> torch.optim.lr_scheduler.LRScheduler:
     """The learning rate over ``total`` steps: from lr / 25 up to the peak ``lr`` over the
     fraction ``warmup``, then down to ~0 (torch's one-cycle, both ways along a cosine for
     "cosine", a line for "linear"), or up along a cosine and the peak held ("constant"); a
-    warm-up of exactly one step (which torch's OneCycleLR divides by) becomes half a step."""
+    warm-up of exactly one step (which torch's OneCycleLR divides by) becomes half a step.
+    One-cycle also moves Adam's beta1 against the rate, from BETA1_MAX down to ``beta1`` at the
+    peak and back; the constant schedule leaves the optimiser's beta1 as it is."""
     if shape == "constant":
         rise = max(warmup * total, 1e-9)
         start = 1 / ONE_CYCLE_DIV
@@ -317,7 +322,8 @@ def lr_schedule(opt: torch.optim.Optimizer, lr: float, warmup: float, total: int
         warmup = 0.5 / total
     anneal = {"cosine": "cos", "linear": "linear"}[shape]
     return torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, pct_start=warmup, total_steps=total,
-                                               anneal_strategy=anneal, div_factor=ONE_CYCLE_DIV)
+                                               anneal_strategy=anneal, div_factor=ONE_CYCLE_DIV,
+                                               base_momentum=beta1, max_momentum=BETA1_MAX)
 
 
 @torch.no_grad()
