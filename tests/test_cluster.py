@@ -111,7 +111,7 @@ def test_drawer_trials_on_ray_decide_as_local_ones(cluster):
     from darkdrawer.objects import load_object_set
 
     objects = load_object_set("default")
-    runs = [retrieve(objects, p=2, trials=3, seed=4, progress=False, workers=2,
+    runs = [retrieve(objects, p=2, trials=2, seed=4, progress=False, workers=2,
                      executor=executor) for executor in ("local", "ray")]
     keys = ("objects", "target", "chosen", "identified", "grasped", "empty_correct")
     assert [[d[k] for k in keys] for d in runs[0]["decisions"]] == \

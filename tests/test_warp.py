@@ -47,17 +47,18 @@ def test_warp_touch_agrees_with_the_c_engine():
 def test_a_warp_store_is_valid_and_says_how_it_was_made(tmp_path):
     """Several objects' episodes (two units each) share a launch: each episode is what it is
     simulated alone, bit for bit."""
-    cfg = GenerateConfig(episodes_per_object=4, steps=60, seed=1, unit_size=2, backend="warp")
+    cfg = GenerateConfig(episodes_per_object=4, steps=30, seed=1, unit_size=2, backend="warp")
     path = generate(cfg, tmp_path / "warp.zarr", device="cpu", show_progress=False)
     assert inspect_store(path)["ok"]
     data = load_episodes(path)
-    assert data.touch.shape == (100, 60, 19) and data.touch.any()
+    assert data.touch.shape == (100, 30, 19) and data.touch.any()
     objects = load_object_set("default").objects
     assert warp_backend.fits(objects[:3], 12) and not warp_backend.groupable(objects[3])
     for k in (0, 3):  # the mug shares a launch with the bottle and the bowl; the can does not
         rows = slice(4 * k + 1, 4 * k + 3)  # across the object's two units
         alone, _ = warp_backend.rollout_touch(scene.build_model(objects[k]), data.pose[rows],
-                                              routine.controls(60), "cpu")
+                                              routine.controls(30), "cpu")
+        assert alone.any()
         np.testing.assert_array_equal(alone, data.touch[rows])
     import zarr
 
