@@ -498,19 +498,24 @@ SELECTED_TEMPERATURE = 0.2
 SELECTED_BINS = 100  # both sequence methods' time bins
 # joint-sequence's other settings, each searched from the above on random-val40 (two values
 # beside the registered one); the best point evaluated, the winners' combination included,
-# changes only the warm-up (0.15 -> 0.05); the batch size, searched from there, stays 256
-JOINT_SEQUENCE = {"warmup": 0.05}
+# changes only the warm-up (0.15 -> 0.05); nothing searched from there (batch size, image
+# kernel, sequence stride, betas, schedule) beat it. The warm-up then tried on the other three
+# the same way (0.05 against 0.15): joint and contrastive take 0.05, contrastive-sequence
+# keeps 0.15
+SELECTED_WARMUP = 0.05
 METHODS = (
-    EmbeddingMethod("joint", MethodConfig(objective="joint", temperature=SELECTED_TEMPERATURE),
+    EmbeddingMethod("joint", MethodConfig(objective="joint", temperature=SELECTED_TEMPERATURE,
+                                          warmup=SELECTED_WARMUP),
                     _describe("Both encoders trained together with labels: identification on "
                               "both branches and image-touch InfoNCE; averaged touch.", False)),
     EmbeddingMethod("contrastive", MethodConfig(objective="contrastive",
-                                                temperature=SELECTED_TEMPERATURE),
+                                                temperature=SELECTED_TEMPERATURE,
+                                                warmup=SELECTED_WARMUP),
                     _describe("Self-supervised image-touch InfoNCE, no labels; averaged touch.",
                               True)),
     EmbeddingMethod("joint-sequence", MethodConfig(objective="joint", touch_input="sequence",
                                                    temperature=SELECTED_TEMPERATURE,
-                                                   bins=SELECTED_BINS, **JOINT_SEQUENCE),
+                                                   bins=SELECTED_BINS, warmup=SELECTED_WARMUP),
                     _describe("As joint, with a 1-D convolutional encoder over the whole touch "
                               "sequence.", False)),
     EmbeddingMethod("contrastive-sequence", MethodConfig(
