@@ -46,26 +46,24 @@ def test_deterministic():
 
 
 def test_prefix_of_larger_sets(big):
-    s = big
     _clear_caches()  # rebuild from scratch, so equal objects are not just the cached ones
     small = load_object_set("procedural:100")
-    assert small.split("train").names == s.split("train").names[:100]
-    for a, b in zip(small.split("train"), s.split("train"), strict=False):
+    assert small.split("train").names == big.split("train").names[:100]
+    for a, b in zip(small.split("train"), big.split("train"), strict=False):
         assert _hash(a) == _hash(b), a.name
 
 
 def test_train_plus_default_novel(big):
-    s = big
     default = objects.default_object_set()
-    assert s.name == f"procedural:{N}"
-    assert len(s.split("train")) == N and len(s.split("novel")) == 14
-    assert s.split("novel").names == default.split("novel").names
-    for a, b in zip(s.split("novel"), default.split("novel"), strict=True):
+    assert big.name == f"procedural:{N}"
+    assert len(big.split("train")) == N and len(big.split("novel")) == 14
+    assert big.split("novel").names == default.split("novel").names
+    for a, b in zip(big.split("novel"), default.split("novel"), strict=True):
         assert _hash(a) == _hash(b) and a.family == b.family, a.name
-    assert len(set(s.names)) == len(s)
-    for i, obj in enumerate(s.split("train")):
+    assert len(set(big.names)) == len(big)
+    for i, obj in enumerate(big.split("train")):
         assert obj.name == f"proc_{obj.family}_{i:04d}"
-    assert len({_hash(o) for o in s.split("train")}) == N  # all distinct
+    assert len({_hash(o) for o in big.split("train")}) == N  # all distinct
 
 
 def test_default_name_and_registry():
@@ -78,7 +76,6 @@ def test_default_name_and_registry():
 
 
 def test_novel_families_held_out_by_default(big):
-    s = big
     default = objects.default_object_set()
     novel = {o.family for o in default.split("novel")}
     excluded = procedural.excluded_families()
@@ -92,7 +89,7 @@ def test_novel_families_held_out_by_default(big):
         assert set(fam.resembles) <= {o.family for o in default}, fam.name
     for fam in allowed:
         assert fam.name not in excluded and set(fam.resembles) <= train_default, fam.name
-    used = {o.family for o in s.split("train")}
+    used = {o.family for o in big.split("train")}
     assert used == {f.name for f in allowed}
     assert not used & excluded
 
@@ -128,12 +125,11 @@ def _check(obj: objects.ObjectModel) -> None:
 
 
 def test_parts_within_limits_and_sizes(big, with_novel_families):
-    s = big
-    for obj in s.split("train"):
+    for obj in big.split("train"):
         _check(obj)
     for obj in with_novel_families.split("train"):
         _check(obj)
-    sizes = [o.size for o in s.split("train")]
+    sizes = [o.size for o in big.split("train")]
     assert max(sizes) - min(sizes) > 0.06  # the whole range is used
 
 

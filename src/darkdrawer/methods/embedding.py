@@ -301,8 +301,8 @@ def train_encoders(image_enc: ImageEncoder, touch_enc: TouchEncoder, cfg: Method
     return hist
 
 
-def lr_schedule(opt: torch.optim.Optimizer, lr: float, warmup: float, total: int,
-                shape: str = "cosine", beta1: float = 0.85) -> torch.optim.lr_scheduler.LRScheduler:
+def lr_schedule(opt: torch.optim.Optimizer, lr: float, warmup: float, total: int, shape: str,
+                beta1: float) -> torch.optim.lr_scheduler.LRScheduler:
     """The learning rate over ``total`` steps: from lr / 25 up to the peak ``lr`` over the
     fraction ``warmup``, then down to ~0 (torch's one-cycle, both ways along a cosine for
     "cosine", a line for "linear"), or up along a cosine and the peak held ("constant"); a
