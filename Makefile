@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?= runs/demo
 
-.PHONY: demo test bench clean
+.PHONY: demo test docs bench clean
 
 # The venv: torch is installed first, pinned, so that the project's own torch range is met by
 # the local CPU build instead of a multi-GB CUDA download.
@@ -28,10 +28,15 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet --site-dir site
 	$(VENV)/bin/python -m pytest
+
+# The manual (docs/, mkdocs.yml) served with live reload at http://127.0.0.1:8000.
+docs: $(STAMP)
+	$(VENV)/bin/mkdocs serve
 
 bench: $(STAMP)
 	$(DD) bench
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs site .pytest_cache
