@@ -1,5 +1,6 @@
 """Dataset generation: deterministic, worker-invariant, resumable after kill -9, never NaN."""
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -8,7 +9,7 @@ import numpy as np
 import pytest
 import zarr
 
-from darkdrawer.dataset import location
+from darkdrawer.dataset import integrity, location
 from darkdrawer.dataset import store as dataset
 from darkdrawer.dataset.generation import GenerateConfig, episode_problems, generate
 from darkdrawer.dataset.store import StoreError, load_episodes
@@ -261,3 +262,113 @@ def test_a_stale_remote_lease_is_taken_over(monkeypatch):
         location.lock(url)
     monkeypatch.setattr(location, "LEASE_TTL_S", 0.0)
     location.lock(url).close()
+
+
+def _lose_unit(path, unit: int) -> None:
+    """Delete ``unit``'s done flag together with every chunk of its data, as a lost upload."""
+    root = zarr.open_group(str(path), mode="r")
+    for name in (*dataset.ARRAYS, "done"):
+        (path / name / integrity.chunk_key(root[name], unit)).unlink()
+
+
+def _unmark_unit(path, unit: int) -> None:
+    """Write ``unit``'s done flag false, its chunk kept on disk, its data intact."""
+    with zarr.config.set({"array.write_empty_chunks": True}):
+        zarr.open_group(str(path), mode="r+")["done"][unit] = False
+    assert (path / "done" / "c" / str(unit)).is_file()
+
+
+def _drop_checksums(path) -> None:
+    """Delete the store's ``checksum`` array, as a store of an older darkdrawer."""
+    shutil.rmtree(path / integrity.CHECKSUM)
+
+
+# damage, unit it hits (None: none), what the refusal and inspect say
+DAMAGES = {
+    "done flag lost with its unit's data": (lambda p: _lose_unit(p, 3), 3, "unit 3 not done"),
+    "done flag false": (lambda p: _unmark_unit(p, 5), None, "unit 5 not done"),
+    "checksum array deleted": (_drop_checksums, None, "no chunk checksums"),
+}
+
+
+def _loaders():
+    """Every reader of a store's arrays, as (path, verify) -> EpisodeData."""
+    from darkdrawer import pipeline
+
+    return {
+        "load_episodes": lambda p, v: load_episodes(p, verify=v),
+        "reproduce's ensure_dataset": lambda p, v: pipeline.ensure_dataset(
+            SMALL, p, progress=False, verify=v),
+        "--novel-data's novel_pool": lambda p, v: pipeline.novel_pool(novel_data=p,
+                                                                      verify=v)[0],
+    }
+
+
+@pytest.mark.parametrize("damage", list(DAMAGES))
+def test_an_unverifiable_store_is_refused_by_every_loader_unless_told_to_skip(
+        reference, tmp_path, damage):
+    """A unit not done (its flag false, or lost with its data) or no checksums: refused,
+    named, with the way out; verify=False reads it with a warning saying what is unchecked."""
+    hurt, lost, finding = DAMAGES[damage]
+    path = _copy(reference, tmp_path)
+    hurt(path)
+    expected = _arrays(reference)
+    if lost is not None:  # a lost chunk reads as its fill value: zeros, object 0
+        for name in dataset.ARRAYS:
+            expected[name][2 * lost:2 * lost + 2] = 0
+    for name, loader in _loaders().items():
+        with pytest.raises(StoreError, match=f"{path}: .*{finding}.*--skip-verify"):
+            loader(path, True)
+        with pytest.warns(dataset.StoreWarning, match=f"not verified.*{finding}"):
+            data = loader(path, False)
+        for array in ("touch", "image", "pose", "seed"):
+            np.testing.assert_array_equal(getattr(data, array), expected[array],
+                                          err_msg=f"{name}: {array}")
+        np.testing.assert_array_equal(data.object, expected["object"], err_msg=name)
+    report = inspect_store(path)
+    assert not report["ok"] and [p for p in report["problems"] if finding in p], report
+    if damage == "checksum array deleted":  # the way out the refusal names is --overwrite
+        with pytest.raises(StoreError, match="nothing to repair against"):
+            generate(SMALL, path, repair=True, show_progress=False)
+        return
+    generate(SMALL, path, repair=True, show_progress=False)  # the way out the refusal names
+    assert inspect_store(path)["problems"] == []
+    repaired = _arrays(path)
+    for name, values in _arrays(reference).items():
+        np.testing.assert_array_equal(repaired[name], values, err_msg=name)
+
+
+def test_a_done_unit_without_its_checksums_is_named(reference, tmp_path):
+    path = _copy(reference, tmp_path)
+    (path / integrity.CHECKSUM / "c" / "4" / "0").unlink()
+    problem = "checksum/c/4/0: the checksums of unit 4 are missing"
+    assert inspect_store(path)["problems"] == [problem]
+    with pytest.raises(StoreError, match=problem):
+        load_episodes(path)
+
+
+@pytest.mark.parametrize("command", ["train", "evaluate", "reproduce"])
+def test_the_commands_refuse_a_store_with_a_unit_not_done(reference, tmp_path, capsys,
+                                                          command):
+    from darkdrawer.cli import main
+
+    path = _copy(reference, tmp_path)
+    _lose_unit(path, 3)
+    extra = {"train": ["--out", str(tmp_path / "c")],
+             "evaluate": ["--checkpoint", str(tmp_path / "none")],
+             "reproduce": ["--out", str(tmp_path / "r"), "--quick"]}[command]
+    assert main([command, "--data", str(path), *extra]) == 2
+    err = capsys.readouterr().err
+    assert "unit 3 not done" in err and "--skip-verify" in err, err
+
+
+def test_an_unfinished_store_is_still_resumed_by_reproduce(reference, tmp_path):
+    """The loaders' refusal of units not done leaves generation's resume path as it was."""
+    from darkdrawer import pipeline
+
+    path = _copy(reference, tmp_path)
+    _lose_unit(path, 3)
+    zarr.open_group(str(path), mode="r+").attrs["complete"] = False
+    data = pipeline.ensure_dataset(SMALL, path, progress=False)
+    np.testing.assert_array_equal(data.touch, load_episodes(reference).touch)
+    assert inspect_store(path)["problems"] == []

@@ -4,7 +4,9 @@ Zarr reads a missing chunk as its fill value, so a lost object in a bucket or a 
 would read as zeros. Each unit of generation owns one chunk of every array (chunks are unit
 sized along the episode axis); when a unit is marked done, the BLAKE2b digest of each of its
 chunks, as stored (encoded bytes), goes into the ``checksum`` array (U, len(arrays)) uint64,
-and ``verify`` reads every chunk back against it.
+and ``verify`` reads every chunk back against it. What the checksums cannot vouch for, a unit
+not done (its flag false, or lost: it reads as false) or a store without checksums, ``gaps``
+names from the flags alone.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from zarr.core.buffer import default_buffer_prototype
 from zarr.core.sync import sync
 
 CHECKSUM = "checksum"  # the array of digests, one row per unit, one column per data array
+NO_CHECKSUMS = "no chunk checksums recorded: its chunks cannot be verified"
 
 
 def chunk_key(arr: zarr.Array, unit: int) -> str:
@@ -54,16 +57,61 @@ def unit_checksums(root: zarr.Group, unit: int, names: tuple[str, ...]) -> np.nd
     return sums
 
 
-def verify(root: zarr.Group) -> tuple[list[tuple[int, str]], str | None]:
-    """(unit, problem) for every missing or altered chunk of the units marked done, and a note
-    when the store records no checksums (then nothing is verified)."""
+def units_text(units) -> str:
+    """Unit indices as short text: "unit 3", "units 0-9, 12"."""
+    units = sorted(map(int, units))
+    runs: list[list[int]] = []
+    for u in units:
+        if runs and u == runs[-1][1] + 1:
+            runs[-1][1] = u
+        else:
+            runs.append([u, u])
+    spans = ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
+    return f"unit{'s' if len(units) > 1 else ''} {spans}"
+
+
+def gaps(root: zarr.Group) -> list[tuple[str, str]]:
+    """(finding, remedy) for what the checksums cannot vouch for, read from the flags alone:
+    units not done (a lost done flag reads as not done) and a missing done or checksum array;
+    empty when every unit is done and checksummed."""
+    found = []
+    complete = bool(root.attrs.get("complete"))
+    if "done" not in root:
+        found.append(("no 'done' array (no unit is known to be generated)",
+                      "regenerate the store with `darkdrawer generate --overwrite`"))
+    else:
+        todo = np.flatnonzero(~root["done"][:])
+        if todo.size and complete:
+            found.append((f"{units_text(todo)} not done though the store is marked complete: "
+                          "unchecked, and a lost chunk reads as zeros", "`darkdrawer generate "
+                          "--repair` with the store's command regenerates the units not done"))
+        elif todo.size:
+            found.append((f"incomplete: {units_text(todo)} not done ({todo.size} of "
+                          f"{root['done'].shape[0]})", "rerun the same `darkdrawer generate` "
+                          "command to resume"))
     if CHECKSUM not in root:
-        return [], "no chunk checksums recorded (a store written before darkdrawer kept them)"
-    sums, columns = root[CHECKSUM][:], root[CHECKSUM].attrs["columns"]
+        found.append((NO_CHECKSUMS, "a store of a darkdrawer before checksums were kept; "
+                      "`darkdrawer generate --overwrite` regenerates it"))
+    return found
+
+
+def verify(root: zarr.Group) -> tuple[list[tuple[int, str]], str | None]:
+    """(unit, problem) for every missing or altered chunk of the units marked done (and a done
+    unit's missing checksums), and a note when the store records no checksums (then nothing is
+    verified; ``gaps`` says which units are not done)."""
+    if CHECKSUM not in root:
+        return [], NO_CHECKSUMS
+    table = root[CHECKSUM]
+    sums, columns = table[:], table.attrs["columns"]
     arrays = {name: root[name] for name in columns if name in root}  # opened once each; a
     # whole array gone is inspect's finding, not a chunk's
+    done = root["done"][:] if "done" in root else np.zeros(0, bool)
     problems = []
-    for unit in map(int, np.flatnonzero(root["done"][:])):
+    for unit in map(int, np.flatnonzero(done)):
+        if read_chunk(table, unit) is None:
+            key = chunk_key(table, unit)
+            problems.append((unit, f"{CHECKSUM}/{key}: the checksums of unit {unit} are missing"))
+            continue
         for i, name in enumerate(columns):
             if name not in arrays:
                 continue

@@ -73,35 +73,42 @@ def open_store(path) -> zarr.Group:
 
 
 class StoreWarning(UserWarning):
-    """A store read without its chunk checksums verified."""
+    """A store read without its integrity verified."""
+
+
+SKIP = "--skip-verify (verify=False) reads it as it is, with a warning"
 
 
 def verify_store(path, root: zarr.Group | None = None) -> None:
-    """Check every chunk of a complete store against its checksums: StoreError naming the
-    missing or altered ones; a StoreWarning when the store records none."""
+    """Check that every unit of a complete store is done and checksummed, and every chunk
+    against its checksums: StoreError naming the units not done, the missing checksums, or
+    the missing or altered chunks."""
     root = root if root is not None else open_store(path)
-    problems, note = integrity.verify(root)
-    if note is not None:
-        warnings.warn(f"{path}: {note}; its chunks were not verified", StoreWarning,
-                      stacklevel=3)
+    found = integrity.gaps(root)
+    if found:
+        shown = "; ".join(f"{finding} ({remedy})" for finding, remedy in found)
+        raise StoreError(f"{path}: unverifiable store: {shown}. {SKIP}")
+    problems, _ = integrity.verify(root)
     if problems:
         shown = "; ".join(p for _, p in problems[:3]) + (
             f"; and {len(problems) - 3} more" if len(problems) > 3 else "")
         raise StoreError(f"{path}: damaged store, {len(problems)} chunk(s) fail their "
                          f"checksums: {shown}. `darkdrawer generate --repair` with the store's "
-                         "command regenerates the damaged units")
+                         f"command regenerates the damaged units; {SKIP}")
 
 
 def load_episodes(path, verify: bool = True) -> EpisodeData:
     """Read a complete store (a path or URL) into memory: touch (N, T, 19), images
-    (N, 64, 64), labels; its chunk checksums verified first unless ``verify`` is False (then
-    a StoreWarning says so)."""
+    (N, 64, 64), labels; refused (StoreError) unless every unit is done and every chunk
+    matches its checksum, unless ``verify`` is False (then a StoreWarning says what is
+    unchecked)."""
     root = open_store(path)
     if verify:
         verify_store(path, root)
     else:
-        warnings.warn(f"{path}: chunk checksums not verified (asked to skip)", StoreWarning,
-                      stacklevel=2)
+        unchecked = "".join(f"; {finding}" for finding, _ in integrity.gaps(root))
+        warnings.warn(f"{path}: chunk checksums not verified (asked to skip){unchecked}",
+                      StoreWarning, stacklevel=2)
     attrs = root.attrs
     objset = attrs["object_set"]
     return EpisodeData(

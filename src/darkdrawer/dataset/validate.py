@@ -28,8 +28,9 @@ def _read_chunks(arr, problems: list[str], name: str):
 
 
 def inspect_store(path) -> dict:
-    """Validate shapes, finiteness, counts, hashes, completeness and every chunk against its
-    checksum; summarise per object. ``path``: a folder or URL."""
+    """Validate shapes, finiteness, counts, hashes, completeness (which units are not done),
+    the checksums' presence and every chunk against its checksum; summarise per object.
+    ``path``: a folder or URL."""
     path = location.normalize(path)
     problems: list[str] = []
     report: dict = {"path": str(path), "problems": problems}
@@ -67,15 +68,8 @@ def inspect_store(path) -> dict:
                             f"{expected[name]}")
         else:
             arrays[name] = root[name]
-    if "done" in root:
-        done = root["done"][:]
-        if not done.all():
-            problems.append(f"incomplete: {int((~done).sum())} of {done.size} units not "
-                            "generated (rerun the same generate command to resume)")
-        damaged, note = integrity.verify(root)
-        problems += [problem for _, problem in damaged]
-        if note is not None:
-            report["checksum_note"] = note
+    problems += [f"{finding} ({remedy})" for finding, remedy in integrity.gaps(root)]
+    problems += [problem for _, problem in integrity.verify(root)[0]]
     if attrs.get("sensor_names") != list(hand.TOUCH_SENSORS):
         problems.append("sensor names differ from this darkdrawer's hand")
     if attrs.get("hand_hash") != hand.hand_hash():
