@@ -3,6 +3,7 @@
 import shutil
 import subprocess
 import sys
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,8 @@ from darkdrawer.dataset import store as dataset
 from darkdrawer.dataset.generation import GenerateConfig, episode_problems, generate
 from darkdrawer.dataset.store import StoreError, load_episodes
 from darkdrawer.dataset.validate import inspect_store
+from darkdrawer.objects import load_object_set
+from darkdrawer.sim import hand
 
 SMALL = GenerateConfig(episodes_per_object=4, steps=40, seed=3, unit_size=2)
 
@@ -38,11 +41,20 @@ def test_store_is_plain_zarr_with_schema(reference):
     assert root["pose"].shape == (100, 4)
     attrs = root.attrs
     assert attrs["complete"] and attrs["schema_version"] == dataset.SCHEMA_VERSION
-    assert len(attrs["sensor_names"]) == 19 and len(attrs["object_set"]["names"]) == 25
-    assert attrs["config"]["seed"] == 3 and "stats" in attrs
+    assert attrs["sensor_names"] == list(hand.TOUCH_SENSORS)
+    assert attrs["object_set"]["names"] == load_object_set("default").names
+    assert attrs["config"] == asdict(SMALL)
     data = load_episodes(reference)
+    raw = _arrays(reference)
+    for name in ("touch", "image", "pose", "seed"):
+        np.testing.assert_array_equal(getattr(data, name), raw[name], err_msg=name)
     assert np.bincount(data.object).tolist() == [4] * 25
-    assert np.isfinite(data.touch).all() and data.touch.any()
+    assert np.isfinite(data.touch).all()
+    mean = data.touch.mean(axis=1, dtype=np.float64)  # the statistics are of these, exactly
+    assert attrs["stats"] == {"mean_touch_mean": mean.mean(0).tolist(),
+                              "mean_touch_std": mean.std(0).tolist(),
+                              "mean_touch_max": mean.max(0).tolist(),
+                              "touched_fraction": (mean > 1e-6).mean(0).tolist()}
 
 
 def test_worker_count_invariance(reference, tmp_path):
@@ -69,15 +81,22 @@ def test_killed_run_resumes_to_the_same_store(reference, tmp_path, kill_generate
            "--steps", "40", "--seed", "3", "--out", str(path), "--workers", "2",
            "--unit-size", "2"]
     kill_generate(cmd, path, 10)
-    report = inspect_store(path)
-    assert not report["ok"] and any("incomplete" in p for p in report["problems"])
+    todo = np.flatnonzero(~zarr.open_group(str(path), mode="r")["done"][:])
+    assert inspect_store(path)["problems"][0] == (
+        f"incomplete: {integrity.units_text(todo)} not done ({len(todo)} of 50) (rerun the "
+        "same `darkdrawer generate` command to resume)")
     with pytest.raises(StoreError, match="not finished"):
         load_episodes(path)
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     a, b = _arrays(reference), _arrays(path)
     for name in dataset.ARRAYS:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
-    assert inspect_store(path)["ok"]
+    assert inspect_store(path)["problems"] == []
+
+
+def test_units_are_named_in_runs():
+    assert integrity.units_text([3]) == "unit 3"
+    assert integrity.units_text([8, 0, 1, 2, 5, 7]) == "units 0-2, 5, 7-8"
 
 
 @pytest.mark.parametrize("where", ["folder", "memory://leased/a.zarr"])
@@ -100,9 +119,10 @@ def test_unstable_episodes_are_detected():
     touch[1, 2, 3] = np.nan
     touch[2, 1, 0] = 5000.0
     problems = episode_problems(touch, state, 0.01, max_force=1000.0)
-    assert problems[0] == "" and "non-finite" in problems[1] and "beyond" in problems[2]
+    assert problems == ["", "non-finite values", "touch force 5000 N beyond 1000 N"]
     state[0, 3, 0] = 0.0  # MuJoCo reset the data mid-episode
-    assert "reset" in episode_problems(touch, state, 0.01)[0]
+    assert episode_problems(touch, state, 0.01)[0] == \
+        "MuJoCo reset the simulation (instability warning)"
 
 
 def test_unstable_episodes_are_resimulated_and_recorded(tmp_path):
@@ -115,16 +135,18 @@ def test_unstable_episodes_are_resimulated_and_recorded(tmp_path):
     base = GenerateConfig(object_set=f"folder:{folder}", episodes_per_object=8, steps=40,
                           unit_size=4)
     generate(base, tmp_path / "free.zarr", show_progress=False)
-    peaks = _arrays(tmp_path / "free.zarr")["touch"].max(axis=(1, 2))
+    free = _arrays(tmp_path / "free.zarr")
+    assert (free["attempts"] == 1).all()  # unbounded, every episode is its first simulation
+    peaks = free["touch"].max(axis=(1, 2))
     bound = float(np.quantile(peaks, 0.75))
     cfg = GenerateConfig(**{**base.__dict__, "max_force": bound})
     generate(cfg, tmp_path / "bounded.zarr", show_progress=False)
     data = _arrays(tmp_path / "bounded.zarr")
     redone = data["attempts"] > 1
-    assert redone.any() and not redone.all()
+    np.testing.assert_array_equal(redone, peaks > bound)  # exactly those over the bound
+    assert redone.sum() == 2  # of 8: the quantile leaves a quarter over it
     assert data["touch"].max() <= bound and np.isfinite(data["touch"]).all()
-    np.testing.assert_array_equal(data["touch"][~redone],
-                                  _arrays(tmp_path / "free.zarr")["touch"][~redone])
+    np.testing.assert_array_equal(data["touch"][~redone], free["touch"][~redone])
     attrs = zarr.open_group(str(tmp_path / "bounded.zarr")).attrs
     assert attrs["resimulated_episodes"] == int(redone.sum())
 
@@ -136,27 +158,25 @@ def test_episodes_that_stay_unstable_fail_clearly(tmp_path):
 
 
 def test_damaged_store_is_reported(reference, tmp_path):
-    import shutil
-
     damaged = tmp_path / "damaged.zarr"
     shutil.copytree(reference, damaged)
     chunk = next(p for p in sorted((damaged / "touch" / "c").rglob("*")) if p.is_file())
     chunk.write_bytes(chunk.read_bytes()[:20])
-    report = inspect_store(damaged)
-    assert not report["ok"] and any("unreadable chunk" in p for p in report["problems"])
+    problems = inspect_store(damaged)["problems"]
+    assert problems[0] == "touch/c/0/0/0: chunk altered (its checksum differs)"
+    assert problems[1].startswith("touch[0:2]: unreadable chunk (") and len(problems) == 2
     truncated = tmp_path / "truncated.zarr"
     shutil.copytree(reference, truncated)
     shutil.rmtree(truncated / "image")
-    report = inspect_store(truncated)
-    assert not report["ok"] and any("image" in p for p in report["problems"])
-    assert not inspect_store(tmp_path / "nothing")["ok"]
+    assert inspect_store(truncated)["problems"] == ["array 'image' is missing"]
+    (problem,) = inspect_store(tmp_path / "nothing")["problems"]
+    assert problem.startswith("not a readable Zarr store (") and str(tmp_path) in problem
 
 
 def test_free_drawer_scene_store_is_valid_faithful_and_worker_invariant(tmp_path):
     """The drawer-free scene: a store that inspect accepts, its scene recorded, each episode
     exactly the agent's free-mode visit for the stored seed, whatever the number of workers."""
     from darkdrawer.drawer.episodes import draw_placement, free_episode
-    from darkdrawer.objects import load_object_set
 
     cfg = GenerateConfig(episodes_per_object=1, steps=60, seed=2, unit_size=5,
                          scene="drawer-free")
@@ -170,21 +190,24 @@ def test_free_drawer_scene_store_is_valid_faithful_and_worker_invariant(tmp_path
     obj = load_object_set("default").objects[7]
     placement = draw_placement(np.random.default_rng(a["seed"][7]))
     touch, pose, stable = free_episode(obj, *placement, steps=60)
-    assert stable and np.array_equal(a["touch"][7], touch) and np.allclose(a["pose"][7], pose)
-    assert (a["touch"].sum(axis=(1, 2)) > 0).mean() > 0.5  # most objects are felt
+    assert stable and np.array_equal(a["touch"][7], touch) and np.array_equal(a["pose"][7], pose)
+    # measured: 17 of the 25 objects felt (seed 2, 60 steps); the floor: most are
+    assert (a["touch"].sum(axis=(1, 2)) > 0).sum() > 12
 
 
 def test_bad_config_is_refused(tmp_path):
-    for bad in (GenerateConfig(episodes_per_object=0), GenerateConfig(rotation="y"),
-                GenerateConfig(steps=3), GenerateConfig(scene="floating")):
-        with pytest.raises(ValueError):
+    for bad, field in ((GenerateConfig(episodes_per_object=0), "episodes_per_object"),
+                       (GenerateConfig(rotation="y"), "rotation"),
+                       (GenerateConfig(steps=3), "steps"),
+                       (GenerateConfig(scene="floating"), "scene"),
+                       (GenerateConfig(unit_size=0), "unit_size"),
+                       (GenerateConfig(max_force=0.0), "max_force")):
+        with pytest.raises(ValueError, match=f"^{field} must be"):
             generate(bad, tmp_path / "bad.zarr", show_progress=False)
     assert not Path(tmp_path / "bad.zarr").exists()
 
 
 def _copy(reference, tmp_path):
-    import shutil
-
     path = tmp_path / "copy.zarr"
     shutil.copytree(reference, path)
     return path
