@@ -5,13 +5,13 @@ import json
 import numpy as np
 import pytest
 
-from darkdrawer.methods import tables
+from darkdrawer.evaluation import tables
+from darkdrawer.evaluation.report import FIGURES, format_tables
+from darkdrawer.evaluation.run import run_method
+from darkdrawer.evaluation.tables import knn_predict
 from darkdrawer.methods.paper import METHOD as PAPER
 from darkdrawer.methods.protocol import ProtocolConfig, RunSettings, novel_episodes, paper_splits
 from darkdrawer.methods.registry import load_model
-from darkdrawer.methods.report import FIGURES, format_tables
-from darkdrawer.methods.run import run_method
-from darkdrawer.methods.tables import knn_predict
 
 
 @pytest.fixture(scope="module")

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from darkdrawer import drawer
+from darkdrawer.evaluation.run import tables
 from darkdrawer.methods.checkpoint import CheckpointError, save_checkpoint
 from darkdrawer.methods.protocol import ProtocolConfig, RunSettings, protocol_splits
 from darkdrawer.methods.registry import METHODS, load_model
-from darkdrawer.methods.run import tables
 from darkdrawer.methods.training import checkpoint_meta
 from darkdrawer.objects import default_object_set
 

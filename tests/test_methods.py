@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 import torch
 
+from darkdrawer.evaluation.compare import write_summary
+from darkdrawer.evaluation.report import format_tables
+from darkdrawer.evaluation.run import run_method
 from darkdrawer.methods import encoders
 from darkdrawer.methods.checkpoint import CheckpointError, save_checkpoint
-from darkdrawer.methods.compare import write_summary
 from darkdrawer.methods.embedding import EmbeddingMethod, MethodConfig, lr_schedule
 from darkdrawer.methods.paper import METHOD as PAPER
 from darkdrawer.methods.protocol import (
@@ -20,8 +22,6 @@ from darkdrawer.methods.protocol import (
     protocol_splits,
 )
 from darkdrawer.methods.registry import METHODS, load_model, parse_methods
-from darkdrawer.methods.report import format_tables
-from darkdrawer.methods.run import run_method
 from darkdrawer.methods.training import checkpoint_meta
 
 EMBEDDING_METHODS = ("joint", "contrastive", "joint-sequence", "contrastive-sequence")
@@ -338,7 +338,7 @@ def test_reproduce_with_a_folder_as_the_novel_pool(tmp_path, monkeypatch, make_d
 
 
 def test_a_grid_from_the_command_line_is_what_the_selection_searches(tmp_path, data, make_data):
-    from darkdrawer.methods.select import with_grid
+    from darkdrawer.evaluation.select import with_grid
     from darkdrawer.pipeline import reproduce
 
     val = make_data(n_objects=6, n_train=0, episodes=8, seed=11,

@@ -209,8 +209,8 @@ def cmd_methods(args) -> int:
 
 def cmd_reproduce(args) -> int:
     """`darkdrawer reproduce`: dataset, training, tables and report; exit status."""
+    from darkdrawer.evaluation.report import format_tables
     from darkdrawer.methods.registry import DEFAULT_METHOD
-    from darkdrawer.methods.report import format_tables
     from darkdrawer.pipeline import reproduce
 
     results = reproduce(Path(args.out), object_set=_set_name(args), settings=_settings(args),

@@ -13,8 +13,10 @@ from typing import Any
 from darkdrawer.dataset import location
 from darkdrawer.dataset.generation import GenerateConfig, generate
 from darkdrawer.dataset.store import EpisodeData, StoreError, load_episodes, open_store
+from darkdrawer.evaluation.compare import write_summary
+from darkdrawer.evaluation.run import run_method, tables
+from darkdrawer.evaluation.select import with_grid
 from darkdrawer.methods.checkpoint import config_from_dict, save_checkpoint
-from darkdrawer.methods.compare import write_summary
 from darkdrawer.methods.protocol import (
     ProtocolConfig,
     RunSettings,
@@ -27,8 +29,6 @@ from darkdrawer.methods.protocol import (
     split_record,
 )
 from darkdrawer.methods.registry import DEFAULT_METHOD, get_method, load_model, parse_methods
-from darkdrawer.methods.run import run_method, tables
-from darkdrawer.methods.select import with_grid
 from darkdrawer.methods.training import checkpoint_meta, torch_settings
 
 FULL_EPISODES = 500  # per object: the paper's dataset

@@ -7,8 +7,8 @@ import os
 from pathlib import Path
 from typing import Any
 
+from darkdrawer.evaluation.report import METHODS_NOTE, PAPER, markdown_table, methods_rows
 from darkdrawer.jsonio import dumps_json
-from darkdrawer.methods.report import METHODS_NOTE, PAPER, markdown_table, methods_rows
 
 
 def write_summary(runs: dict[str, dict[str, Any]], out_dir: str | os.PathLike) -> dict[str, Any]:

@@ -14,6 +14,9 @@ import numpy as np
 
 from darkdrawer import __version__
 from darkdrawer.dataset.store import EpisodeData
+from darkdrawer.evaluation.report import Embedding, QueryExamples, write_report
+from darkdrawer.evaluation.select import check_validation, select
+from darkdrawer.evaluation.tables import nearest_image_classes, per_class_accuracy, table3
 from darkdrawer.jsonio import dumps_json
 from darkdrawer.methods.base import Method, Model, chunked, mean_touch
 from darkdrawer.methods.checkpoint import save_checkpoint
@@ -31,9 +34,6 @@ from darkdrawer.methods.protocol import (
     split_record,
     train_object_ids,
 )
-from darkdrawer.methods.report import Embedding, QueryExamples, write_report
-from darkdrawer.methods.select import check_validation, select
-from darkdrawer.methods.tables import nearest_image_classes, per_class_accuracy, table3
 from darkdrawer.methods.training import checkpoint_meta, torch_settings
 
 PCA_PER_OBJECT = 100  # novel episodes per object in the report's embedding plot

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from darkdrawer.dataset.store import EpisodeData
+from darkdrawer.evaluation.tables import table3
 from darkdrawer.methods.base import Method, Model
 from darkdrawer.methods.protocol import (
     ProtocolConfig,
@@ -20,7 +21,6 @@ from darkdrawer.methods.protocol import (
     pool_ps,
     pool_summary,
 )
-from darkdrawer.methods.tables import table3
 from darkdrawer.methods.training import torch_settings
 
 SCORE = "embedded"  # the space a candidate is scored in: Table 3's, mean over the pool's p

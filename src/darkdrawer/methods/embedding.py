@@ -36,6 +36,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from darkdrawer.dataset.store import EpisodeData
+from darkdrawer.evaluation.tables import class_centroids
 from darkdrawer.methods.base import Description, Method, Model, mean_touch
 from darkdrawer.methods.checkpoint import build_network
 from darkdrawer.methods.encoders import (
@@ -55,7 +56,6 @@ from darkdrawer.methods.protocol import (
     class_labels,
     train_object_ids,
 )
-from darkdrawer.methods.tables import class_centroids
 from darkdrawer.methods.training import current_device, torch_settings
 from darkdrawer.progress import progress_bar
 

@@ -20,6 +20,7 @@ import torch
 from torch import nn
 
 from darkdrawer.dataset.store import EpisodeData
+from darkdrawer.evaluation.tables import confusion_matrix
 from darkdrawer.methods.base import Description, Method, Model, mean_touch
 from darkdrawer.methods.checkpoint import build_network
 from darkdrawer.methods.paper_networks import F1, F2, F1Config, F2Config, module_device
@@ -30,7 +31,6 @@ from darkdrawer.methods.protocol import (
     class_labels,
     train_object_ids,
 )
-from darkdrawer.methods.tables import confusion_matrix
 from darkdrawer.methods.training import fit, torch_settings
 
 F2_THREADS = 1  # f2 is tiny: one thread is faster, and immune to oversubscribed cores
