@@ -149,17 +149,3 @@ def nearest_image_classes(train_images: np.ndarray, train_labels: np.ndarray,
         x = images[i:i + chunk].reshape(-1, train.shape[1]).astype(np.float32)
         out.append(np.asarray(train_labels)[(norms[None] - 2.0 * x @ train.T).argmin(1)])
     return np.concatenate(out) if out else np.zeros(0, np.int64)
-
-
-def confusion_matrix(labels: np.ndarray, guesses: np.ndarray, n_classes: int) -> np.ndarray:
-    """Counts (K, K) int64: row = true class, column = predicted class."""
-    return np.bincount(labels * n_classes + guesses, minlength=n_classes * n_classes).reshape(
-        n_classes, n_classes)
-
-
-def class_centroids(embeddings: np.ndarray, labels: np.ndarray, n_classes: int) -> np.ndarray:
-    """L2-normalised mean embedding (K, D) of each class (labels (N,) in 0..K-1)."""
-    sums = np.zeros((n_classes, embeddings.shape[1]), np.float64)
-    np.add.at(sums, labels, embeddings)
-    norms = np.linalg.norm(sums, axis=1, keepdims=True)
-    return (sums / np.where(norms > 0, norms, 1.0)).astype(np.float32)

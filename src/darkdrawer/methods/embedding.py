@@ -36,7 +36,6 @@ from torch import nn
 from torch.nn import functional as F
 
 from darkdrawer.dataset.store import EpisodeData
-from darkdrawer.evaluation.tables import class_centroids
 from darkdrawer.methods.base import Description, Method, Model, mean_touch
 from darkdrawer.methods.checkpoint import build_network
 from darkdrawer.methods.encoders import (
@@ -357,6 +356,14 @@ def _val_loss(cfg: MethodConfig, image_enc: ImageEncoder, touch_enc: TouchEncode
 
 TOUCH_ENCODERS = {"mean": (TouchEncoder, TouchEncoderConfig),
                   "sequence": (SequenceTouchEncoder, SequenceTouchEncoderConfig)}
+
+
+def class_centroids(embeddings: np.ndarray, labels: np.ndarray, n_classes: int) -> np.ndarray:
+    """L2-normalised mean embedding (K, D) of each class (labels (N,) in 0..K-1)."""
+    sums = np.zeros((n_classes, embeddings.shape[1]), np.float64)
+    np.add.at(sums, labels, embeddings)
+    norms = np.linalg.norm(sums, axis=1, keepdims=True)
+    return (sums / np.where(norms > 0, norms, 1.0)).astype(np.float32)
 
 
 class EmbeddingModel(Model):

@@ -20,7 +20,6 @@ import torch
 from torch import nn
 
 from darkdrawer.dataset.store import EpisodeData
-from darkdrawer.evaluation.tables import confusion_matrix
 from darkdrawer.methods.base import Description, Method, Model, mean_touch
 from darkdrawer.methods.checkpoint import build_network
 from darkdrawer.methods.paper_networks import F1, F2, F1Config, F2Config, module_device
@@ -148,6 +147,12 @@ def table2(data: EpisodeData, splits: dict[str, np.ndarray], cfg: TrainConfig,
         accuracy[str(length)] = float((guess == labels).mean())
         used[str(length)] = steps
     return {"accuracy": accuracy, "steps": used}, histories
+
+
+def confusion_matrix(labels: np.ndarray, guesses: np.ndarray, n_classes: int) -> np.ndarray:
+    """Counts (K, K) int64: row = true class, column = predicted class."""
+    return np.bincount(labels * n_classes + guesses, minlength=n_classes * n_classes).reshape(
+        n_classes, n_classes)
 
 
 class PaperModel(Model):
