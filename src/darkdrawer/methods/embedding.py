@@ -49,7 +49,7 @@ from darkdrawer.methods.encoders import (
     check_transform,
     image_channels,
 )
-from darkdrawer.methods.paper_networks import module_device
+from darkdrawer.methods.networks import module_device
 from darkdrawer.methods.protocol import (
     RunSettings,
     class_labels,

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from darkdrawer.methods.paper_networks import N_TOUCH, module_device, relu_layers, safe_std
+from darkdrawer.methods.networks import N_TOUCH, module_device, relu_layers, safe_std
 from darkdrawer.sim.render import IMAGE_SIZE
 
 EMBED_DIM = 64  # values of the shared image-touch embedding

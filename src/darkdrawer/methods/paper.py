@@ -22,7 +22,8 @@ from torch import nn
 from darkdrawer.dataset.store import EpisodeData
 from darkdrawer.methods.base import Description, Method, Model, mean_touch
 from darkdrawer.methods.checkpoint import build_network
-from darkdrawer.methods.paper_networks import F1, F2, F1Config, F2Config, module_device
+from darkdrawer.methods.networks import module_device
+from darkdrawer.methods.paper_networks import F1, F2, F1Config, F2Config
 from darkdrawer.methods.protocol import (
     PAPER_LENGTHS,
     ProtocolConfig,

@@ -27,15 +27,12 @@ import numpy as np
 import torch
 from torch import nn
 
-from darkdrawer.sim.hand import TOUCH_SENSORS
+from darkdrawer.methods.networks import N_TOUCH, module_device, relu_layers, safe_std
 from darkdrawer.sim.render import IMAGE_SIZE
 
-N_TOUCH = len(TOUCH_SENSORS)  # touch sensors of the hand (19)
 TARGET_RANGE = 0.9  # |normalised target| of f1 at the TARGET_QUANTILE (tanh range is 1)
 TARGET_QUANTILE = 0.995  # of |z| over all training targets: rare spikes do not set the scale
 TARGET_CLIP = 0.99  # targets beyond this (the rarest spikes) are clipped inside tanh's range
-STD_FLOOR = 1e-6  # N or pixel value; a std below this (a constant channel) is replaced by 1
-
 
 
 @dataclass(frozen=True)
@@ -57,24 +54,6 @@ class F2Config:
     n_touch: int = N_TOUCH
     hidden: tuple[int, ...] = (250, 250)
     n_classes: int = 11
-
-
-def module_device(module: nn.Module) -> torch.device:
-    """Where a network's weights are."""
-    return next(module.parameters()).device
-
-
-def relu_layers(widths: list[int]) -> list[nn.Module]:
-    """Linear + ReLU for each consecutive pair of ``widths``: [Linear, ReLU, Linear, ReLU, ...]."""
-    layers: list[nn.Module] = []
-    for a, b in zip(widths[:-1], widths[1:], strict=True):
-        layers += [nn.Linear(a, b), nn.ReLU()]
-    return layers
-
-
-def safe_std(std: np.ndarray) -> np.ndarray:
-    """Per-channel std with constant channels (std below STD_FLOOR) replaced by 1: same shape."""
-    return np.where(std > STD_FLOOR, std, 1.0)
 
 
 class F1(nn.Module):

@@ -20,7 +20,7 @@ from torch import nn
 
 from darkdrawer.dataset.store import EpisodeData
 from darkdrawer.devices import check_device
-from darkdrawer.methods.paper_networks import module_device
+from darkdrawer.methods.networks import module_device
 from darkdrawer.methods.protocol import train_object_ids
 from darkdrawer.progress import progress_bar
 
