@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from darkdrawer.evaluation import tables
-from darkdrawer.evaluation.report import FIGURES, format_tables
+from darkdrawer.evaluation.figures import FIGURES
+from darkdrawer.evaluation.report import format_tables
 from darkdrawer.evaluation.run import run_method
 from darkdrawer.evaluation.tables import knn_predict
 from darkdrawer.methods.paper import METHOD as PAPER

@@ -7,7 +7,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from darkdrawer.evaluation.report import METHODS_NOTE, PAPER, markdown_table, methods_rows
+from darkdrawer.evaluation.published import PAPER
+from darkdrawer.evaluation.report import METHODS_NOTE, markdown_table, methods_rows
 from darkdrawer.jsonio import dumps_json
 
 

@@ -14,7 +14,8 @@ import numpy as np
 
 from darkdrawer import __version__
 from darkdrawer.dataset.store import EpisodeData
-from darkdrawer.evaluation.report import Embedding, QueryExamples, write_report
+from darkdrawer.evaluation.figures import Embedding, QueryExamples
+from darkdrawer.evaluation.report import write_report
 from darkdrawer.evaluation.select import check_validation, select
 from darkdrawer.evaluation.tables import nearest_image_classes, per_class_accuracy, table3
 from darkdrawer.jsonio import dumps_json
