@@ -12,7 +12,9 @@ from darkdrawer.evaluation.report import format_tables
 from darkdrawer.evaluation.run import run_method
 from darkdrawer.methods import encoders
 from darkdrawer.methods.checkpoint import CheckpointError, save_checkpoint
-from darkdrawer.methods.embedding import EmbeddingMethod, MethodConfig, lr_schedule
+from darkdrawer.methods.embedding import EmbeddingMethod
+from darkdrawer.methods.embedding_config import MethodConfig
+from darkdrawer.methods.embedding_training import lr_schedule
 from darkdrawer.methods.paper import METHOD as PAPER
 from darkdrawer.methods.protocol import (
     ProtocolConfig,
