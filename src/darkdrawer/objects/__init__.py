@@ -1,8 +1,9 @@
 """Object sets: the built-in default set, procedural training shapes, and users' mesh folders.
 
 Layers, each importing only those above it: types (ObjectModel, ObjectSet) -> shapes (primitive
-builders) -> default (the 25-object set) -> procedural, meshes (user files) -> registry
-(load_object_set). The procedural module is imported on first use of a procedural set.
+builders) -> default (the 25-object set) -> families (procedural shape families) -> procedural,
+meshes (user files) -> registry (load_object_set). The procedural module is imported on first
+use of a procedural set.
 """
 
 from darkdrawer.objects.default import DEFAULT_TRAIN, default_object_set
