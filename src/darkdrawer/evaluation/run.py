@@ -94,7 +94,7 @@ def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
     report.md into ``out_dir``; the results (JSON types).
 
     With ``select_on`` (a validation pool, named ``select_set``), the method's settings are
-    first chosen on that pool's objects over its declared grid (methods.select); Table 3 on
+    first chosen on that pool's objects over its declared grid (evaluation.select); Table 3 on
     the novel pool then runs once, with the chosen model.
     """
     settings = settings or RunSettings()

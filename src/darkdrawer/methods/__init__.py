@@ -1,8 +1,10 @@
-"""Learning: the protocol, the methods, their tables and reports.
+"""Methods: the Method/Model contract, each method's networks and training, and checkpoints.
 
-protocol (splits, leakage guards, the novel pool) -> checkpoint (safetensors + config.json)
--> training (the fit loop) -> tables (Table 3's k-NN, baselines) -> paper_networks, paper (the
-paper's f1/f2 and Table 2) and encoders, embedding (the methods beyond the paper) -> base (the
-Method and Model interface) -> registry (the one list of methods; load_model) -> select
-(settings chosen on validation objects) -> run (one run of a method) -> report, compare.
+Rule: methods never import darkdrawer.evaluation (which measures them). A new method is a module
+here whose Method object is appended to registry.METHODS; its chosen settings go to selected.
+
+protocol (splits, run settings, leakage guards: the terms of the contract) -> networks (shared
+blocks), checkpoint -> training (deterministic torch, the fit loop) -> base (Method, Model) ->
+paper_networks, paper (the paper's f1, f2 and Table 2) and encoders, embedding_config,
+embedding_training, selected, embedding (the methods beyond the paper) -> registry.
 """
