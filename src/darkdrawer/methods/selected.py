@@ -3,9 +3,7 @@
 SELECTED maps a registered method to the MethodConfig fields a validation search set for it;
 every other field is MethodConfig's default, and KEPT lists the defaults that joint-sequence's
 searches tried and kept (the other methods share them). Each command's search table and the
-rule it followed: README, "Settings chosen on validation objects". A command's ``M`` is the
-method's name; every command also takes ``--threads 1 --data data/procedural-1200x15.zarr
---novel-data data/default.zarr`` (DATA).
+rule it followed: README, "Settings chosen on validation objects".
 """
 
 from __future__ import annotations
@@ -13,9 +11,8 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 DATA = "--threads 1 --data data/procedural-1200x15.zarr --novel-data data/default.zarr"
-PROCEDURAL_VAL = "darkdrawer reproduce --method M --select-on data/procedural-val-100x15.zarr"
-RANDOM_VAL = "darkdrawer reproduce --method M --select-on data/random-val40.zarr"
-AT_T_LR = "--grid temperature=0.2 --grid lr={lr}"  # a random-val40 search at a method's T and lr
+PROCEDURAL_VAL = "--select-on data/procedural-val-100x15.zarr"  # in-family validation shapes
+RANDOM_VAL = "--select-on data/random-val40.zarr"  # 40 third-party meshes, out of every family
 
 
 class Chosen(NamedTuple):
@@ -26,47 +23,53 @@ class Chosen(NamedTuple):
 
 
 def _grid(method: str) -> str:
-    return f"{PROCEDURAL_VAL} {DATA} --out runs/select/{method}"
+    """Its declared grid (temperature x lr) searched on procedural-val: the command."""
+    return (f"darkdrawer reproduce --method {method} {PROCEDURAL_VAL} {DATA} "
+            f"--out runs/select/{method}")
 
 
-def _on_random_val(lr: str, grid: str, out: str) -> str:
-    return f"{RANDOM_VAL} {AT_T_LR.format(lr=lr)} {grid} {DATA} --out runs/select-rv40/{out}"
+def _val40(method: str, lr: float, axes: str, out: str) -> str:
+    """A search of ``axes`` ("name=v1,v2") on random-val40 at the method's chosen temperature
+    and ``lr``: the command."""
+    grid = " ".join(f"--grid {axis}" for axis in ("temperature=0.2", f"lr={lr:g}", axes))
+    return (f"darkdrawer reproduce --method {method} {RANDOM_VAL} {grid} {DATA} "
+            f"--out runs/select-rv40/{out}")
 
 
-_BINS = "--grid touch_transform=log,linear --grid bins=25,50,100"
+_JS, _CS = "joint-sequence", "contrastive-sequence"
 SELECTED: dict[str, dict[str, Chosen]] = {
     "joint": {
         "temperature": Chosen(0.2, _grid("joint")),
         "lr": Chosen(2e-3, _grid("joint")),
-        "warmup": Chosen(0.05, _on_random_val("0.002", "--grid warmup=0.05,0.15",
-                                              "joint-warmup")),
+        "warmup": Chosen(0.05, _val40("joint", 2e-3, "warmup=0.05,0.15", "joint-warmup")),
     },
     "contrastive": {
         "temperature": Chosen(0.2, _grid("contrastive")),
         "lr": Chosen(2e-3, _grid("contrastive")),
-        "warmup": Chosen(0.05, _on_random_val("0.002", "--grid warmup=0.05 (and =0.15)",
-                                              "contrastive-warmup-a (and -b)")),
+        "warmup": Chosen(0.05, _val40("contrastive", 2e-3, "warmup=0.05,0.15",
+                                      "contrastive-warmup-a and -b (one point each)")),
     },
-    "joint-sequence": {
-        "temperature": Chosen(0.2, _grid("joint-sequence")),
-        "lr": Chosen(2e-3, _grid("joint-sequence")),
-        "bins": Chosen(100, _on_random_val("0.002", _BINS, "transform-bins")),
-        "warmup": Chosen(0.05, _on_random_val("0.002", "--grid warmup=0.05,0.3", "warmup")),
+    _JS: {
+        "temperature": Chosen(0.2, _grid(_JS)),
+        "lr": Chosen(2e-3, _grid(_JS)),
+        "bins": Chosen(100, _val40(_JS, 2e-3, "touch_transform=log,linear --grid bins=25,50,100",
+                                   "transform-bins")),
+        "warmup": Chosen(0.05, _val40(_JS, 2e-3, "warmup=0.05,0.3", "warmup")),
     },
-    "contrastive-sequence": {
-        "temperature": Chosen(0.2, _grid("contrastive-sequence")),
-        "lr": Chosen(1e-3, _grid("contrastive-sequence")),
-        "bins": Chosen(100, _on_random_val("0.001", "--grid bins=25,50 (and =100)",
-                                           "cs-a (and cs-b)")),
-        "warmup": Chosen(0.15, _on_random_val("0.001", "--grid warmup=0.05,0.15", "cs-warmup")),
+    _CS: {
+        "temperature": Chosen(0.2, _grid(_CS)),
+        "lr": Chosen(1e-3, _grid(_CS)),
+        "bins": Chosen(100, _val40(_CS, 1e-3, "bins=25,50,100", "cs-a and cs-b (two commands)")),
+        "warmup": Chosen(0.15, _val40(_CS, 1e-3, "warmup=0.05,0.15", "cs-warmup")),
     },
 }
 
-# MethodConfig defaults that joint-sequence's random-val40 searches tried and kept: field ->
-# the search's --grid and --out (M = joint-sequence, at T 0.2 and lr 0.002).
+# MethodConfig defaults that joint-sequence's random-val40 searches tried and kept: field -> the
+# search's own --grid and --out, added to _val40(_JS, 2e-3, ...)'s others (README: their order).
 KEPT: dict[str, str] = {
     "steps": "--grid steps=210,420,840 --out runs/select-rv40/steps",
-    "touch_transform": f"{_BINS} --out runs/select-rv40/transform-bins",
+    "touch_transform": "--grid touch_transform=log,linear --grid bins=25,50,100 --out "
+                       "runs/select-rv40/transform-bins",
     "width": "--grid width=0.5,1,2 --out runs/select-rv40/width",
     "shift_px": "--grid shift_px=0,4,8 --out runs/select-rv40/shift",
     "align_weight": "--grid align_weight=0.5,1,2 --out runs/select-rv40/align",
@@ -79,10 +82,10 @@ KEPT: dict[str, str] = {
     "batch_size": "--grid batch_size=128,512 --out runs/select-rv40/batch",
     "image_kernel": "--grid image_kernel=5,7 --out runs/select-rv40/image-kernel",
     "sequence_stride": "--grid sequence_stride=1,3 --out runs/select-rv40/seq-stride",
-    "beta1": "--grid beta1=0.75 (and =0.9) --out runs/select-rv40/beta1-a (and -b)",
+    "beta1": "--grid beta1=0.75,0.9 --out runs/select-rv40/beta1-a and -b (two commands)",
     "beta2": "--grid beta2=0.95,0.99 --out runs/select-rv40/beta2",
-    "schedule": "--grid schedule=linear (and =constant --grid beta1=0.9) --out "
-                "runs/select-rv40/schedule",
+    "schedule": "--grid schedule=linear --out runs/select-rv40/schedule (and --grid "
+                "schedule=constant --grid beta1=0.9)",
 }
 
 
