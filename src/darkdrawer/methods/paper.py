@@ -22,7 +22,8 @@ from torch import nn
 from darkdrawer.dataset.store import EpisodeData
 from darkdrawer.methods.base import Description, Method, Model, mean_touch
 from darkdrawer.methods.checkpoint import build_network
-from darkdrawer.methods.paper_networks import F1, F2, F1Config, F2Config, module_device
+from darkdrawer.methods.networks import module_device
+from darkdrawer.methods.paper_networks import F1, F2, F1Config, F2Config
 from darkdrawer.methods.protocol import (
     PAPER_LENGTHS,
     ProtocolConfig,
@@ -30,7 +31,6 @@ from darkdrawer.methods.protocol import (
     class_labels,
     train_object_ids,
 )
-from darkdrawer.methods.tables import confusion_matrix
 from darkdrawer.methods.training import fit, torch_settings
 
 F2_THREADS = 1  # f2 is tiny: one thread is faster, and immune to oversubscribed cores
@@ -148,6 +148,12 @@ def table2(data: EpisodeData, splits: dict[str, np.ndarray], cfg: TrainConfig,
         accuracy[str(length)] = float((guess == labels).mean())
         used[str(length)] = steps
     return {"accuracy": accuracy, "steps": used}, histories
+
+
+def confusion_matrix(labels: np.ndarray, guesses: np.ndarray, n_classes: int) -> np.ndarray:
+    """Counts (K, K) int64: row = true class, column = predicted class."""
+    return np.bincount(labels * n_classes + guesses, minlength=n_classes * n_classes).reshape(
+        n_classes, n_classes)
 
 
 class PaperModel(Model):
