@@ -22,7 +22,8 @@ def synthetic_episodes(n_objects: int = 12, n_train: int = 6, episodes: int = 16
     steps, as the routine's descent) plus noise. Sensor names and hand hash are the package's,
     so that checkpoints trained on it serve the drawer. Episode seeds follow generate's rule,
     so that a dataset with fewer episodes shares its episodes' identities with a larger one of
-    the same seed, as the quick store does with the full one. ``fields`` override any
+    the same seed, as the quick store does with the full one. An object's content hash names
+    what draws it (seed, object count, index), not its name. ``fields`` override any
     EpisodeData field (hashes, names).
     """
     rng = np.random.default_rng(seed)
@@ -45,6 +46,7 @@ def synthetic_episodes(n_objects: int = 12, n_train: int = 6, episodes: int = 16
         object_names=tuple(f"obj{i:02d}" for i in range(n_objects)),
         object_splits=tuple("train" if i < n_train else "novel" for i in range(n_objects)),
         sensor_names=tuple(hand.TOUCH_SENSORS), object_set_hash="set-a",
+        object_hashes=tuple(f"synthetic-{seed}-{n_objects}-{i}" for i in range(n_objects)),
         hand_hash=hand.hand_hash(), pose=np.tile([1.0, 0, 0, 0], (len(obj), 1)),
         seed=np.array([episode_seed(seed, o, e) for o in range(n_objects)
                        for e in range(episodes)], np.uint64))
@@ -73,6 +75,9 @@ def write_episodes(path, data: EpisodeData):
                        "object_set": {"name": path.stem, "names": list(data.object_names),
                                       "splits": list(data.object_splits),
                                       "content_hash": data.object_set_hash}})
+    if data.object_hashes is not None:
+        root.attrs["object_set"] = {**root.attrs["object_set"],
+                                    "object_hashes": list(data.object_hashes)}
     return path
 
 

@@ -264,11 +264,14 @@ def cmd_retrieve(args) -> int:
     """`darkdrawer retrieve`: drawer trials with the oracle or a checkpoint; exit status."""
     from darkdrawer.drawer import DrawerConfig, load_grasp, retrieve
     from darkdrawer.drawer.scene import DATA_SCENE
+    from darkdrawer.methods.protocol import check_drawer_objects
     from darkdrawer.methods.registry import load_model
     from darkdrawer.objects import load_object_set
 
     objects = load_object_set(_set_name(args), decompose=args.decompose)
     identifier = load_model(args.checkpoint) if args.checkpoint else None
+    if identifier is not None:
+        check_drawer_objects(identifier.checkpoint, objects, args.split)
     grasps = dict(load_grasp(path) for path in args.grasp or ())
     trained = (identifier.checkpoint or {}).get("scene", "fixed") if identifier else None
     if trained is not None and trained != DATA_SCENE[args.mode]:

@@ -19,9 +19,8 @@ from darkdrawer.methods.protocol import (
     ProtocolConfig,
     RunSettings,
     check_pool,
-    check_unseen,
+    check_unseen_pool,
     checkpoint_splits,
-    novel_episodes,
     pool_summary,
     protocol_splits,
     split_record,
@@ -173,8 +172,7 @@ def evaluate(store, checkpoint: Path, quick: bool = False, progress: bool = True
     pool = check_pool(data, pool)
     splits = checkpoint_splits(model.checkpoint, data, protocol,
                                model.method.description.label_free)
-    check_unseen(model.checkpoint, pool, novel_episodes(pool, protocol.n_templates)[0],
-                 "Table 3's novel pool")
+    check_unseen_pool(model.checkpoint, pool, protocol.n_templates, "Table 3's novel pool")
     with torch_settings(threads):
         results = tables(model, data, splits, pool, protocol, progress)
     return {"method": model.method.name, **results,

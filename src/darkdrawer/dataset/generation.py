@@ -109,6 +109,7 @@ def _store_attrs(cfg: GenerateConfig, objects: ObjectSet) -> dict:
             "splits": [o.split for o in objects.objects],
             "families": [o.family for o in objects.objects],
             "content_hash": objects.content_hash(),
+            "object_hashes": [o.content_hash() for o in objects.objects],
         },
         "sensor_names": list(hand.TOUCH_SENSORS),
         "hand_hash": hand.hand_hash(),
@@ -125,7 +126,9 @@ def _store_attrs(cfg: GenerateConfig, objects: ObjectSet) -> dict:
 def _identity(attrs: dict) -> dict:
     """The parts of the attributes that must match for a store to be resumed."""
     keys = ("schema_version", "package_version", "config", "object_set", "hand_hash", "routine")
-    return json.loads(json.dumps({k: attrs.get(k) for k in keys}))
+    found = json.loads(json.dumps({k: attrs.get(k) for k in keys}))
+    (found["object_set"] or {}).pop("object_hashes", None)  # implied by its content_hash
+    return found
 
 
 def _create(where, cfg: GenerateConfig, objects: ObjectSet) -> zarr.Group:

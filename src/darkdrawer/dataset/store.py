@@ -9,9 +9,9 @@ Layout (plain Zarr; read it with ``zarr`` and numpy alone):
   ``checksum`` (U, 6) uint64, each unit's chunk digests (dataset/integrity.py).
 - Attributes: schema and version, the scene (``fixed``: the paper's, the object on a ball
   joint; ``drawer-free``: the free drawer's, drawer/episodes.py), the physics backend, object
-  set (names, splits, families, content hash), sensor names, hand layout hash, routine name and
-  version, the generation config, the package version, ``complete`` and, once complete,
-  per-sensor statistics.
+  set (names, splits, families, content hash, each object's geometry hash), sensor names,
+  hand layout hash, routine name and version, the generation config, the package version,
+  ``complete`` and, once complete, per-sensor statistics.
 
 Generation lives in dataset/generation.py; stores are folders or fsspec URLs
 (dataset/location.py).
@@ -48,6 +48,7 @@ class EpisodeData:
     pose: np.ndarray | None = None  # (N, 4) quaternion (w, x, y, z)
     seed: np.ndarray | None = None  # (N,) uint64, each episode's pose seed: its identity
     scene: str = "fixed"  # the exploration scene the episodes come from (generation.SCENES)
+    object_hashes: tuple[str, ...] | None = None  # geometry hash per object; None: older store
 
     def __len__(self) -> int:
         return int(self.object.shape[0])
@@ -116,4 +117,5 @@ def load_episodes(path, verify: bool = True) -> EpisodeData:
         pose=root["pose"][:],
         seed=root["seed"][:],
         scene=attrs.get("scene", "fixed"),
+        object_hashes=tuple(objset["object_hashes"]) if "object_hashes" in objset else None,
     )

@@ -2,19 +2,24 @@
 
 Splits are per train object: 400 / 50 / 50 episodes for training, validation and Table 1's
 test (disjoint poses), drawn with the protocol's seed. Table 3 draws from the novel objects of
-a pool: the training store's own, or another store's.
+a pool: the training store's own, or another store's. No novel or validation object may be a
+training object (compared by content hash, by name for data older than per-object hashes),
+and no evaluated episode a trained one (pose seed and object).
 """
 
 from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from darkdrawer.dataset.store import EpisodeData
 from darkdrawer.devices import check_device
+
+if TYPE_CHECKING:
+    from darkdrawer.objects.types import ObjectSet
 
 PAPER_LENGTHS = (1, 10, 100, 500)  # steps of exploration in Table 2
 PAPER_P = (2, 3, 5)  # objects in the drawer in Table 3
@@ -195,7 +200,7 @@ def dataset_summary(data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[st
 
 
 class LeakageError(ValueError):
-    """Evaluation episodes that the checkpoint was trained on."""
+    """Evaluation episodes or novel objects that the checkpoint was trained on."""
 
 
 def _name_key(name: str) -> int:
@@ -224,11 +229,62 @@ def store_fingerprint(data: EpisodeData) -> str | None:
 
 def split_record(data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[str, Any]:
     """What a checkpoint keeps of its training data: the store's fingerprint, the exact split
-    indices and the identities of the episodes it trained (and validated) on."""
+    indices, the identities of the episodes it trained (and validated) on, and its training
+    objects by name and content hash (None for a store without per-object hashes)."""
     ids = episode_ids(data, np.concatenate([splits["train"], splits["val"]]))
+    objects = train_object_ids(data)
     return {"store": {"fingerprint": store_fingerprint(data), "n_episodes": len(data)},
             "splits": {k: v.tolist() for k, v in splits.items()},
-            "trained_episodes": None if ids is None else np.sort(ids).tolist()}
+            "trained_episodes": None if ids is None else np.sort(ids).tolist(),
+            "train_objects": [data.object_names[i] for i in objects],
+            "train_object_hashes": None if data.object_hashes is None else [
+                data.object_hashes[i] for i in objects]}
+
+
+def shared_objects(names: list[str], hashes: list[str] | None, other_names: list[str],
+                   other_hashes: list[str] | None) -> list[str]:
+    """Which of the objects ``names`` are among the others: by content hash when both sides
+    record hashes, else by name (stores and checkpoints made before per-object hashes)."""
+    if hashes is not None and other_hashes is not None:
+        return [n for n, h in zip(names, hashes, strict=True) if h in set(other_hashes)]
+    return [n for n in names if n in set(other_names)]
+
+
+def check_new_objects(record: dict[str, Any], names: list[str], hashes: list[str] | None,
+                      what: str) -> None:
+    """Raise LeakageError if any of the objects ``names`` (content ``hashes``) is one that
+    ``record`` (a checkpoint's, or split_record's) trained on; by hash, else by name."""
+    trained = record.get("train_objects") or record.get("f2_classes") or []
+    seen = shared_objects(names, hashes, trained, record.get("train_object_hashes"))
+    if seen:
+        raise LeakageError(
+            f"{what} holds {len(seen)} object(s) the checkpoint was trained on "
+            f"({', '.join(seen)}; the same geometry, whatever its name or pose): novel objects "
+            "must be objects it never touched; take them from another object set")
+
+
+def pool_objects(pool: EpisodeData) -> tuple[list[str], list[str] | None]:
+    """Names and content hashes (None for an older store) of the novel objects of ``pool``."""
+    ids = [i for i, s in enumerate(pool.object_splits) if s == "novel"]
+    hashes = None if pool.object_hashes is None else [pool.object_hashes[i] for i in ids]
+    return [pool.object_names[i] for i in ids], hashes
+
+
+def check_unseen_pool(record: dict[str, Any], pool: EpisodeData, n_templates: int,
+                      what: str) -> None:
+    """Raise LeakageError if a novel object of ``pool`` is a training object of ``record`` (by
+    content hash, else name) or one of its episodes was trained on (pose seed and object)."""
+    check_unseen(record, pool, novel_episodes(pool, n_templates)[0], what)
+    check_new_objects(record, *pool_objects(pool), what)
+
+
+def check_drawer_objects(record: dict[str, Any], objects: ObjectSet, split: str) -> None:
+    """Raise LeakageError if the ``split`` "novel" of the drawer's ObjectSet ``objects`` holds
+    an object that the checkpoint ``record`` trained on (other splits are not claimed new)."""
+    if split == "novel":
+        pool = objects.split("novel")
+        check_new_objects(record, pool.names, [o.content_hash() for o in pool],
+                          f"the novel split of {objects.name!r}")
 
 
 def check_unseen(record: dict[str, Any], data: EpisodeData, idx: np.ndarray, what: str) -> None:

@@ -21,7 +21,7 @@ from darkdrawer.methods.protocol import (
     ProtocolConfig,
     RunSettings,
     check_pool,
-    check_unseen,
+    check_unseen_pool,
     class_labels,
     dataset_summary,
     novel_episodes,
@@ -108,8 +108,7 @@ def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
     pool_ps(pool, protocol)  # fail before training if the pool cannot fill Table 3
     splits = protocol_splits(data, protocol, method.description.label_free)
     record = split_record(data, splits)
-    check_unseen(record, pool, novel_episodes(pool, protocol.n_templates)[0],
-                 "Table 3's novel pool")
+    check_unseen_pool(record, pool, protocol.n_templates, "Table 3's novel pool")
     selection = None
     with torch_settings(settings.threads, settings.device):
         if select_on is None:

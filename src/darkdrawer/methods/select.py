@@ -15,10 +15,12 @@ from darkdrawer.methods.protocol import (
     ProtocolConfig,
     RunSettings,
     check_pool,
-    check_unseen,
+    check_unseen_pool,
     novel_episodes,
+    pool_objects,
     pool_ps,
     pool_summary,
+    shared_objects,
 )
 from darkdrawer.methods.tables import table3
 from darkdrawer.methods.training import torch_settings
@@ -66,13 +68,12 @@ def with_grid(method: Method, specs: list[str]) -> Method:
 def check_validation(data: EpisodeData, val: EpisodeData, record: dict[str, Any],
                      test: EpisodeData, n_templates: int) -> EpisodeData:
     """``val`` if it is a usable validation pool: same sensors and hand, novel objects none of
-    which is a test object or holds a training episode of the split ``record`` (ValueError or
-    LeakageError)."""
+    which is a test object or a training object of the split ``record``, nor holds one of its
+    training episodes (ValueError or LeakageError); objects compared by content hash, else
+    name."""
     val = check_pool(data, val)
-    flat, _ = novel_episodes(val, n_templates)
-    check_unseen(record, val, flat, "the validation pool")
-    names = set(pool_summary(val, n_templates, None, False)["objects"])
-    shared = names & set(pool_summary(test, n_templates, None, False)["objects"])
+    check_unseen_pool(record, val, n_templates, "the validation pool")
+    shared = shared_objects(*pool_objects(val), *pool_objects(test))
     if shared:
         raise ValueError(f"the validation pool holds test objects ({', '.join(sorted(shared))}); "
                          "choose settings on objects the test never sees, e.g. procedural-val")

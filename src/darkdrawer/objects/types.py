@@ -25,6 +25,14 @@ class MeshPart:
     faces: np.ndarray
 
 
+def _hash_parts(h, parts: tuple[MeshPart, ...]) -> None:
+    """Feed the parts' shapes, vertices (rounded to 1 um) and faces into sha256 ``h``."""
+    for p in parts:
+        h.update(f"{p.vertices.shape}{p.faces.shape}".encode())
+        h.update((np.round(p.vertices, 6) + 0.0).astype("<f8").tobytes())
+        h.update(p.faces.astype("<i4").tobytes())
+
+
 @dataclass(frozen=True)
 class ObjectModel:
     """One object: named convex parts, centred on its volume centroid, resting with +z up."""
@@ -53,6 +61,13 @@ class ObjectModel:
             v.setflags(write=False)
             parts.append(MeshPart(v, p.faces))
         return ObjectModel(self.name, self.split, tuple(parts), self.family)
+
+    def content_hash(self) -> str:
+        """sha256 hex (16) of the geometry alone (parts, vertices to 1 um, faces): the same
+        object under any name, split or family has the same hash."""
+        h = hashlib.sha256(f"{len(self.parts)}\0".encode())
+        _hash_parts(h, self.parts)
+        return h.hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -90,10 +105,7 @@ class ObjectSet:
         h = hashlib.sha256()
         for o in self.objects:
             h.update(f"{o.name}\0{o.split}\0{o.family}\0{len(o.parts)}\0".encode())
-            for p in o.parts:
-                h.update(f"{p.vertices.shape}{p.faces.shape}".encode())
-                h.update((np.round(p.vertices, 6) + 0.0).astype("<f8").tobytes())
-                h.update(p.faces.astype("<i4").tobytes())
+            _hash_parts(h, o.parts)
         return h.hexdigest()
 
     def same_size(self, size: float, name: str) -> ObjectSet:
