@@ -377,4 +377,4 @@ def test_settings_are_chosen_on_validation_objects_then_tested_once(tmp_path, da
     assert "Settings chosen on validation objects" in (tmp_path / "run" / "report.md").read_text()
     with pytest.raises(ValueError, match="holds test objects"):  # the test is never the judge
         run_method(fast("joint", epochs=1), data, tmp_path / "again", ONE, progress=False,
-                   select_on=make_data(n_objects=12, n_train=6, seed=5))
+                   select_on=make_data(episodes=8))  # the test's novel objects, by hash
