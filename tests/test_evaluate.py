@@ -90,21 +90,25 @@ def test_run_paper_results_schema(run_dir):
     assert set(results["table3"]) == {"2", "3", "5"}
     for p, row in results["table3"].items():
         assert row["chance"] == pytest.approx(1 / int(p))
-        for space in ("raw", "embedded", "touch_to_touch"):
-            mean, std = row[space]
-            assert 0 <= mean <= 1 and std >= 0 and len(row["trials"][space]) == 3
-        # true touch told apart by touch: far above chance on these well-separated objects
-        assert row["touch_to_touch"][0] > 0.9
-    # touch identifies the train objects; the first step (no contact yet) does not
-    assert results["table1"]["ground_truth_haptics"] > 0.9
-    assert results["table2"]["500"] > 0.9 and results["table2"]["1"] < 0.5
+        for space in ("raw", "embedded", "touch_to_touch"):  # the mean and spread of 3 trials
+            trials = row["trials"][space]
+            assert len(trials) == 3 and row[space] == pytest.approx([np.mean(trials),
+                                                                     np.std(trials)])
+        # true touch told apart by touch: every query right on these well-separated objects
+        assert row["touch_to_touch"] == [1.0, 0.0]
+    # touch identifies every test pose of the train objects from 10 steps on; the first step
+    # (no contact yet) is chance: measured 1/11 (one of 11 test poses), at most 2/11 allowed
+    assert results["table1"]["ground_truth_haptics"] == 1.0
+    assert [results["table2"][n] for n in ("10", "100", "500")] == [1.0, 1.0, 1.0]
+    assert results["table2"]["1"] <= 2 / 11
     assert {"config", "dataset"} <= set(results)
     assert results["dataset"]["split_sizes"] == {"train": 110, "val": 11, "test": 11}
     assert results["config"]["train_config"]["lr"] == 1e-4
     assert results["description"]["kind"] == "baseline"
     # the breakdowns: an image-only baseline (these synthetic objects differ in size and
-    # brightness: pixels alone go far above chance, 0.09), per-object accuracies, both draws
-    assert results["table1_baselines"]["image_nearest_neighbour"] > 0.5
+    # brightness: the nearest training image by pixels, no training, gets 9 of the 11 test
+    # poses against chance 1/11), per-object accuracies, both draws
+    assert results["table1_baselines"]["image_nearest_neighbour"] == 9 / 11
     per_object = results["table1_per_object"]
     assert set(per_object) == {"ground_truth_haptics", "predicted_haptics",
                                "image_nearest_neighbour"}
@@ -112,8 +116,10 @@ def test_run_paper_results_schema(run_dir):
     novel = results["novel_pool"]["objects"]
     for p, row in results["table3"].items():
         assert list(row["per_object"]["embedded"]) == novel
-        assert np.mean(list(row["per_object"]["touch_to_touch"].values())) == pytest.approx(
-            row["touch_to_touch"][0], abs=0.05)  # the draws spread queries evenly
+        # the draws spread queries evenly: the per-object mean is the row's, within 0.05
+        # (measured: at most 0.02 apart, embedded at p=3, 600 queries over 14 objects)
+        assert np.mean(list(row["per_object"]["embedded"].values())) == pytest.approx(
+            row["embedded"][0], abs=0.05)
         assert set(results["table3_draws"]) == {"query", "trial"}
         assert results["table3_draws"]["query"][p]["embedded"] == row["embedded"]
     assert json.loads((out / "results.json").read_text()) == results
@@ -141,7 +147,10 @@ def test_table3_per_trial_draws(run_dir, data):
     rows = tables.table3(spaces, counts, ps=(2, 14), n_trials=2, n_queries=100, draw="trial",
                          progress=False)
     assert set(rows) == {"2", "14"} and rows["14"]["chance"] == pytest.approx(1 / 14)
-    assert all(0 <= rows[p][s][0] <= 1 for p in rows for s in ("raw", "embedded"))
-    assert rows["14"]["touch_to_touch"][0] > 0.5  # 14 objects, chance 0.07
+    for row in rows.values():  # one drawer per trial: the mean and spread of the 2 trials
+        for space in ("raw", "embedded"):
+            assert row[space] == pytest.approx([np.mean(row["trials"][space]),
+                                                np.std(row["trials"][space])])
+        assert row["touch_to_touch"] == [1.0, 0.0]  # 14 objects, chance 0.07: all right
     with pytest.raises(ValueError, match="novel objects"):
         tables.table3(spaces, counts, ps=(15,), progress=False)

@@ -2,12 +2,18 @@
 
 import json
 
+import numpy as np
 import pytest
 import trimesh
 
 from darkdrawer.cli import main
 from darkdrawer.dataset.generation import GenerateConfig, generate
+from darkdrawer.dataset.store import load_episodes
 from darkdrawer.methods.checkpoint import CheckpointError
+from darkdrawer.methods.protocol import store_fingerprint
+from darkdrawer.methods.report import FIGURES, format_tables
+from darkdrawer.objects import load_object_set
+from darkdrawer.pipeline import evaluate
 
 TINY = GenerateConfig(episodes_per_object=6, steps=100, seed=1, unit_size=6)
 
@@ -22,29 +28,40 @@ def tiny_store(tmp_path_factory):
 def test_reproduce_quick_writes_results_report_and_plots(tiny_store, tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["reproduce", "--quick", "--data", str(tiny_store), "--out", str(out)]) == 0
-    printed = capsys.readouterr().out
-    assert "Table 1" in printed and "Table 3" in printed
     results = json.loads((out / "results.json").read_text())
-    assert set(results) >= {"table1", "table2", "table3", "config", "dataset"}
+    assert format_tables(results) in capsys.readouterr().out  # printed: the file's tables
     assert set(results["table1"]) == {"ground_truth_haptics", "predicted_haptics"}
     assert set(results["table2"]) == {"1", "10", "100", "500"}
+    assert results["table2_steps"] == {"1": 1, "10": 10, "100": 100, "500": 100}
     for p in ("2", "3", "5"):
         row = results["table3"][p]
-        assert 0 <= row["raw"][0] <= 1 and 0 <= row["embedded"][0] <= 1
+        for space in ("raw", "embedded"):  # each row: the mean and spread of its trials
+            assert row[space] == pytest.approx([np.mean(row["trials"][space]),
+                                                np.std(row["trials"][space])])
         assert row["chance"] == pytest.approx(1 / int(p))
-    assert (out / "report.md").exists()
-    assert len(list(out.glob("*.png"))) >= 4
+    default = load_object_set("default")
+    assert results["dataset"]["novel_objects"] == default.split("novel").names
+    assert results["novel_pool"]["objects"] == default.split("novel").names
+    assert sorted(p.name for p in out.glob("*.png")) == sorted(FIGURES)
+    report = (out / "report.md").read_text()
+    assert all(f"({name})" in report for name in FIGURES)
 
 
 def test_train_then_evaluate_and_a_mismatched_checkpoint_is_refused(tiny_store, tmp_path,
                                                                       capsys):
     ckpt = tmp_path / "ckpt"
     assert main(["train", "--quick", "--data", str(tiny_store), "--out", str(ckpt)]) == 0
-    assert (ckpt / "f1.safetensors").exists() and (ckpt / "config.json").exists()
+    default, data = load_object_set("default"), load_episodes(tiny_store)
+    assert data.object_hashes == tuple(o.content_hash() for o in default)  # stored per object
+    config = json.loads((ckpt / "config.json").read_text())
+    assert config["train_objects"] == default.split("train").names
+    assert config["train_object_hashes"] == [o.content_hash() for o in default.split("train")]
     capsys.readouterr()
     assert main(["evaluate", "--quick", "--data", str(tiny_store), "--checkpoint", str(ckpt),
                  "--out", str(tmp_path / "eval.json")]) == 0
-    assert "table3" in json.loads((tmp_path / "eval.json").read_text())
+    written = json.loads((tmp_path / "eval.json").read_text())
+    again = evaluate(tiny_store, ckpt, quick=True, progress=False)  # the same, deterministic
+    assert written["table1"] == again["table1"] and written["table3"] == again["table3"]
     # a store of another object set: the checkpoint is refused with a clear error
     folder = tmp_path / "meshes"
     folder.mkdir()
@@ -53,19 +70,22 @@ def test_train_then_evaluate_and_a_mismatched_checkpoint_is_refused(tiny_store, 
     other = tmp_path / "other.zarr"
     generate(GenerateConfig(object_set=f"folder:{folder}", episodes_per_object=3, steps=30),
              other, show_progress=False)
-    from darkdrawer.pipeline import evaluate
-
-    with pytest.raises(CheckpointError, match="object"):
+    with pytest.raises(CheckpointError, match="object_set_hash="):
         evaluate(other, ckpt, quick=True, progress=False)
 
 
-def test_a_url_store_round_trips_through_generate_inspect_and_train(tmp_path, capsys):
+def test_a_url_store_round_trips_through_generate_inspect_and_train(tiny_store, tmp_path,
+                                                                     capsys):
     url = "memory://reproduce/tiny.zarr"
     assert main(["generate", "--episodes-per-object", "6", "--steps", "100", "--seed", "1",
                  "--unit-size", "6", "--out", url]) == 0
+    remote, local = load_episodes(url), load_episodes(tiny_store)  # TINY's config, by URL
+    np.testing.assert_array_equal(remote.touch, local.touch)
+    np.testing.assert_array_equal(remote.seed, local.seed)
     assert main(["inspect", url]) == 0
     assert main(["train", "--quick", "--data", url, "--out", str(tmp_path / "ckpt")]) == 0
-    assert (tmp_path / "ckpt" / "f1.safetensors").exists()
+    config = json.loads((tmp_path / "ckpt" / "config.json").read_text())
+    assert config["store"]["fingerprint"] == store_fingerprint(local)
 
 
 def test_train_refuses_a_damaged_store_unless_told_to_skip(tiny_store, tmp_path, capsys):
