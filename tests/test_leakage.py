@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from darkdrawer.cli import main
-from darkdrawer.dataset.store import EpisodeData
+from darkdrawer.dataset.store import EpisodeData, load_episodes
 from darkdrawer.methods import run, select
 from darkdrawer.methods.protocol import (
     LeakageError,
@@ -122,6 +122,17 @@ def test_a_novel_pool_of_training_objects_in_new_poses_is_refused_everywhere(
         reproduce(tmp_path / "again", settings=QUICK, method="joint", data_path=store,
                   novel_data=pool, progress=False)
     assert not (tmp_path / "again" / "checkpoint").exists()
+
+
+def test_an_older_store_without_object_hashes_loads_and_is_compared_by_name(
+        trained, tmp_path, same_objects, write_store):
+    store, run_dir, _ = trained
+    older = dataclasses.replace(renamed_in_new_poses(same_objects(episodes=8)),
+                                object_names=same_objects().object_names, object_hashes=None)
+    pool = write_store(tmp_path / "older.zarr", older)
+    assert load_episodes(pool).object_hashes is None
+    with pytest.raises(LeakageError, match=rf"holds 6 {TRAINED_RE} \(obj00, obj01,"):
+        evaluate(store, run_dir, novel_data=pool, quick=True, progress=False)
 
 
 def test_a_validation_pool_of_training_objects_or_episodes_is_refused(
