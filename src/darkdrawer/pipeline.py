@@ -157,6 +157,8 @@ def evaluate(store, checkpoint: Path, quick: bool = False, progress: bool = True
     Table 1 on the store's test poses, Table 3 on its novel objects or the novel pool's.
 
     The store must hold the checkpoint's object set; ``method``, when given, must be its method.
+    A novel pool holding an object or episode the checkpoint trained on is refused
+    (LeakageError).
     ``seed`` seeds a ``novel_set`` store generated when missing; the networks run on
     ``device``.
     """

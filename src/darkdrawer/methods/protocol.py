@@ -241,6 +241,20 @@ def split_record(data: EpisodeData, splits: dict[str, np.ndarray]) -> dict[str, 
                 data.object_hashes[i] for i in objects]}
 
 
+def check_unseen(record: dict[str, Any], data: EpisodeData, idx: np.ndarray, what: str) -> None:
+    """Raise LeakageError if any of episodes ``idx`` of ``data`` is one ``record`` trained on."""
+    trained, ids = record.get("trained_episodes"), episode_ids(data, idx)
+    if trained is None or ids is None:
+        return
+    seen = np.isin(ids, np.asarray(trained, np.uint64))
+    if seen.any():
+        raise LeakageError(
+            f"{int(seen.sum())} of the {len(ids)} episodes of {what} are episodes the checkpoint "
+            "was trained on (the same object in the same pose: this store shares episodes with "
+            "the training store, as the quick store does with the full one); evaluate on the "
+            "store it was trained on, or on one generated with another --seed")
+
+
 def shared_objects(names: list[str], hashes: list[str] | None, other_names: list[str],
                    other_hashes: list[str] | None) -> list[str]:
     """Which of the objects ``names`` are among the others: by content hash when both sides
@@ -259,8 +273,9 @@ def check_new_objects(record: dict[str, Any], names: list[str], hashes: list[str
     if seen:
         raise LeakageError(
             f"{what} holds {len(seen)} object(s) the checkpoint was trained on "
-            f"({', '.join(seen)}; the same geometry, whatever its name or pose): novel objects "
-            "must be objects it never touched; take them from another object set")
+            f"({', '.join(seen)}; compared by content hash whatever the name or pose, by name "
+            "where a store or checkpoint records no hashes): novel objects must be objects it "
+            "never touched; take them from another object set")
 
 
 def pool_objects(pool: EpisodeData) -> tuple[list[str], list[str] | None]:
@@ -285,20 +300,6 @@ def check_drawer_objects(record: dict[str, Any], objects: ObjectSet, split: str)
         pool = objects.split("novel")
         check_new_objects(record, pool.names, [o.content_hash() for o in pool],
                           f"the novel split of {objects.name!r}")
-
-
-def check_unseen(record: dict[str, Any], data: EpisodeData, idx: np.ndarray, what: str) -> None:
-    """Raise LeakageError if any of episodes ``idx`` of ``data`` is one ``record`` trained on."""
-    trained, ids = record.get("trained_episodes"), episode_ids(data, idx)
-    if trained is None or ids is None:
-        return
-    seen = np.isin(ids, np.asarray(trained, np.uint64))
-    if seen.any():
-        raise LeakageError(
-            f"{int(seen.sum())} of the {len(ids)} episodes of {what} are episodes the checkpoint "
-            "was trained on (the same object in the same pose: this store shares episodes with "
-            "the training store, as the quick store does with the full one); evaluate on the "
-            "store it was trained on, or on one generated with another --seed")
 
 
 def checkpoint_splits(record: dict[str, Any], data: EpisodeData, protocol: ProtocolConfig,
