@@ -11,7 +11,7 @@ import pytest
 
 from darkdrawer.cli import main
 from darkdrawer.dataset.store import EpisodeData, load_episodes
-from darkdrawer.methods import run, select
+from darkdrawer.evaluation import run, select
 from darkdrawer.methods.protocol import (
     LeakageError,
     ProtocolConfig,

@@ -9,9 +9,10 @@ import trimesh
 from darkdrawer.cli import main
 from darkdrawer.dataset.generation import GenerateConfig, generate
 from darkdrawer.dataset.store import load_episodes
+from darkdrawer.evaluation.figures import FIGURES
+from darkdrawer.evaluation.report import format_tables
 from darkdrawer.methods.checkpoint import CheckpointError
 from darkdrawer.methods.protocol import store_fingerprint
-from darkdrawer.methods.report import FIGURES, format_tables
 from darkdrawer.objects import load_object_set
 from darkdrawer.pipeline import evaluate
 

@@ -90,7 +90,7 @@ def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | 
     """Generate the dataset when missing, train ``method`` (a name, "a,b,c" or "all"), run its
     tables, write the report. Several methods: each in out/<name>/, the comparison in out/.
     ``select_on``: a store of validation objects on which each method's settings are chosen
-    first (methods.select); Table 3 then runs once with the chosen ones. ``decompose``: how
+    first (evaluation.select); Table 3 then runs once with the chosen ones. ``decompose``: how
     the meshes of a folder set to generate become convex parts. Stores are paths or URLs,
     generated on ``executor`` (at ``address``) when missing; ``verify``: check their chunk
     checksums before reading. ``grid``: axes ("name=v1,v2") searched with ``select_on`` in
