@@ -201,14 +201,14 @@ def test_grasps_are_tuned_on_training_objects_by_a_command(tmp_path):
     out = tmp_path / "grasp.json"
     from darkdrawer.cli import main
 
-    assert main(["tune-grasp", "--kind", "free", "--candidates", "2", "--trials", "2",
+    assert main(["tune-grasp", "--mode", "free", "--candidates", "2", "--trials", "2",
                  "--confirm", "1", "--workers", "1", "--out", str(out), "--json"]) == 0
     import json
 
     result = json.loads(out.read_text())
     assert result["objects"] == list(OBJECTS.split("train").names)
     assert len(result["candidates"]) == 2 and 0.0 <= result["confirm_success"] <= 1.0
-    assert drawer.load_grasp(out) == ("free", drawer.FreeGrasp(**result["grasp"]))
+    assert drawer.load_grasp(out) == (drawer.MODES["free"], drawer.FreeGrasp(**result["grasp"]))
     with pytest.raises(ValueError, match="not a grasp"):
         (tmp_path / "bad.json").write_text("{}")
         drawer.load_grasp(tmp_path / "bad.json")
@@ -228,9 +228,9 @@ def test_a_grasp_is_scored_on_any_objects_by_a_command(capsys):
     assert main(["grasp-score", "--set", "procedural-val:4", "--trials", "3", "--workers", "1",
                  "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert len(result["objects"]) == 4 and result["attempts"] == drawer.agent.GRASP_ATTEMPTS["free"]
+    assert len(result["objects"]) == 4 and result["attempts"] == drawer.MODES["free"].attempts
     assert 0.0 <= result["success_first_attempt"] <= result["success_within_attempts"] <= 1.0
-    assert result["grasp"] == drawer.grasping.DEFAULTS["free"].to_json()
+    assert result["grasp"] == drawer.MODES["free"].grasp.to_json()
 
 
 @pytest.mark.parametrize("mode", drawer.MODES)
@@ -252,19 +252,19 @@ def test_a_tuning_grasp_from_its_snapshot_is_the_whole_trial(mode):
     again.cur = placement.cur
     again.grasp(placement.reach)
     assert np.array_equal(data.qpos, replay.qpos) and np.array_equal(data.qvel, replay.qvel)
-    assert placement.grasp(drawer.default_grasps(mode)[mode]) == d.retrieved(data, trial.target)
+    assert placement.grasp(drawer.get_mode(mode).grasp) == d.retrieved(data, trial.target)
 
 
 def test_the_free_agent_grasps_again_while_its_hand_comes_up_empty():
-    """A grasp that never closes is tried GRASP_ATTEMPTS times and fails; the chosen one lifts
+    """A grasp that never closes is tried the mode's attempts times and fails; the chosen one lifts
     a lying bottle at once (a training object)."""
     import dataclasses
 
     cfg = drawer.DrawerConfig(mode="free")
-    never = dataclasses.replace(drawer.grasping.DEFAULTS["free"], fingers=0.0, grip_abd=0.0,
+    never = dataclasses.replace(drawer.MODES["free"].grasp, fingers=0.0, grip_abd=0.0,
                                 grip_mcp=0.0, grip_pip=0.0, grip_dip=0.0, press=0.0)
     for grasp, attempts, lifted in ((None, 1, True),
-                                    (never, drawer.agent.GRASP_ATTEMPTS["free"], False)):
+                                    (never, drawer.MODES["free"].attempts, False)):
         d = drawer.Drawer([OBJECTS["bottle"]], [0], np.array([[1.0, 0.0, 0.0, 0.0]]), cfg)
         data = mujoco.MjData(d.model)
         d.reset(data)
@@ -286,7 +286,7 @@ def _hand_in_free_air() -> tuple:
 def test_the_pinch_point_is_where_the_hand_puts_it():
     """Hand.pinch_point, the free grasp's kinematics, matches the simulated hand in free air."""
     body, agent = _hand_in_free_air()
-    pre, grip, _ = drawer.grasping.DEFAULTS["free"].poses()
+    pre, grip, _ = drawer.MODES["free"].grasp.poses()
     tips = [hand.TOUCH_SENSORS.index(f"S_{f}_distal") for f in ("thumb", "index", "middle")]
     for pose in (pre, grip):
         agent.play(np.repeat(pose[None], 150, axis=0))

@@ -14,8 +14,7 @@ import darkdrawer  # noqa: F401  (chooses the GL backend before mujoco is import
 from darkdrawer.cluster import EXECUTORS
 from darkdrawer.dataset.generation import SCENES, GenerateConfig
 from darkdrawer.devices import DEVICES
-from darkdrawer.drawer.grasping import ALL_KINDS
-from darkdrawer.drawer.scene import MODES
+from darkdrawer.drawer.mode import MODES
 from darkdrawer.jsonio import dumps_json
 from darkdrawer.methods.protocol import RunSettings
 from darkdrawer.sim import routine
@@ -263,18 +262,16 @@ def _novel_arguments(p: argparse.ArgumentParser) -> None:
 def cmd_retrieve(args) -> int:
     """`darkdrawer retrieve`: drawer trials with the oracle or a checkpoint; exit status."""
     from darkdrawer.drawer import DrawerConfig, load_grasp, retrieve
-    from darkdrawer.drawer.scene import DATA_SCENE
     from darkdrawer.methods.registry import load_model
     from darkdrawer.objects import load_object_set
 
     objects = load_object_set(_set_name(args), decompose=args.decompose)
     identifier = load_model(args.checkpoint) if args.checkpoint else None
     grasps = dict(load_grasp(path) for path in args.grasp or ())
-    trained = (identifier.checkpoint or {}).get("scene", "fixed") if identifier else None
-    if trained is not None and trained != DATA_SCENE[args.mode]:
-        print(f"darkdrawer retrieve: warning: the checkpoint was trained on the {trained!r} "
-              f"scene; the {args.mode} mode explores as the {DATA_SCENE[args.mode]!r} scene "
-              "does (generate --scene)", file=sys.stderr)
+    cfg = DrawerConfig(mode=args.mode)
+    mismatch = cfg.mode.mismatch(identifier.checkpoint) if identifier else None
+    if mismatch:
+        print(f"darkdrawer retrieve: warning: {mismatch}", file=sys.stderr)
     query = None
     if args.query:
         from PIL import Image
@@ -282,7 +279,7 @@ def cmd_retrieve(args) -> int:
         query = np.asarray(Image.open(args.query).convert("L"))
     result = retrieve(objects, identifier, p=args.p, split=args.split, target=args.target,
                       query=query, trials=args.trials, seed=args.seed, video=args.video,
-                      progress=not args.json, cfg=DrawerConfig(mode=args.mode),
+                      progress=not args.json, cfg=cfg,
                       workers=_pool_workers(args), grasps=grasps, executor=args.executor,
                       address=args.address, device=args.device)
     if args.json:
@@ -314,7 +311,7 @@ def cmd_tune_grasp(args) -> int:
     from darkdrawer.objects import load_object_set
 
     objects = load_object_set(_set_name(args), decompose=args.decompose)
-    result = tune_grasp(objects, args.kind, args.candidates, args.trials, args.confirm,
+    result = tune_grasp(objects, args.mode, args.candidates, args.trials, args.confirm,
                         args.seed, _pool_workers(args), args.rounds, progress=not args.json,
                         executor=args.executor, address=args.address)
     if args.out:
@@ -327,7 +324,7 @@ def cmd_tune_grasp(args) -> int:
              else f"{c['confirm_success']:.3f}", " ".join(f"{v:g}" for v in c["grasp"].values())]
             for c in ranked]
     print(_table(rows, ["search", "confirm", " ".join(result["grasp"])]))
-    print(f"\nchosen as the {args.kind} grasp on {len(result['objects'])} training objects of "
+    print(f"\nchosen as the {args.mode} grasp on {len(result['objects'])} training objects of "
           f"{objects.name!r}: success {result['confirm_success']:.3f} over {args.confirm} fresh "
           f"placements\n{json.dumps(result['grasp'])}" + (f"\nwrote {args.out}" if args.out
                                                            else ""))
@@ -336,19 +333,20 @@ def cmd_tune_grasp(args) -> int:
 
 def cmd_grasp_score(args) -> int:
     """`darkdrawer grasp-score`: a grasp's success on drawers of a set's objects; exit status."""
-    from darkdrawer.drawer.grasping import DEFAULTS, load_grasp
+    from darkdrawer.drawer.mode import get_mode, load_grasp
     from darkdrawer.drawer.tune import score_grasp
     from darkdrawer.objects import load_object_set
 
-    kind, grasp = load_grasp(args.grasp) if args.grasp else (args.kind, DEFAULTS[args.kind])
+    mode = get_mode(args.mode)
+    mode, grasp = load_grasp(args.grasp) if args.grasp else (mode, mode.grasp)
     objects = load_object_set(_set_name(args), decompose=args.decompose)
-    result = score_grasp(objects, grasp, kind, args.trials, args.seed, _pool_workers(args),
+    result = score_grasp(objects, grasp, mode, args.trials, args.seed, _pool_workers(args),
                          progress=not args.json, executor=args.executor, address=args.address,
                          attempts=args.attempts)
     if args.json:
         _print_json(result)
         return 0
-    print(f"the {kind} grasp{' of ' + args.grasp if args.grasp else ''} on {args.trials} drawers "
+    print(f"the {mode} grasp{' of ' + args.grasp if args.grasp else ''} on {args.trials} drawers "
           f"of {len(result['objects'])} objects of {objects.name!r}: success "
           f"{result['success_first_attempt']:.3f} at the first attempt, "
           f"{result['success_within_attempts']:.3f} within {result['attempts']}")
@@ -577,8 +575,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--show", type=int, default=10, help="trials listed in the table")
     _mode_argument(p)
     p.add_argument("--grasp", action="append", default=None,
-                   help="a grasp JSON of `tune-grasp --out`, for its kind (repeatable; "
-                        "default: the kinds' chosen grasps)")
+                   help="a grasp JSON of `tune-grasp --out`, for its mode (repeatable; "
+                        "default: the modes' chosen grasps)")
     _workers_argument(p)
     _executor_arguments(p)
     _device_argument(p, "where a checkpoint's networks run")
@@ -587,8 +585,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("tune-grasp", help="choose a grasp on training objects")
     _add_set(p)
-    p.add_argument("--kind", choices=ALL_KINDS, default="clamped",
-                   help="which grasp: the clamped mode's or the free mode's (default clamped)")
+    _mode_argument(p, "clamped", "which grasp: the clamped mode's or the free mode's", True)
     p.add_argument("--candidates", type=int, default=48, help="random grasps tried (default 48)")
     p.add_argument("--trials", type=int, default=16,
                    help="placements each candidate is scored on (default 16)")
@@ -606,10 +603,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("grasp-score", help="a grasp's success on drawers of any set's objects")
     _add_set(p)
-    p.add_argument("--kind", choices=ALL_KINDS, default="free",
-                   help="the grasp kind scored when no --grasp is given (default free)")
+    _mode_argument(p, "free", "the mode whose grasp is scored when no --grasp is given", True)
     p.add_argument("--grasp", default=None,
-                   help="a grasp JSON of `tune-grasp --out` (default: the kind's chosen grasp)")
+                   help="a grasp JSON of `tune-grasp --out` (default: the mode's chosen grasp)")
     p.add_argument("--trials", type=int, default=96, help="drawers scored (default 96)")
     p.add_argument("--attempts", type=int, default=None,
                    help="grasps tried while the hand comes up empty (default: the agent's, "
@@ -622,11 +618,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _mode_argument(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--mode", choices=MODES, default="clamped",
-                   help="clamped: each object is held at its compartment's clamp point while "
-                        "explored (the paper's conditions); free: objects lie where they fell "
-                        "(default clamped)")
+def _mode_argument(p: argparse.ArgumentParser, default: str = "clamped",
+                   what: str = "clamped: each object is held at its compartment's clamp point "
+                               "while explored (the paper's conditions); free: objects lie where "
+                               "they fell", old_name: bool = False) -> None:
+    p.add_argument("--mode", choices=MODES, default=default, help=f"{what} (default {default})")
+    if old_name:  # --kind, the older name of --mode, still accepted
+        p.add_argument("--kind", choices=MODES, dest="mode", default=argparse.SUPPRESS,
+                       help=argparse.SUPPRESS)
 
 
 def _one_line_warning(message, category, *_args, **_kwargs) -> str:

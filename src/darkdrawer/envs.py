@@ -16,9 +16,9 @@ agent declares its choice by lifting an object out. The episode terminates with 
 soon as the target is held by the hand, unclamped, its lowest point above drawer.OUT_HEIGHT,
 while every other object is still in the drawer; it terminates with reward 0 if another object
 is lifted out or any object leaves the drawer. It truncates at ``max_steps`` or if the physics
-becomes unstable (``info["unstable"]``). ``mode`` is "clamped" (objects held at their
-compartment's clamp point while the hand rests at its dock) or "free" (objects lie where they
-fell, offset and rotated at random).
+becomes unstable (``info["unstable"]``). ``mode`` (a drawer Mode or its name) is "clamped"
+(objects held at their compartment's clamp point while the hand rests at its dock) or "free"
+(objects lie where they fell, offset and rotated at random).
 
 No observation is privileged: the query image (64, 64, 1) uint8, the touch and the hand's own
 joints are what a robot would have. ``shaping`` > 0 adds a potential-based term (which leaves
@@ -76,7 +76,7 @@ class DrawerRetrievalEnv(gym.Env):
 
     def __init__(self, object_set: str = "default", split: str = "novel", p: int = 3,
                  seed: int | None = None, max_steps: int | None = None, shaping: float = 0.0,
-                 render_mode: str | None = None, mode: str = "clamped",
+                 render_mode: str | None = None, mode: drawer.Mode | str = "clamped",
                  cfg: drawer.DrawerConfig | None = None):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")

@@ -1,13 +1,14 @@
 """The drawer: p objects in a dark 2x3 drawer, retrieved by touch given a picture of one of them.
 
-``scene`` builds the drawer (clamped or free mode) and holds its clamp rule and success tests,
+``layout`` is the drawer's fixed geometry, ``mode`` its two modes (clamped, free: one Mode
+each, the registry MODES), ``scene`` builds the drawer and holds its clamp rule and success tests,
 ``agent`` is the scripted agent (search every compartment by touch, explore, grasp, lift out),
 ``grasping`` the grasps, ``tune`` their selection on training objects, ``identify`` the
 Identifier contract and the oracle, ``retrieval`` the whole task: ``retrieve(objects, ...)``.
 """
 
 from darkdrawer.drawer.agent import Agent, Found, Hand
-from darkdrawer.drawer.grasping import FreeGrasp, Grasp, default_grasps, load_grasp
+from darkdrawer.drawer.grasping import FreeGrasp, Grasp
 from darkdrawer.drawer.identify import (
     Identifier,
     OracleIdentifier,
@@ -15,6 +16,20 @@ from darkdrawer.drawer.identify import (
     check_touch,
     choose,
 )
+from darkdrawer.drawer.layout import (
+    DRAWER_SLIDE_RANGE,
+    MAX_OBJECTS,
+    MIN_OBJECTS,
+    OUT_HEIGHT,
+    RIM_HEIGHT,
+    SLIDES,
+    check_p,
+    compartment_centres,
+    hand_home,
+    path_order,
+    rest_pose,
+)
+from darkdrawer.drawer.mode import MODES, Mode, get_mode, load_grasp
 from darkdrawer.drawer.retrieval import (
     Trial,
     decide,
@@ -29,35 +44,23 @@ from darkdrawer.drawer.retrieval import (
 )
 from darkdrawer.drawer.scene import (
     DRAWER_CAMERA,
-    DRAWER_SLIDE_RANGE,
     HOLDING,
     LOWERING,
-    MAX_OBJECTS,
-    MIN_OBJECTS,
-    MODES,
     OFF,
-    OUT_HEIGHT,
     RAISING,
-    RIM_HEIGHT,
-    SLIDES,
     Drawer,
     DrawerConfig,
     build_spec,
-    check_p,
-    compartment_centres,
     dock_slides,
-    hand_home,
-    path_order,
-    rest_pose,
 )
 
 __all__ = [
     "DRAWER_CAMERA", "DRAWER_SLIDE_RANGE", "HOLDING", "LOWERING", "MAX_OBJECTS", "MIN_OBJECTS",
     "MODES", "OFF", "OUT_HEIGHT", "RAISING", "RIM_HEIGHT", "SLIDES", "Agent", "Drawer",
-    "DrawerConfig", "Found", "FreeGrasp", "Grasp", "Hand", "Identifier", "OracleIdentifier",
-    "Trial",
+    "DrawerConfig", "Found", "FreeGrasp", "Grasp", "Hand", "Identifier", "Mode",
+    "OracleIdentifier", "Trial",
     "build_spec", "check_images", "check_p", "check_touch", "choose", "compartment_centres",
-    "decide", "default_grasps", "dock_slides", "draw_distances", "hand_home", "load_grasp",
+    "decide", "dock_slides", "draw_distances", "get_mode", "hand_home", "load_grasp",
     "path_order", "query_image", "query_images", "rest_pose", "retrieve", "run_trial",
     "sample_trial", "split_objects", "trial_drawer",
 ]

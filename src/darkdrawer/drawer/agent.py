@@ -9,25 +9,22 @@ From rest at home it visits all six compartments along a snake (``search``):
 
 - clamped: lift to travel height, travel, descend to the compartment's dock, rest while the
   clamp (if there is an object) raises it, then run the routine (routine.controls). Nothing
-  felt during the whole routine: the compartment is empty. (Deciding by the routine's palm
-  press alone missed the lying cylinder in some drawers during development.)
+  felt during the whole routine (not its palm press alone): the compartment is empty.
 - free: travel above the compartment with the fingers half curled (CLAW, the five tips
   pointing down) and descend the tips over its centre until the first touch (``locate``),
   then, if nothing was felt, beside it (LOCATE_ROWS). Nothing felt down to LOCATE_CLEARANCE
   above the floor in any descent: the compartment is empty. Otherwise the hand lifts, opens
-  and runs the routine about the compartment's centre, the object's centre taken at
-  FREE_CENTRE_HEIGHT. (Where the touched sensors lie placed an object no better than the
-  compartment's centre during development, so the agent does not use it for exploring; the
-  free-mode training data has the same offsets.)
+  and runs the routine about the compartment's centre (not about where the sensors touched,
+  as the free-mode training data does), the object's centre taken at FREE_CENTRE_HEIGHT.
 
 To retrieve the chosen compartment's object it ``reach``es it: clamped, it returns to that
 compartment's dock; free, exploring may have pushed the object a few centimetres, so the claw
 probes a 3 x 3 grid about the centre (``feel``) for where the object lies and how tall it is.
 It then runs its mode's grasp from there (grasping.py: the clamped grasp from the dock, the
 free grasp placed by the hand's own kinematics at what was felt), lifts the object out and
-holds it up. In the free mode, when nothing is felt in the hand at the end of the hold, it
-feels for the object again and grasps again (GRASP_ATTEMPTS in all); the clamped mode grasps
-once, as its clamp hands the object over once.
+holds it up. When nothing is felt in the hand at the end of the hold, it feels for the object
+again and grasps again, up to the mode's ``attempts`` in all (mode.py: the clamped mode grasps
+once, as its clamp hands the object over once).
 """
 
 from __future__ import annotations
@@ -38,28 +35,18 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from darkdrawer.drawer.grasping import (
-    CLOSE_STEPS,
-    WEDGE_STEPS,
-    FreeGrasp,
-    Grasp,
-    default_grasps,
-)
-from darkdrawer.drawer.scene import (
+from darkdrawer.drawer.grasping import CLOSE_STEPS, WEDGE_STEPS, FreeGrasp
+from darkdrawer.drawer.layout import (
     HOME_OFFSET,
-    LIFT_INTENT,
     MAX_OBJECTS,
-    RAISE_STEPS,
     SLIDE_Z,
     SLIDES,
-    Drawer,
-    DrawerConfig,
     compartment_centres,
-    dock_slides,
     hand_home,
     path_order,
     rest_pose,
 )
+from darkdrawer.drawer.scene import LIFT_INTENT, RAISE_STEPS, Drawer, DrawerConfig, dock_slides
 from darkdrawer.sim import hand, routine, scene
 
 TRAVEL_SPEED = 0.35  # m/s, horizontal travel between compartments
@@ -81,7 +68,6 @@ FEEL_START = 0.15  # m above the floor: each probe of ``feel`` starts above ever
 LIFT_Z = 0.20  # m, slide_z target of the lift: the mount 20 cm above travel height
 LIFT_STEPS = 80  # control steps of the lift
 HOLD_STEPS = 100  # control steps the object is held up before success is judged
-GRASP_ATTEMPTS = {"clamped": 1, "free": 5}  # grasps tried while the hand comes up empty
 
 
 class Hand:
@@ -166,10 +152,10 @@ class Agent:
     """The scripted searcher: ``search`` every compartment, then ``retrieve`` one."""
 
     def __init__(self, body: Hand, cfg: DrawerConfig | None = None,
-                 grasps: dict[str, Grasp | FreeGrasp] | None = None,
+                 grasps: dict | None = None,
                  steps: int = routine.DEFAULT_STEPS):
         self.hand, self.cfg, self.steps = body, cfg or DrawerConfig(), steps
-        self.grasps = default_grasps(self.cfg.mode, grasps)
+        self.mode_grasp = self.cfg.mode.grasp_of(grasps)  # grasps: mode (or name) -> grasp
         self.cur = rest_pose()
         self.claw = rest_pose()  # the locating pose (16,): CLAW on the rest pose
         self.claw[[hand.ACTUATOR_NAMES.index(f"A_{k}") for k in CLAW]] = list(CLAW.values())
@@ -211,7 +197,7 @@ class Agent:
 
     def visit(self, c: int) -> Found:
         """Explore compartment ``c`` (or find it empty) by touch."""
-        if self.cfg.mode == "clamped":
+        if self.cfg.mode.clamped:
             felt = self.routine_at(self.dock(c))
             return Found(c, None if felt.sum(axis=1).max() <= EMPTY_FORCE else felt)
         return Found(c, None if self.locate(c) is None else self.explore_free(c))
@@ -302,9 +288,9 @@ class Agent:
     def retrieve(self, found: Found, reach: Reach | None = None,
                  attempts: int | None = None) -> int:
         """Return to ``found``'s compartment (or start from ``reach``), grasp its object, lift
-        it out, hold it up; try again (up to ``attempts``, default GRASP_ATTEMPTS of the mode)
+        it out, hold it up; try again (up to ``attempts``, default the mode's ``attempts``)
         while nothing is felt in the hand: the attempts made."""
-        for attempt in range(1, (attempts or GRASP_ATTEMPTS[self.cfg.mode]) + 1):
+        for attempt in range(1, (attempts or self.cfg.mode.attempts) + 1):
             if self.grasp(reach if reach is not None and attempt == 1 else self.reach(found)):
                 break
         return attempt
@@ -312,7 +298,7 @@ class Agent:
     def reach(self, found: Found) -> Reach:
         """Clamped: dock at ``found``'s compartment; free: feel where its object is now
         (exploring may have moved it; nothing felt: the centre, FREE_CENTRE_HEIGHT)."""
-        if self.cfg.mode == "clamped":
+        if self.cfg.mode.clamped:
             return Reach(dock=self.dock(found.compartment))
         felt = self.feel(found.compartment, FEEL_START)
         if felt is None:
@@ -322,7 +308,7 @@ class Agent:
     def grasp(self, reach: Reach) -> bool:
         """Run the mode's grasp from ``reach``, lift the object out, hold it up: whether the
         hand feels anything at the end."""
-        grasp = self.grasps[self.cfg.mode]
+        grasp = self.mode_grasp
         if isinstance(grasp, FreeGrasp):
             self.free_grasp(grasp, reach)
         else:

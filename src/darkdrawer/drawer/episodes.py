@@ -16,12 +16,13 @@ import mujoco
 import numpy as np
 
 from darkdrawer.drawer.agent import Agent, Hand
-from darkdrawer.drawer.scene import FREE_OFFSET, Drawer, DrawerConfig
+from darkdrawer.drawer.layout import FREE_OFFSET
+from darkdrawer.drawer.mode import FREE
+from darkdrawer.drawer.scene import Drawer, DrawerConfig
 from darkdrawer.lru import LruCache
 from darkdrawer.objects import ObjectModel
 from darkdrawer.sim import routine, scene
 
-SCENE_NAME = "drawer-free"  # the store attribute of this scene (the paper's is "fixed")
 EPISODE_COMPARTMENT = 4  # row 1, middle column: the hand touches no wall from any compartment
 CACHE_SIZE = 8  # compiled one-object drawers kept (episodes visit objects in order)
 _DRAWERS: LruCache[Drawer] = LruCache(CACHE_SIZE)
@@ -31,7 +32,7 @@ def _drawer(obj: ObjectModel) -> Drawer:
     """The compiled free drawer holding ``obj`` alone in EPISODE_COMPARTMENT (cached)."""
     return _DRAWERS.get(scene.object_key(obj), lambda: Drawer(
         [obj], [EPISODE_COMPARTMENT], scene.random_poses(np.random.default_rng(0), 1),
-        DrawerConfig(mode="free")))
+        DrawerConfig(mode=FREE)))
 
 
 def draw_placement(rng: np.random.Generator, rotation: str = "z") -> tuple[np.ndarray, np.ndarray]:

@@ -10,21 +10,19 @@ point (midway between the thumb's tip and the index and middle tips, computed fo
 preshape: Hand.pinch_point) lies ``height`` of the way up the object felt by the claw, ``dx``
 and ``dy`` from where the claw felt it; the thumb and fingers close while the hand presses
 ``press`` lower, and the wrist wedges. One free grasp serves every height, its depth relative
-to the height felt (the earlier free/free-low split by height reached 0.52 and 0.08).
+to the height felt.
 
-Each kind's default was chosen by ``darkdrawer tune-grasp`` on training objects only (tune.py);
-none is ever fit on the novel objects that the drawer's results are reported on.
+Each class's SPACE is the box tune.py searches in; the chosen numbers are mode.py's TUNED.
 """
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
-from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
-from darkdrawer.drawer.scene import SLIDES
+from darkdrawer.drawer.layout import SLIDES
 from darkdrawer.sim import hand, routine
 
 GRASP_STEPS = 200  # control steps of the grasp keyframes
@@ -64,6 +62,14 @@ class _Hold:
 class Grasp(_Hold):
     """The clamped mode's grasp: 14 numbers (rad, m)."""
 
+    # the box tune.py searches (rad, m; dz below the clamp point): name -> (low, high)
+    SPACE: ClassVar[dict[str, tuple[float, float]]] = {
+        "pre_fingers": (0.0, 0.9), "pre_abd": (0.3, 1.8), "pre_mcp": (0.0, 0.8),
+        "pre_pip": (0.0, 0.8), "grip_abd": (1.0, 2.05), "grip_mcp": (0.3, 1.03),
+        "grip_pip": (0.3, 1.03), "grip_dip": (-0.8, 0.8), "fingers": (0.9, 1.6),
+        "dx": (-0.07, 0.05), "dy": (-0.04, 0.14), "dz": (-0.09, -0.02), "flex": (-0.2, 0.6),
+        "pro": (-0.7, 0.7)}
+
     dx: float  # m, the grasp's offset from the base along x
     dy: float  # m, the grasp's offset from the base along y
     dz: float  # m, slide_z target of the closing, relative to the base
@@ -97,6 +103,15 @@ def _pose(**targets: float) -> np.ndarray:
 class FreeGrasp(_Hold):
     """The free mode's grasp in 19 numbers (rad, m, and ``height`` a fraction)."""
 
+    # the box tune.py searches (rad, m; ``height`` a fraction): name -> (low, high)
+    SPACE: ClassVar[dict[str, tuple[float, float]]] = {
+        "wrist_flex": (0.0, 1.0), "wrist_pro": (-0.6, 0.6), "wrist_udev": (-0.26, 0.5),
+        "pre_fingers": (0.0, 0.8), "pre_abd": (0.3, 2.0), "pre_mcp": (0.0, 0.8),
+        "pre_pip": (0.0, 0.8), "grip_abd": (0.8, 2.07), "grip_mcp": (0.2, 1.0),
+        "grip_pip": (0.2, 1.0), "grip_dip": (-0.8, 1.0), "fingers": (0.6, 1.6),
+        "spread": (0.0, 0.34), "height": (0.05, 0.9), "dx": (-0.03, 0.03),
+        "dy": (-0.03, 0.03), "press": (0.0, 0.03), "flex": (-0.3, 0.3), "pro": (-0.5, 0.5)}
+
     wrist_flex: float  # wrist held while approaching and closing: flexion, pronation, deviation
     wrist_pro: float
     wrist_udev: float
@@ -124,83 +139,3 @@ class FreeGrasp(_Hold):
 
 CLOSE_STEPS = 100  # control steps of the free grasp's closing
 WEDGE_STEPS = 40  # control steps of its wedge
-
-# The random search's boxes (tune.py samples uniformly in them), by kind. Clamped: dz below
-# the clamp point.
-SPACES = {
-    "clamped": {
-        "pre_fingers": (0.0, 0.9), "pre_abd": (0.3, 1.8), "pre_mcp": (0.0, 0.8),
-        "pre_pip": (0.0, 0.8), "grip_abd": (1.0, 2.05), "grip_mcp": (0.3, 1.03),
-        "grip_pip": (0.3, 1.03), "grip_dip": (-0.8, 0.8), "fingers": (0.9, 1.6),
-        "dx": (-0.07, 0.05), "dy": (-0.04, 0.14), "dz": (-0.09, -0.02), "flex": (-0.2, 0.6),
-        "pro": (-0.7, 0.7)},
-    "free": {
-        "wrist_flex": (0.0, 1.0), "wrist_pro": (-0.6, 0.6), "wrist_udev": (-0.26, 0.5),
-        "pre_fingers": (0.0, 0.8), "pre_abd": (0.3, 2.0), "pre_mcp": (0.0, 0.8),
-        "pre_pip": (0.0, 0.8), "grip_abd": (0.8, 2.07), "grip_mcp": (0.2, 1.0),
-        "grip_pip": (0.2, 1.0), "grip_dip": (-0.8, 1.0), "fingers": (0.6, 1.6),
-        "spread": (0.0, 0.34), "height": (0.05, 0.9), "dx": (-0.03, 0.03),
-        "dy": (-0.03, 0.03), "press": (0.0, 0.03), "flex": (-0.3, 0.3), "pro": (-0.5, 0.5)},
-}
-CLASSES = {"clamped": Grasp, "free": FreeGrasp}  # the grasp of each drawer mode (its kind)
-ALL_KINDS = tuple(CLASSES)
-
-
-def check_kind(kind: str) -> str:
-    """``kind`` if it is a grasp kind (a drawer mode), else ValueError."""
-    if kind not in CLASSES:
-        raise ValueError(f"unknown grasp kind {kind!r}; kinds: {', '.join(ALL_KINDS)}")
-    return kind
-
-
-def space(kind: str) -> dict[str, tuple[float, float]]:
-    """The search box of a ``kind`` grasp: name -> (low, high)."""
-    return SPACES[check_kind(kind)]
-
-
-def make(kind: str, values: dict[str, float]):
-    """The ``kind`` grasp with these numbers by name."""
-    return CLASSES[check_kind(kind)](**{k: float(values[k]) for k in space(kind)})
-
-
-def sample(rng: np.random.Generator, kind: str):
-    """A grasp drawn uniformly from ``kind``'s search box."""
-    return make(kind, {k: rng.uniform(lo, hi) for k, (lo, hi) in space(kind).items()})
-
-
-# Chosen on training objects only by `darkdrawer tune-grasp --workers 2` (each comment: the
-# success over the 48 fresh confirmation placements of its training objects):
-#   clamped: --kind clamped --candidates 64 --rounds 1 (the 11 default training objects)
-#   free:    --set procedural:300 --kind free --candidates 400 --rounds 5 --trials 64 --seed 1
-# The free grasp's training pool was chosen on validation drawers of procedural-val:100
-# (`darkdrawer grasp-score --set procedural-val:100 --grasp G`, 96 drawers): tuned on the 300
-# procedural shapes 0.615 at the first attempt (0.729 within GRASP_ATTEMPTS), tuned on the 11
-# default training objects (--candidates 400 --rounds 6 --trials 48 --seed 1; 0.792 on them)
-# 0.594 (0.656).
-DEFAULTS = {
-    "clamped": Grasp(0.3836, 1.5458, 0.0993, 0.053, 1.041, 0.878, 0.3653, 0.5091, 1.1305, -0.0196,
-                     0.0725, -0.0477, 0.6, -0.6328),  # 0.979
-    "free": FreeGrasp(0.0114, 2.0, 0.5112, 0.5972, 1.3287, 0.747, 0.5498, 0.2924, 0.9569, 0.3311,
-                      -0.0844, -0.26, 0.2627, 0.4135, -0.0002, -0.0091, 0.0245, -0.1322,
-                      -0.0175),  # 0.667
-}
-
-
-def default_grasps(mode: str, overrides: dict | None = None) -> dict:
-    """The grasp of drawer mode ``mode`` by kind: the one chosen on training objects, or the
-    override (kind -> grasp) of that kind."""
-    return {mode: (overrides or {}).get(mode, DEFAULTS[check_kind(mode)])}
-
-
-def load_grasp(path: str | Path):
-    """A grasp kind and grasp from a JSON file of ``tune-grasp --out``."""
-    raw = json.loads(Path(path).read_text())
-    kind = raw.get("kind") if isinstance(raw, dict) else None
-    numbers = raw.get("grasp", {}) if isinstance(raw, dict) else {}
-    if kind not in CLASSES:
-        raise ValueError(f"{path}: not a grasp of tune-grasp (its kind {kind!r} is not one of "
-                         f"{', '.join(ALL_KINDS)})")
-    missing = sorted(set(space(kind)) - set(numbers))
-    if missing:
-        raise ValueError(f"{path}: not a grasp of tune-grasp (missing {', '.join(missing)})")
-    return kind, make(kind, numbers)

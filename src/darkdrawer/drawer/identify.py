@@ -12,6 +12,7 @@ from typing import Protocol
 
 import numpy as np
 
+from darkdrawer.drawer.mode import Mode, get_mode
 from darkdrawer.sim import hand, render, routine, scene, simulate
 
 STD_FLOOR = 1e-3  # N, smallest per-sensor scale of the oracle's embedding
@@ -31,18 +32,18 @@ class OracleIdentifier:
     """A perfect f1 from ground truth, the upper bound: an image's touch is its object's template.
 
     The template of each candidate is its mean touch over ``episodes`` exploration episodes in
-    random z-rotations, in the paper's scene (``mode`` "clamped", whose exploration is the
-    paper's) or the free drawer's (``mode`` "free": episodes.free_episode). An image is
+    random z-rotations, explored as drawer mode ``mode`` (a Mode or its name) explores: in the
+    paper's scene (clamped) or the free drawer's (free: episodes.free_episode). An image is
     matched to the nearest (pixel L2) of ``gallery`` rendered z-rotations of every candidate;
     embed is episode-averaged touch standardised by the templates' per-sensor mean and std.
     """
 
     def __init__(self, objects, episodes: int = 5, gallery: int = 36, seed: int = 0,
                  steps: int = routine.DEFAULT_STEPS, nthread: int | None = None,
-                 mode: str = "clamped"):
+                 mode: Mode | str = "clamped"):
         rng = np.random.default_rng(seed)
         self.names = [o.name for o in objects]
-        if mode == "free":
+        if not get_mode(mode).clamped:
             from darkdrawer.drawer.episodes import draw_placement, free_episode  # noqa: PLC0415
 
             self.templates = np.stack([np.mean([

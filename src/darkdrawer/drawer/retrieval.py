@@ -20,17 +20,9 @@ import numpy as np
 
 from darkdrawer import cluster, processes
 from darkdrawer.drawer.agent import Agent, Found, Hand
-from darkdrawer.drawer.grasping import Grasp, default_grasps
 from darkdrawer.drawer.identify import Identifier, OracleIdentifier, check_images, choose
-from darkdrawer.drawer.scene import (
-    DRAWER_CAMERA,
-    FREE_OFFSET,
-    MAX_OBJECTS,
-    Drawer,
-    DrawerConfig,
-    check_p,
-    path_order,
-)
+from darkdrawer.drawer.layout import FREE_OFFSET, MAX_OBJECTS, check_p, path_order
+from darkdrawer.drawer.scene import DRAWER_CAMERA, Drawer, DrawerConfig
 from darkdrawer.objects import ObjectModel
 from darkdrawer.progress import progress as progress_bar
 from darkdrawer.sim import render, routine, scene, simulate
@@ -118,10 +110,10 @@ def draw_distances(frame: np.ndarray, distances: dict[int, float], chosen: int) 
 
 def run_trial(objects, trial: Trial, query: np.ndarray, identifier: Identifier,
               steps: int = routine.DEFAULT_STEPS, cfg: DrawerConfig | None = None,
-              frames: list | None = None, grasps: dict[str, Grasp] | None = None) -> dict:
+              frames: list | None = None, grasps: dict | None = None) -> dict:
     """Search every compartment, choose one by touch, grasp its object, lift it out: the decision.
 
-    ``cfg`` defaults to DrawerConfig(); ``grasps`` (by kind) to the mode's defaults. With
+    ``cfg`` defaults to DrawerConfig(); ``grasps`` (mode or name -> grasp) to the mode's own. With
     ``frames`` (a list), video frames with the query inset (and, once chosen, the distances)
     are appended.
     """
@@ -157,7 +149,7 @@ def decide(agent: Agent, identifier: Identifier,
 
 
 def _run_trial(drawer: Drawer, data: mujoco.MjData, trial: Trial, query: np.ndarray,
-               identifier: Identifier, steps: int, grasps: dict[str, Grasp] | None, on_step=None,
+               identifier: Identifier, steps: int, grasps: dict | None, on_step=None,
                shown: dict | None = None) -> dict:
     agent = Agent(Hand(drawer, data, on_step), drawer.cfg, grasps, steps)
     found, pick, distances = decide(agent, identifier, query)
@@ -174,7 +166,7 @@ def _run_trial(drawer: Drawer, data: mujoco.MjData, trial: Trial, query: np.ndar
     grasped = chosen is not None and drawer.retrieved(data, chosen)
     known = trial.target is not None
     identified = chosen == trial.target if known else None
-    return {"mode": drawer.cfg.mode, "objects": list(trial.objects),
+    return {"mode": drawer.cfg.mode.name, "objects": list(trial.objects),
             "compartments": list(trial.compartments),
             "target": trial.objects[trial.target] if known else None,
             "chosen": None if chosen is None else trial.objects[chosen],
@@ -230,7 +222,7 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
              target: str | None = None, query: np.ndarray | None = None, trials: int = 1,
              seed: int = 0, video: str | None = None, progress: bool = True,
              steps: int = routine.DEFAULT_STEPS, cfg: DrawerConfig | None = None,
-             workers: int | None = 1, grasps: dict[str, Grasp] | None = None,
+             workers: int | None = 1, grasps: dict | None = None,
              executor: str = "local", address: str | None = None,
              device: str = "cpu") -> dict:
     """Retrieve by touch from drawers of ``p`` objects, ``trials`` times: decisions and rates.
@@ -238,7 +230,7 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     ``identifier`` defaults to an OracleIdentifier over the split. ``target`` (a name) is put
     in every drawer; ``query`` (64, 64) uint8 replaces the rendered image of the target (with
     no target, the trials are scored by grasp alone). ``video``: MP4 of the first trial.
-    ``cfg`` defaults to DrawerConfig() (the clamped mode), ``grasps`` to the mode's defaults;
+    ``cfg`` defaults to DrawerConfig() (the clamped mode), ``grasps`` to the mode's own;
     ``workers`` processes run the trials, or Ray actors on the cluster at ``address`` (all its
     CPUs when None) with ``executor="ray"``: the same decisions for any number and either one.
     A learned identifier's networks run on ``device`` ("auto", "cpu", "cuda").
@@ -289,10 +281,10 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     seconds = time.perf_counter() - start
     identified = [d["identified"] for d in decisions]
     result = {
-        "object_set": objects.name, "split": split, "p": p, "mode": cfg.mode,
+        "object_set": objects.name, "split": split, "p": p, "mode": cfg.mode.name,
         "trials": trials, "seed": seed, "steps": steps, "chance": 1.0 / p, "workers": workers,
         "executor": executor,
-        "grasps": {k: g.to_json() for k, g in default_grasps(cfg.mode, grasps).items()},
+        "grasps": {cfg.mode.name: cfg.mode.grasp_of(grasps).to_json()},
         "identification_accuracy": _rate(identified),
         "grasp_success_given_identified": _rate(
             [d["grasped"] for d in decisions if d["identified"]]),

@@ -1,14 +1,10 @@
-"""The drawer's scene: p objects in compartments, the hand above them, the clamps, success tests.
+"""The drawer's scene: p objects in compartments (layout.py), the clamps, success tests.
 
-Layout (world frame, metres): the drawer's floor is z = 0. ROWS x COLS compartments of PITCH,
-centred on (0, 0), each hold at most one object, dropped in a random z-rotation and settled
-under gravity as a free body (in the free mode also at a random horizontal offset of up to
-FREE_OFFSET from the compartment's centre). Low dividers (DIVIDER_HEIGHT) keep the objects
-apart; the outer walls stand taller (RIM_HEIGHT) and leave room for the hand's reach. The
-hand (hand.add_hand) hangs at ``hand_home()``, the palm above the drawer's centre at travel
-height, moved by its x/y/z slides; the drawer widens their travel to DRAWER_SLIDE_RANGE.
+Each compartment holds at most one object, dropped in a random z-rotation and settled under
+gravity as a free body (in the free mode also at a random horizontal offset of up to
+FREE_OFFSET from the compartment's centre).
 
-Two modes (MODES). ``free``: no clamps; the objects lie where they settled and the hand finds,
+Two modes (mode.py). ``free``: no clamps; the objects lie where they settled and the hand finds,
 explores and grasps them there (they may slide or tip). ``clamped`` reproduces the paper's
 dataset conditions with clamps: there the object is held translationally fixed at
 its centre by a ball joint and is free to rotate, with the hand at home relative to that centre.
@@ -22,8 +18,8 @@ rule (``Drawer.update_clamps``, after every step) is the only place clamps chang
   scene's hand offset), fingers open, and the compartment's object rests on the floor. The
   connect raises the object's centre to the clamp point over RAISE_STEPS, then the object is
   handed to its twin (same orientation and spin): the held object is exactly the dataset's,
-  so exploration touch matches the exploration scene's (a connect alone, being a soft
-  constraint, cost a tenth of the 3-NN identification accuracy). Raised, the object is out
+  so exploration touch matches the exploration scene's (a connect alone is a soft
+  constraint). Raised, the object is out
   of the reach of the floor, the dividers and the neighbours while the routine runs, and a
   grasp can close under it without passing through the floor.
 - lower: when the hand leaves the dock (LEAVE_HEIGHT above it, or half a pitch aside), the
@@ -47,46 +43,39 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from darkdrawer.drawer.layout import (
+    CLAMP_HEIGHT,
+    DRAWER_SLIDE_RANGE,
+    FREE_OFFSET,
+    HOME_OFFSET,
+    OUT_HEIGHT,
+    PITCH,
+    RIM_HEIGHT,
+    SLIDE_Z,
+    WALL_BOUNDS,
+    add_drawer,
+    compartment_centres,
+    hand_home,
+    rest_pose,
+)
+from darkdrawer.drawer.mode import CLAMPED, Mode, get_mode
 from darkdrawer.objects import ObjectModel
 from darkdrawer.sim import hand, scene
 
-ROWS, COLS = 2, 3
-PITCH = (0.22, 0.21)  # m, along x (columns) and y (rows): the hand exploring one compartment
-# reaches 16 cm to +x (thumb) and 14.5 cm to -y (fingers): no neighbour is ever touched
-MIN_OBJECTS, MAX_OBJECTS = 2, ROWS * COLS
-FLOOR_THICKNESS = 0.012  # m
-WALL_THICKNESS = 0.008  # m
-DIVIDER_HEIGHT = 0.01  # m, below the hand's lowest reach during exploration in both modes
-RIM_HEIGHT = 0.06  # m, the outer walls
-WALL_BOUNDS = ((-0.34, 0.39), (-0.28, 0.22))  # m, inner faces of the outer walls (x, y): out
-# of the reach of the exploring hand (its fingertips reach 14.5 cm to -y, its thumb 16 cm to +x)
 DROP_GAP = 0.003  # m, an object's lowest point starts this far above the floor
 SETTLE_STEPS = 120  # control steps of settling before an episode (1.2 s)
-CLAMP_HEIGHT = 0.08  # m, clamp points above the floor: above every object's resting centre
 RAISE_STEPS = 40  # control steps a clamp takes to raise (or lower) its object
-MODES = ("clamped", "free")
-DATA_SCENE = {"clamped": "fixed", "free": "drawer-free"}  # the dataset scene each mode explores as
-FREE_OFFSET = 0.03  # m, free mode: largest offset of an object from its compartment's centre
-TRAVEL_HEIGHT = 0.19  # m, the mount's height at home: the open hand clears every object
-DRAWER_SLIDE_RANGE = {"slide_x": (-0.28, 0.28), "slide_y": (-0.16, 0.19),
-                      "slide_z": (-0.16, 0.22)}  # m, about hand_home()
 DOCK_TOL = (0.01, 0.01)  # m, horizontal and vertical distance of the mount to a dock
 GRIP_CTRL = 1.0  # rad, mean finger MCP target at or above which the hand grips
 LIFT_INTENT = 0.03  # m, slide_z target this far above the mount while gripping: release
 LEAVE_HEIGHT = 0.02  # m, mount above the dock at which a clamp lowers its object
 REST_TOL = 0.02  # m, an object this close (horizontally) to its clamp point can be clamped
 CLAMP_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)  # stiffer than MuJoCo's default: < 1 mm give
-OUT_HEIGHT = RIM_HEIGHT + 0.06  # m, a retrieved object's lowest point is above this
-HOME_OFFSET = np.subtract(scene.hand_home(), scene.OBJECT_POS)  # m, mount minus object centre
-DRAWER_RGBA = (0.45, 0.32, 0.22, 1.0)
-DRAWER_GROUP = scene.FLOOR_GROUP  # drawn in figures, never in object images
 DRAWER_CAMERA = "drawer_cam"
 HIDDEN_GROUP = 5  # geom group of whichever of an object and its held twin is switched off
 OBJECT_COLOURS = ((0.82, 0.55, 0.30, 1), (0.35, 0.55, 0.80, 1), (0.55, 0.75, 0.40, 1),
                   (0.80, 0.40, 0.45, 1), (0.70, 0.60, 0.85, 1), (0.85, 0.80, 0.40, 1))
 FINGER_MCP = [hand.ACTUATOR_NAMES.index(f"A_{f}_MCP") for f in hand.FINGERS]
-SLIDES = slice(len(hand.ACTUATOR_NAMES) - 3, None)  # slide columns of a control vector
-SLIDE_Z = hand.ACTUATOR_NAMES.index("A_slide_z")
 OFF, RAISING, HOLDING, LOWERING = range(4)  # clamp states
 # MuJoCo's coordinate layouts: a free joint's qpos is its position (m) then its quaternion, its
 # qvel the linear (m/s) then the angular velocity (rad/s); a ball joint's qpos is a quaternion,
@@ -103,33 +92,21 @@ SNAPSHOT_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # all that stepping reads 
 class DrawerConfig:
     """Physics options of the drawer scene."""
 
-    mode: str = "clamped"  # one of MODES
+    mode: Mode | str = CLAMPED  # a Mode or its name (mode.MODES): held as its Mode
     density: float = scene.OBJECT_DENSITY  # kg / m^3
     clamp_height: float = CLAMP_HEIGHT  # m
     settle_steps: int = SETTLE_STEPS
     offset: float = FREE_OFFSET  # m, free mode: largest offset from a compartment's centre
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mode", get_mode(self.mode))  # a bad name: ValueError
+
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
-        if self.mode not in MODES:
-            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         if not 0.0 <= self.offset <= min(PITCH) / 4:
             raise ValueError(f"offset must be between 0 and {min(PITCH) / 4} m, got {self.offset}")
         if self.settle_steps < 0:
             raise ValueError(f"settle_steps must be >= 0, got {self.settle_steps}")
-
-
-def compartment_centres() -> np.ndarray:
-    """Centres of the compartments on the floor, row-major from -y: (ROWS*COLS, 2) m."""
-    xs = (np.arange(COLS) - (COLS - 1) / 2) * PITCH[0]
-    ys = (np.arange(ROWS) - (ROWS - 1) / 2) * PITCH[1]
-    return np.array([(x, y) for y in ys for x in xs])
-
-
-def path_order(compartments=range(MAX_OBJECTS)) -> list[int]:
-    """Compartments in the order the agent visits them: a snake through the rows."""
-    return sorted(compartments, key=lambda c: (c // COLS, c % COLS if (c // COLS) % 2 == 0
-                                               else -(c % COLS)))
 
 
 def clamp_point(c: int, cfg: DrawerConfig = DrawerConfig()) -> np.ndarray:
@@ -143,56 +120,7 @@ def dock_slides(c: int, cfg: DrawerConfig = DrawerConfig()) -> np.ndarray:
     return clamp_point(c, cfg) + HOME_OFFSET - hand_home()
 
 
-def hand_home() -> np.ndarray:
-    """World position of the hand mount at home (3,) m: the palm above the drawer's centre."""
-    return np.array([HOME_OFFSET[0], HOME_OFFSET[1], TRAVEL_HEIGHT])
 
-
-def rest_pose() -> np.ndarray:
-    """Actuator targets of the hand at rest at home, every joint at zero: (16,) rad and m.
-
-    The dataset's episodes start from this pose (the exploration scene's qpos0), so the agent
-    travels and docks in it.
-    """
-    return np.zeros(len(hand.ACTUATOR_NAMES))
-
-
-def check_p(p: int, available: int) -> None:
-    """Raise ValueError unless MIN_OBJECTS <= p <= MAX_OBJECTS and p <= ``available``."""
-    if not MIN_OBJECTS <= p <= MAX_OBJECTS:
-        raise ValueError(f"p must be between {MIN_OBJECTS} and {MAX_OBJECTS} (the drawer has "
-                         f"{MAX_OBJECTS} compartments), got {p}")
-    if p > available:
-        raise ValueError(f"p={p} is more than the {available} objects to choose from")
-
-
-def _add_box(body, name: str, centre, half) -> None:
-    """A drawer part: a box that the objects and the hand collide with."""
-    body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=list(centre), size=list(half),
-                  rgba=list(DRAWER_RGBA), group=DRAWER_GROUP, contype=hand.WORLD_CONTYPE,
-                  conaffinity=hand.WORLD_CONAFFINITY, friction=list(scene.FRICTION))
-
-
-def _add_drawer(spec: mujoco.MjSpec) -> None:
-    """Floor, outer walls and dividers of the drawer (a static body)."""
-    body = spec.worldbody.add_body(name="drawer")
-    (x0, x1), (y0, y1) = WALL_BOUNDS
-    cx, cy, hx, hy = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2, (y1 - y0) / 2
-    t = WALL_THICKNESS
-    _add_box(body, "floor", (cx, cy, -FLOOR_THICKNESS / 2),
-             (hx + t, hy + t, FLOOR_THICKNESS / 2))
-    h = RIM_HEIGHT / 2
-    for k, x in enumerate((x0 - t / 2, x1 + t / 2)):
-        _add_box(body, f"wall_x{k}", (x, cy, h), (t / 2, hy + t, h))
-    for k, y in enumerate((y0 - t / 2, y1 + t / 2)):
-        _add_box(body, f"wall_y{k}", (cx, y, h), (hx, t / 2, h))
-    d = DIVIDER_HEIGHT / 2
-    for k in range(1, COLS):
-        x = (k - COLS / 2) * PITCH[0]
-        _add_box(body, f"divider_x{k}", (x, cy, d), (t / 4, hy, d))
-    for k in range(1, ROWS):
-        y = (k - ROWS / 2) * PITCH[1]
-        _add_box(body, f"divider_y{k}", (cx, y, d), (hx, t / 4, d))
 
 
 def _lowest(obj: ObjectModel) -> float:
@@ -208,9 +136,9 @@ def build_spec(objects: list[ObjectModel], compartments: list[int], poses: np.nd
     cfg.validate()
     spec = scene.new_spec()
     spec.modelname = "darkdrawer_drawer"
-    _add_drawer(spec)
+    add_drawer(spec)
     centres = compartment_centres()[list(compartments)]
-    if cfg.mode == "free" and offsets is not None:
+    if not cfg.mode.clamped and offsets is not None:
         centres = centres + np.asarray(offsets).reshape(len(objects), 2)
     for i, (obj, centre, c, pose) in enumerate(zip(objects, centres, compartments, poses,
                                                     strict=True)):
@@ -224,7 +152,7 @@ def build_spec(objects: list[ObjectModel], compartments: list[int], poses: np.nd
                                rgba=OBJECT_COLOURS[i % len(OBJECT_COLOURS)])
         for geom in body.geoms:
             geom.density = cfg.density
-        if cfg.mode == "free":
+        if not cfg.mode.clamped:
             continue
         # an object whose centre rests above the clamp height (none in the default set) is
         # never clamped: the hand explores it where it stands
@@ -271,7 +199,7 @@ class Drawer:
         self.model = m = build_spec(self.objects, self.compartments, poses, cfg,
                                     offsets).compile()
         n = len(objects)
-        self.clamped = cfg.mode == "clamped"
+        self.clamped = cfg.mode.clamped
         self.bodies = np.array([m.body(f"object_{i}").id for i in range(n)])
         free = [m.joint(f"object_{i}_free").id for i in range(n)]
         # (p, k) qpos / qvel indices of each object's free body and of its held twin's ball

@@ -1,4 +1,4 @@
-"""Choosing a grasp on training objects only: a random search over grasping.space(kind).
+"""Choosing a grasp on training objects only: a random search over a mode's grasp box.
 
 The search: ``candidates`` grasps drawn uniformly, then ``rounds`` of refinement, each drawing
 ``candidates // 2`` perturbations (Gaussian, REFINE_SCALE of each range) of the best four so
@@ -20,8 +20,8 @@ import mujoco
 import numpy as np
 
 from darkdrawer import processes
-from darkdrawer.drawer.agent import GRASP_ATTEMPTS, Agent, Hand
-from darkdrawer.drawer.grasping import check_kind, make, sample, space
+from darkdrawer.drawer.agent import Agent, Hand
+from darkdrawer.drawer.mode import Mode, get_mode
 from darkdrawer.drawer.retrieval import Trial, sample_trial, trial_drawer
 from darkdrawer.drawer.scene import DrawerConfig
 from darkdrawer.lru import LruCache
@@ -48,7 +48,7 @@ class Placement:
         self.snap = self.drawer.snapshot(data)
 
     def grasp(self, grasp, attempts: int = 1) -> bool:
-        """Whether ``grasp`` (of the mode's kind) retrieves the target from the snapshot within
+        """Whether ``grasp`` (of the mode's class) retrieves the target from the snapshot within
         ``attempts`` (the agent's retries)."""
         if self.reach is None:
             return False
@@ -87,44 +87,46 @@ def _placements(names, n: int, seed: int, stream: int) -> list[tuple]:
             for k, rng in enumerate(np.random.default_rng([seed, stream, k]) for k in range(n))]
 
 
-def perturb(grasp, rng: np.random.Generator, kind: str):
+def perturb(grasp, rng: np.random.Generator, mode: Mode):
     """``grasp`` with Gaussian noise of REFINE_SCALE of each range, clipped to the box."""
     values = grasp.to_json()
-    return make(kind, {k: np.clip(values[k] + rng.normal(0.0, REFINE_SCALE * (hi - lo)), lo, hi)
-                       for k, (lo, hi) in space(kind).items()})
+    return mode.make({k: np.clip(values[k] + rng.normal(0.0, REFINE_SCALE * (hi - lo)), lo, hi)
+                      for k, (lo, hi) in mode.space.items()})
 
 
-def tune_grasp(objects, kind: str = "clamped", candidates: int = 48, trials: int = 16,
+def tune_grasp(objects, mode: Mode | str = "clamped", candidates: int = 48, trials: int = 16,
                confirm: int = 48, seed: int = 0, workers: int | None = 1, rounds: int = 0,
                progress: bool = True, executor: str = "local",
                address: str | None = None) -> dict:
-    """Random search for the ``kind`` grasp (a drawer mode's) on the training split of
+    """Random search for drawer mode ``mode``'s grasp (a Mode or its name) on the training split of
     ObjectSet ``objects``: the chosen grasp, its confirmation score and every candidate's
     score. Placements run on ``workers`` processes (Ray actors with ``executor="ray"``), with
     the same result."""
-    cfg = DrawerConfig(mode=check_kind(kind))
+    mode = get_mode(mode)
+    cfg = DrawerConfig(mode=mode)
     if min(candidates, trials, confirm) < 1:
         raise ValueError("candidates, trials and confirm must be >= 1")
     pool = objects.split("train")
     rng = np.random.default_rng([seed, 1])
-    grasps = [sample(rng, kind) for _ in range(candidates)]
+    grasps = [mode.sample(rng) for _ in range(candidates)]
     search = _placements(pool.names, trials, seed, 0)
     fresh = _placements(pool.names, confirm, seed, 1)
     total = (candidates + rounds * (candidates // 2)) * trials + min(TOP, candidates) * confirm
-    with progress_bar(total, f"tune-grasp ({kind})", "grasp", enabled=progress) as bar, \
+    with progress_bar(total, f"tune-grasp ({mode})", "grasp", enabled=progress) as bar, \
             processes.pool(workers, _init, (pool, cfg), executor, address) as ex:
         first = _scores(ex, bar, grasps, search)
         for _ in range(rounds):
             parents = [grasps[i] for i in np.argsort(first)[::-1][:PARENTS]]
-            children = [perturb(parents[k % PARENTS], rng, kind) for k in range(candidates // 2)]
+            children = [perturb(parents[k % PARENTS], rng, mode) for k in range(candidates // 2)]
             grasps += children
             first += _scores(ex, bar, children, search)
         top = list(np.argsort(first)[::-1][:TOP])
         second = _scores(ex, bar, [grasps[i] for i in top], fresh)
     best = top[int(np.argmax(second))]
-    return {"kind": kind, "mode": kind, "object_set": objects.name, "split": "train",
+    # "kind": the older name of "mode", still written for readers of older grasp files
+    return {"kind": mode.name, "mode": mode.name, "object_set": objects.name, "split": "train",
             "seed": seed, "objects": list(pool.names),
-            "space": {k: list(v) for k, v in space(kind).items()},
+            "space": {k: list(v) for k, v in mode.space.items()},
             "trials": trials, "confirm": confirm, "rounds": rounds,
             "grasp": grasps[best].to_json(),
             "confirm_success": float(max(second)),
@@ -134,22 +136,23 @@ def tune_grasp(objects, kind: str = "clamped", candidates: int = 48, trials: int
                            for i, (g, s) in enumerate(zip(grasps, first, strict=True))]}
 
 
-def score_grasp(objects, grasp, kind: str, trials: int = 96, seed: int = 0,
+def score_grasp(objects, grasp, mode: Mode | str, trials: int = 96, seed: int = 0,
                 workers: int | None = 1, progress: bool = True, executor: str = "local",
                 address: str | None = None, attempts: int | None = None) -> dict:
-    """How often ``grasp`` (the ``kind`` grasp) retrieves the target from tuning drawers of
+    """How often ``grasp`` (of drawer mode ``mode``) retrieves the target from tuning drawers of
     every object of ObjectSet ``objects`` (e.g. a validation pool), at the first attempt
-    and within ``attempts`` (default: the agent's GRASP_ATTEMPTS)."""
-    cfg = DrawerConfig(mode=check_kind(kind))
+    and within ``attempts`` (default: the mode's)."""
+    mode = get_mode(mode)
+    cfg = DrawerConfig(mode=mode)
     if trials < 1 or (attempts is not None and attempts < 1):
         raise ValueError("trials and attempts must be >= 1")
     placements = _placements(objects.names, trials, seed, 2)
-    attempts = {"first": 1, "within": attempts or GRASP_ATTEMPTS[kind]}
-    with progress_bar(2 * trials, f"grasp-score ({kind})", "drawer", enabled=progress) as bar, \
+    attempts = {"first": 1, "within": attempts or mode.attempts}
+    with progress_bar(2 * trials, f"grasp-score ({mode})", "drawer", enabled=progress) as bar, \
             processes.pool(workers, _init, (objects, cfg), executor, address) as ex:
         out = {name: _scores(ex, bar, [grasp], placements, n)[0]
                for name, n in attempts.items()}
-    return {"kind": kind, "object_set": objects.name, "objects": list(objects.names),
+    return {"kind": mode.name, "object_set": objects.name, "objects": list(objects.names),
             "trials": trials, "seed": seed, "attempts": attempts["within"],
             "grasp": grasp.to_json(), "success_first_attempt": out["first"],
             "success_within_attempts": out["within"]}
