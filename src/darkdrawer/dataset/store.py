@@ -47,7 +47,7 @@ class EpisodeData:
     hand_hash: str = ""
     pose: np.ndarray | None = None  # (N, 4) quaternion (w, x, y, z)
     seed: np.ndarray | None = None  # (N,) uint64, each episode's pose seed: its identity
-    scene: str = "fixed"  # the exploration scene the episodes come from (generation.SCENES)
+    scene: str = "fixed"  # the scene the episodes come from: a drawer Mode's data_scene
 
     def __len__(self) -> int:
         return int(self.object.shape[0])
@@ -115,5 +115,5 @@ def load_episodes(path, verify: bool = True) -> EpisodeData:
         hand_hash=attrs["hand_hash"],
         pose=root["pose"][:],
         seed=root["seed"][:],
-        scene=attrs.get("scene", "fixed"),
+        scene=attrs.get("scene", "fixed"),  # stores from before the free drawer: the fixed one
     )

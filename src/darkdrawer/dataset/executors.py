@@ -1,0 +1,86 @@
+"""Running a store's units: here (``local``) or as Ray tasks (``ray``), with the same bytes.
+
+``local``: mujoco.rollout's threads (or processes, for the free drawer's scene; Warp's batches
+for the warp backend) simulate while a writer thread renders and writes. ``ray``: one task per
+unit on a Ray cluster, each writing its own chunks; the driver marks them done.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import zarr
+
+from darkdrawer import cluster, processes
+from darkdrawer.dataset import location
+from darkdrawer.dataset.location import StoreError
+from darkdrawer.dataset.simulators import (
+    PerObject,
+    WarpGroups,
+    simulate_unit,
+    unit_objects,
+    unit_span,
+)
+from darkdrawer.dataset.writer import Imagers, Writer, mark_done, write_unit
+from darkdrawer.drawer.mode import scene_mode
+from darkdrawer.objects import ObjectSet
+
+if TYPE_CHECKING:
+    from darkdrawer.dataset.generation import GenerateConfig
+
+
+def run_local(root: zarr.Group, cfg: GenerateConfig, objects: ObjectSet, units: np.ndarray,
+              nthread: int, bar, device: str) -> None:
+    """Simulate ``units`` here (mujoco.rollout's threads, or processes for the free scene)
+    while a writer thread renders and writes them."""
+    n = len(objects.objects) * cfg.episodes_per_object
+    by_index = dict(enumerate(objects.objects))
+    pool = None if scene_mode(cfg.scene).clamped else processes.pool(nthread)
+    simulator = (WarpGroups(cfg, units, n, by_index, device) if cfg.backend == "warp"
+                 else PerObject(cfg, by_index, nthread, pool))
+    writer = Writer(root, bar)
+    writer.start()
+    try:
+        for unit in units:
+            blocks = simulate_unit(int(unit), cfg, n, by_index, simulator)
+            writer.put((int(unit), unit_span(int(unit), cfg, n), blocks))
+    finally:
+        writer.queue.put(None)
+        writer.join()
+        if pool is not None:
+            pool.shutdown()
+    if writer.error is not None:
+        raise writer.error
+
+
+def _ray_unit(task: tuple) -> tuple[int, int, np.ndarray]:
+    """One unit on a Ray worker: simulate (one thread), render, write its chunks; return
+    (unit, episodes, checksums) for the driver to mark done."""
+    cfg, store, unit, n, objects = task
+    root = zarr.open_group(store, mode="r+")
+    imagers = Imagers()
+    try:
+        blocks = simulate_unit(unit, cfg, n, objects,
+                               PerObject(cfg, objects, 1, processes.InProcess()))
+        span = unit_span(unit, cfg, n)
+        return unit, span[1] - span[0], write_unit(root, unit, span, blocks, imagers)
+    finally:
+        imagers.close()
+
+
+def run_ray(root: zarr.Group, where, cfg: GenerateConfig, objects: ObjectSet,
+            units: np.ndarray, bar, address: str | None, workers: int | None) -> None:
+    """Run ``units`` as Ray tasks that write their own chunks; the driver marks them done."""
+    if str(where).startswith("memory://"):
+        raise StoreError("a memory:// store lives in one process; the ray executor's workers "
+                         "need a store they can reach (a shared folder or object storage)")
+    cluster.connect(address, num_cpus=workers)  # a local Ray of ``workers`` CPUs, if started
+    n = len(objects.objects) * cfg.episodes_per_object
+    store = location.zarr_path(where)
+    tasks = ((cfg, store, int(u), n, {i: objects.objects[i] for i in unit_objects(int(u), cfg, n)})
+             for u in units)
+    window = 2 * cluster.cpus(address)
+    for unit, count, sums in cluster.run_tasks(_ray_unit, tasks, window=window, address=address):
+        mark_done(root, unit, sums)
+        bar.update(count)

@@ -1,0 +1,89 @@
+"""Writing simulated units: their images rendered, their chunks written, then marked done.
+
+Whoever simulates a unit writes its chunks and nothing else; the driver alone records the
+unit's checksums and marks it done (``mark_done``), so that a crash leaves no unit half-marked.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+
+import numpy as np
+import zarr
+
+from darkdrawer.dataset import integrity
+from darkdrawer.dataset.store import ARRAYS
+from darkdrawer.sim.render import ObjectImager
+
+
+class Imagers:
+    """One ObjectImager at a time, rebuilt when the model changes (EGL contexts are per thread)."""
+
+    def __init__(self):
+        self.imager, self.model = None, None
+
+    def images(self, model, poses: np.ndarray) -> np.ndarray:
+        """Object images of ``model`` in ``poses`` (k, 4): (k, 64, 64) uint8."""
+        if model is not self.model:
+            self.close()
+            self.imager, self.model = ObjectImager(model), model
+        return np.stack([self.imager.image(p) for p in poses])
+
+    def close(self) -> None:
+        """Release the current imager's EGL context."""
+        if self.imager is not None:
+            self.imager.close()
+        self.imager, self.model = None, None
+
+
+def write_unit(root: zarr.Group, unit: int, span: tuple[int, int], blocks: list[dict],
+               imagers: Imagers) -> np.ndarray:
+    """Render ``unit``'s images, write its chunks (whole chunks it owns, nothing else) and
+    return their checksums (len(ARRAYS),) uint64."""
+    arrays = {k: np.concatenate([b[k] for b in blocks]) for k in ARRAYS if k != "image"}
+    arrays["image"] = np.concatenate([imagers.images(b["model"], b["pose"]) for b in blocks])
+    start, stop = span
+    with zarr.config.set({"array.write_empty_chunks": True}):  # every chunk a key, zeros too
+        for name, values in arrays.items():
+            root[name][start:stop] = values
+    return integrity.unit_checksums(root, unit, ARRAYS)
+
+
+def mark_done(root: zarr.Group, unit: int, sums: np.ndarray) -> None:
+    """Record a unit's checksums, then mark it done (the driver's write, after the unit's)."""
+    root[integrity.CHECKSUM][unit] = sums
+    root["done"][unit] = True
+
+
+class Writer(threading.Thread):
+    """Renders the images of simulated units and writes them to the store, beside the physics.
+
+    The EGL contexts live in this thread; the main thread keeps ``mujoco.rollout`` busy.
+    """
+
+    def __init__(self, root: zarr.Group, bar):
+        super().__init__(daemon=True)
+        self.root, self.bar = root, bar
+        self.queue: queue.Queue = queue.Queue(maxsize=2)
+        self.error: BaseException | None = None
+
+    def run(self) -> None:
+        imagers = Imagers()
+        try:
+            while (item := self.queue.get()) is not None:
+                unit, span, blocks = item
+                mark_done(self.root, unit, write_unit(self.root, unit, span, blocks, imagers))
+                self.bar.update(span[1] - span[0])
+        except BaseException as err:  # noqa: BLE001 - handed to the main thread
+            self.error = err
+            while self.queue.get() is not None:  # drain so the producer never blocks
+                pass
+        finally:
+            imagers.close()
+
+    def put(self, item) -> None:
+        """Queue one simulated unit (or None to finish); re-raise a writer failure."""
+        if self.error is not None:
+            raise self.error
+        self.queue.put(item)
