@@ -47,7 +47,7 @@ class EpisodeData:
     hand_hash: str = ""
     pose: np.ndarray | None = None  # (N, 4) quaternion (w, x, y, z)
     seed: np.ndarray | None = None  # (N,) uint64, each episode's pose seed: its identity
-    scene: str = "fixed"  # the exploration scene the episodes come from (generation.SCENES)
+    scene: str = "fixed"  # the exploration scene the episodes come from: a drawer Mode's data_scene
     object_hashes: tuple[str, ...] | None = None  # geometry hash per object; None: older store
 
     def __len__(self) -> int:
@@ -123,6 +123,6 @@ def load_episodes(path, verify: bool = True) -> EpisodeData:
         hand_hash=attrs["hand_hash"],
         pose=root["pose"][:],
         seed=root["seed"][:],
-        scene=attrs.get("scene", "fixed"),
+        scene=attrs.get("scene", "fixed"),  # stores from before the free drawer: the fixed one
         object_hashes=tuple(objset["object_hashes"]) if "object_hashes" in objset else None,
     )
