@@ -124,28 +124,76 @@ def test_scripted_retrieval_lifts_the_right_object(tmp_path):
     assert (bar[..., 1] - bar[..., 0] > 80).any() and not frames[0][top:top + height, left].any()
 
 
-def test_the_decision_reads_no_object_identity_or_pose():
-    """The agent decides the same with the simulator's object names, compartments and poses
-    scrambled after setup: it senses only through its hand."""
-    trio = ObjectSet("trio", tuple(OBJECTS[n] for n in ("can", "star", "bowl")))
-    ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
-    trial = drawer.sample_trial(trio.names, 3, np.random.default_rng(3))
+TRIO = ObjectSet("trio", tuple(OBJECTS[n] for n in ("can", "star", "bowl")))
+TRIO_TRIAL = drawer.sample_trial(TRIO.names, 3, np.random.default_rng(3))  # compartments 0, 5, 4
+REVERSED = slice(None, None, -1)
 
-    def decision(scramble: bool):
-        d = drawer.Drawer([trio[n] for n in trial.objects], list(trial.compartments),
-                          trial.poses)
-        data = mujoco.MjData(d.model)
-        d.reset(data)
-        if scramble:
-            rng = np.random.default_rng(9)
-            d.objects, d.compartments = d.objects[::-1], list(rng.permutation(6)[:3])
-            d.model.body_quat[d.bodies] = scene.random_poses(rng, 3)
-            d.model.body_pos[d.bodies] += rng.normal(0, 0.05, (3, 3))
-        _, pick, dist = drawer.decide(drawer.Agent(drawer.Hand(d, data)), ident,
-                                      np.zeros((64, 64), np.uint8))
-        return pick.compartment, dist
 
-    assert decision(False) == decision(True)
+def _decision(names, compartments, poses, cfg, offsets=None, moved_from=None) -> dict:
+    """What the agent does in a drawer of TRIO's ``names`` listed in ``compartments``: search,
+    choose (a fixed template), grasp. ``moved_from`` (a Drawer): before settling, every object
+    is put where that drawer's object of the same name starts (qpos), whatever the lists say."""
+    d = drawer.Drawer([TRIO[n] for n in names], list(compartments), poses, cfg, offsets)
+    data = mujoco.MjData(d.model)
+    qpos = None
+    if moved_from is not None:
+        qpos = d.model.qpos0.copy()
+        for j, obj in enumerate(d.objects):
+            i = [o.name for o in moved_from.objects].index(obj.name)
+            for ours, theirs in ((d.free_pos, moved_from.free_pos),
+                                 (d.free_quat, moved_from.free_quat)):
+                qpos[ours[j]] = moved_from.model.qpos0[theirs[i]]
+    d.reset(data, qpos)
+    agent = drawer.Agent(drawer.Hand(d, data), cfg)
+    found, pick, distances = drawer.decide(agent, TemplateIdentifier(
+        np.linspace(0.0, 1.0, 19)[None]), np.zeros((64, 64), np.uint8))
+    attempts = agent.retrieve(pick)
+    lifted = [d.objects[j].name for j in range(3) if d.retrieved(data, j)]
+    return {"drawer": d, "chosen": pick.compartment, "distances": distances,
+            "felt_empty": sorted(f.compartment for f in found if f.touch is None),
+            "touch": {f.compartment: f.touch for f in found if f.touch is not None},
+            "attempts": attempts, "lifted": lifted, "steps": agent.hand.steps}
+
+
+@pytest.mark.parametrize(("mode", "tolerance"), [("clamped", 0.03), ("free", 1e-3)])
+def test_the_decision_does_not_depend_on_how_the_simulator_lists_the_objects(mode, tolerance):
+    """The same physical drawer with its objects' bodies, names, geoms and colours in reverse
+    order: the same compartments felt empty, the same choice, the same object lifted out. The
+    contacts come in another order, so the explored touch's distances agree to ``tolerance``
+    (relative), not bit for bit: measured 0.9 % (clamped) and 2.3e-5 (free) on this drawer."""
+    cfg = drawer.DrawerConfig(mode=mode)
+    t = TRIO_TRIAL
+    listed = _decision(t.objects, t.compartments, t.poses, cfg, t.offsets)
+    reverse = _decision(t.objects[REVERSED], t.compartments[REVERSED], t.poses[REVERSED], cfg,
+                        t.offsets[REVERSED])
+    for key in ("chosen", "felt_empty", "attempts", "lifted"):
+        assert listed[key] == reverse[key], key
+    assert listed["felt_empty"] == [1, 2, 3] and len(listed["lifted"]) == 1
+    for c, x in listed["distances"].items():
+        assert reverse["distances"][c] == pytest.approx(x, rel=tolerance), c
+
+
+def test_the_free_decision_follows_where_the_objects_lie_not_the_simulators_lists():
+    """A drawer whose lists (compartments, body positions in the model) say the objects lie in
+    the three empty compartments, but whose objects are put by their free joints where another
+    drawer has them: the agent's every touch, distance, choice and grasp are bit for bit those
+    of the drawer built with them there; left where the lists say, it decides otherwise."""
+    cfg = drawer.DrawerConfig(mode="free")
+    t = TRIO_TRIAL
+    names, poses = t.objects[REVERSED], t.poses[REVERSED]
+    empty = [c for c in range(drawer.MAX_OBJECTS) if c not in t.compartments]
+    there = _decision(names, t.compartments[REVERSED], poses, cfg, t.offsets[REVERSED])
+    moved = _decision(names, empty, poses, cfg, moved_from=there["drawer"])
+    assert moved["drawer"].compartments == empty
+    assert not np.array_equal(moved["drawer"].model.body_pos[moved["drawer"].bodies],
+                              there["drawer"].model.body_pos[there["drawer"].bodies])
+    for key in ("chosen", "distances", "felt_empty", "attempts", "lifted", "steps"):
+        assert moved[key] == there[key], key
+    assert moved["touch"].keys() == there["touch"].keys() == set(t.compartments)
+    for c, touch in there["touch"].items():
+        np.testing.assert_array_equal(moved["touch"][c], touch)
+    unmoved = _decision(names, empty, poses, cfg)
+    assert unmoved["felt_empty"] == sorted(t.compartments) and unmoved["chosen"] in empty
 
 
 def test_bad_inputs_fail_clearly():
