@@ -14,10 +14,14 @@ from darkdrawer.objects import load_object_set
 from darkdrawer.sim import routine, scene, simulate, warp_backend
 
 SHORT = 120  # steps: the whole routine, compressed
-# Measured on these episodes (README, "The warp backend"): total touch within 0.7 %, median
-# per-sensor correlation over episodes 0.998; the bounds leave room for other CPUs' rounding.
-TOTAL_RELATIVE_ERROR = 0.05
-MEDIAN_CORRELATION = 0.95
+# Measured on these episodes (3 objects x 6 episodes x 120 steps, Warp's CPU device against the
+# C engine, this test's own computation, run twice with the same figures): total touch 3.7e-5
+# apart (relative), per-sensor correlation over episodes median 1 - 1.6e-8, lowest 0.999994 (17
+# touched sensors). The bounds leave margins for other CPUs' rounding: 27x on the total, 65x on
+# the lowest correlation's distance from 1 (4e-4 against 6e-6), more on the median's.
+TOTAL_RELATIVE_ERROR = 1e-3
+MEDIAN_CORRELATION = 0.9999
+LOWEST_CORRELATION = 0.9996
 
 
 needs_warp = pytest.mark.skipif(importlib.util.find_spec("mujoco_warp") is None,
@@ -40,7 +44,7 @@ def test_warp_touch_agrees_with_the_c_engine():
     assert abs(w.sum(1).mean() / c.sum(1).mean() - 1) < TOTAL_RELATIVE_ERROR
     touched = c.mean(0) > 1e-3
     corr = [np.corrcoef(c[:, i], w[:, i])[0, 1] for i in np.flatnonzero(touched)]
-    assert np.median(corr) > MEDIAN_CORRELATION
+    assert np.median(corr) > MEDIAN_CORRELATION and min(corr) > LOWEST_CORRELATION, corr
 
 
 @needs_warp
