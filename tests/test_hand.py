@@ -28,6 +28,25 @@ def test_model_facts(free_hand):
     assert m.nsensor == 19 and m.nsensordata == 19
     assert all(m.sensor_type[i] == mujoco.mjtSensor.mjSENS_TOUCH for i in range(m.nsensor))
     assert hand.TOUCH_SENSORS[0] == "S_palm_thumb" and hand.TOUCH_SENSORS[-1] == "S_pinky_distal"
+    ellipsoid = mujoco.mjtGeom.mjGEOM_ELLIPSOID
+    assert (m.site_type[m.sensor_objid[:m.nsensor]] == ellipsoid).all()  # on ellipsoid sites
+    # 13 position actuators on the MPL's actuated hinges, then the x/y/z slides: 16
+    slide = mujoco.mjtJoint.mjJNT_SLIDE
+    assert [int(m.jnt_type[j]) for j in m.actuator_trnid[:, 0]] == [hinge] * 13 + [slide] * 3
+    assert [m.joint(j).name for j in m.actuator_trnid[13:, 0]] == [s for s, _ in hand.SLIDES]
+    np.testing.assert_array_equal(m.actuator_biasprm[:, 1], -m.actuator_gainprm[:, 0])
+
+
+def test_the_hand_cannot_collide_with_itself(free_hand):
+    """Contact bit masks: no pair of the hand's geoms can collide; the MPL's adjacent-link
+    exclusions are kept as well (palm with each finger's and the thumb's first links, the
+    wrist's links)."""
+    m = free_hand
+    hand_geoms = np.flatnonzero(m.geom_contype | m.geom_conaffinity)
+    assert len(hand_geoms) == 20
+    t, a = m.geom_contype[hand_geoms], m.geom_conaffinity[hand_geoms]
+    assert not ((t[:, None] & a[None]) | (t[None] & a[:, None])).any()
+    assert m.nexclude == 8
 
 
 def test_hand_facts_json_matches_model(free_hand):
@@ -38,37 +57,40 @@ def test_hand_facts_json_matches_model(free_hand):
         np.testing.assert_allclose(free_hand.actuator(a["name"]).ctrlrange, a["ctrlrange"])
     assert facts["touch_sensors"] == list(hand.TOUCH_SENSORS)
     assert len(facts["couplings"]) == 9
-    assert len(hand.hand_hash()) == 16
+    # the hand's layout as datasets record it: this changes only when the hand does
+    assert hand.hand_hash() == "8e3b71144dc44ebe"
 
 
 def test_couplings_hold_during_motion(free_hand):
+    """PIP follows MCP and DIP follows PIP (1.14) per finger, ring_ABD = 0.5 pinky_ABD, through
+    the whole routine in free air after its first 30 steps. Largest errors measured (this
+    loop): 0.0127 rad (PIP), 0.0074 rad (DIP), 5.7e-5 rad (ring); the bounds are 1.5x those."""
     m = free_hand
     d = mujoco.MjData(m)
-    ctrl = routine.controls(300)
     q = lambda name: d.qpos[m.joint(name).qposadr[0]]  # noqa: E731
-    worst = 0.0
-    for t, c in enumerate(ctrl):
+    worst, curl = np.zeros(3), 0.0
+    for t, c in enumerate(routine.controls()):
         d.ctrl[:] = c
         mujoco.mj_step(m, d)
         if t < 30:
             continue
         for f in hand.FINGERS:
-            worst = max(worst, abs(q(f"{f}_PIP") - q(f"{f}_MCP")))
-            worst = max(worst, abs(q(f"{f}_DIP") - 0.00805 / 0.00705 * q(f"{f}_PIP")))
-        worst = max(worst, abs(q("ring_ABD") - 0.5 * q("pinky_ABD")))
-    assert worst < 0.05, worst
-    # and the curled fingers really curled
-    assert q("index_PIP") > 0.0
+            worst[0] = max(worst[0], abs(q(f"{f}_PIP") - q(f"{f}_MCP")))
+            worst[1] = max(worst[1], abs(q(f"{f}_DIP") - 0.00805 / 0.00705 * q(f"{f}_PIP")))
+        worst[2] = max(worst[2], abs(q("ring_ABD") - 0.5 * q("pinky_ABD")))
+        curl = max(curl, q("index_PIP"))
+    assert (worst < [0.019, 0.011, 8.5e-5]).all(), worst
+    assert curl > 1.1, curl  # the curled fingers really curled: 1.22 rad measured
 
 
 def test_free_air_gives_zero_touch(free_hand):
-    """No self-contact is ever sensed: the whole routine in free air reads zero everywhere."""
+    """No self-contact: the whole routine in free air makes no contact and reads zero everywhere."""
     m = free_hand
     d = mujoco.MjData(m)
     for c in routine.controls():
         d.ctrl[:] = c
         mujoco.mj_step(m, d)
-        assert not d.sensordata.any()
+        assert d.ncon == 0 and not d.sensordata.any()
 
 
 def _hand_over_block(half, pos):
