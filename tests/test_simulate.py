@@ -25,7 +25,8 @@ def test_every_object_compiles_and_is_touched_on_several_sensors(one_episode_eac
         assert ep.touch.shape == (1, routine.DEFAULT_STEPS, 19)
         assert np.isfinite(ep.touch).all()
         touched = (ep.touch[0] > 0.01).any(axis=0).sum()
-        assert touched >= 4, f"{name}: only {touched} sensors touched"
+        # measured on these episodes: 7 (bottle, vase, egg) to 15 (cup) of the 19 sensors
+        assert touched >= 6, f"{name}: only {touched} sensors touched"
 
 
 def test_rollout_equals_python_loop():
@@ -67,9 +68,11 @@ def test_image_is_non_blank_centred_and_hand_free(one_episode_each):
         img = ep.image[0]
         assert img.shape == (64, 64) and img.dtype == np.uint8
         mask = img > 0
-        assert 0.03 < mask.mean() < 0.8, f"{name}: object covers {mask.mean():.2f} of the image"
+        # measured on these images: the object covers 0.07 (egg) to 0.38 (mug) of the image, its
+        # centroid within 1.7 px of the centre across and 4.8 px (wine_glass) up and down
+        assert 0.05 < mask.mean() < 0.5, f"{name}: object covers {mask.mean():.2f} of the image"
         rows, cols = np.nonzero(mask)
-        assert abs(cols.mean() - 31.5) < 12 and abs(rows.mean() - 31.5) < 14, name
+        assert abs(cols.mean() - 31.5) < 3 and abs(rows.mean() - 31.5) < 7, name
     # hand-free: the image equals the image of the object rendered with no hand at all
     obj = OBJECTS["mug"]
     pose = scene.z_rotation(0.4)
