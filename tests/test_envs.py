@@ -38,6 +38,36 @@ def test_check_env(env_id):
     env.close()
 
 
+def test_spaces_are_the_documented_ones():
+    """Actions: the 16 actuator targets within their ctrlrange. Observations: the query image
+    (64, 64, 1) uint8 (retrieval only), the 19 touch forces and qpos (25,), which is the hand's
+    22 joints then its 3 slides, and nothing else (no object state)."""
+    for env in (envs.DrawerRetrievalEnv(p=2), envs.ExploreEnv(obj="mug")):
+        obs, _ = env.reset(seed=0)
+        m = env.data.model
+        assert env.action_space.shape == (16,)
+        np.testing.assert_array_equal(env.action_space.low, m.actuator_ctrlrange[:, 0]
+                                      .astype(np.float32))
+        np.testing.assert_array_equal(env.action_space.high, m.actuator_ctrlrange[:, 1]
+                                      .astype(np.float32))
+        explore = isinstance(env, envs.ExploreEnv)
+        keys = {"touch", "qpos"} if explore else {"touch", "qpos", "query"}
+        assert set(obs) == keys and obs["touch"].shape == (19,) and obs["qpos"].shape == (25,)
+        joints = [*hand.JOINT_NAMES, *(s for s, _ in hand.SLIDES)]
+        hand_qpos = [env.data.qpos[m.joint(j).qposadr[0]] for j in joints]
+        np.testing.assert_array_equal(obs["qpos"], np.float32(hand_qpos))
+        np.testing.assert_array_equal(obs["touch"], env.data.sensordata.astype(np.float32))
+    q = envs.DrawerRetrievalEnv(p=2).observation_space["query"]
+    assert q.shape == (64, 64, 1) and q.dtype == np.uint8
+
+
+def test_explore_runs_the_routines_500_steps():
+    env = envs.ExploreEnv(obj="mug")
+    env.reset(seed=0)
+    ends = [env.step(env.action_space.sample())[3] for _ in range(500)]
+    assert ends == [False] * 499 + [True]
+
+
 def _rollout(env_id, seed, steps=60):
     env = gymnasium.make(env_id, **KWARGS[env_id])
     obs, info = env.reset(seed=seed)
