@@ -83,7 +83,9 @@ def test_novel_families_held_out_by_default(big):
     # families that imitate a novel object under another name are held out too
     assert {"cylinder", "cube", "l_shape", "nut", "curved_tube", "slab"} <= excluded
     allowed = procedural.train_families()
-    assert len(allowed) >= 8
+    assert {f.name for f in allowed} == {  # the README's 13 training families
+        "block", "ellipsoid", "cone", "cup", "mug", "bottle", "torus", "dumbbell", "hammer",
+        "t_shape", "u_shape", "prism", "stack"}
     train_default = {o.family for o in default.split("train")}
     for fam in procedural.FAMILIES:
         assert set(fam.resembles) <= {o.family for o in default}, fam.name
@@ -108,7 +110,8 @@ def test_include_option_allows_novel_families(with_novel_families):
 
 
 def _check(obj: objects.ObjectModel) -> None:
-    assert 0.04 <= obj.size <= 0.12, (obj.name, obj.size)
+    lo, hi = (x / 100 for x in procedural.SIZE_RANGE_CM)  # the size drawn: inside 4-12 cm
+    assert lo <= obj.size <= hi, (obj.name, obj.size)
     assert 1 <= len(obj.parts) <= objects.MAX_PARTS, obj.name
     hulls = []
     for p in obj.parts:
@@ -130,7 +133,8 @@ def test_parts_within_limits_and_sizes(big, with_novel_families):
     for obj in with_novel_families.split("train"):
         _check(obj)
     sizes = [o.size for o in big.split("train")]
-    assert max(sizes) - min(sizes) > 0.06  # the whole range is used
+    # the whole range is used: 4.57 to 11.49 cm measured over these 300, of 4.5 to 11.5 drawn
+    assert min(sizes) < 0.047 and max(sizes) > 0.113
 
 
 def test_sample_compiles_in_mujoco(big, with_novel_families):
