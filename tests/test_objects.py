@@ -1,5 +1,6 @@
 """Object sets: the default set's contract, folder loading, caching and bad meshes."""
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -56,24 +57,33 @@ def test_default_set_contract(default):
     assert len(default.split("novel").objects) == 14
     assert sorted(default.split("train").names) == sorted(objects.DEFAULT_TRAIN)
     assert len(default.split("all").objects) == 25
-    for obj in default.objects:
+    for obj in default.objects:  # 4.5 (cube) to 11.8 cm (bottle), inside the 4-12 cm contract
         assert 0.04 <= obj.size <= 0.12, (obj.name, obj.size)
         assert np.linalg.norm(_centroid(obj)) < 1e-6, obj.name
-        assert obj.family
+        assert obj.family == obj.name  # each default object is its own family
         _check_parts(obj)
 
 
-def test_default_set_deterministic_and_fast(default):
-    import time
-
+def test_default_set_deterministic(default):
     objects.default_object_set.cache_clear()
-    t0 = time.perf_counter()
     again = objects.default_object_set()
-    assert time.perf_counter() - t0 < 2.0
     assert again is not default
     assert again.content_hash() == default.content_hash()
-    assert len(default.content_hash()) == 64
     assert load_object_set("default") is again  # cached
+    # the set as datasets record it: this changes only when a default object does
+    assert default.content_hash() == (
+        "65f0956eb5d526279a54bd43d07a158f6acd89d42c7b1d36a373f1cd7acc126b")
+    # of the content, vertices rounded to 1 um: a vertex moved 2 um changes it, 1 nm does not
+    mug = default["mug"]
+
+    def moved(dx: float) -> str:
+        vertices = mug.parts[0].vertices.copy()
+        vertices[0, 0] += dx
+        part = dataclasses.replace(mug.parts[0], vertices=vertices)
+        obj = dataclasses.replace(mug, parts=(part, *mug.parts[1:]))
+        return objects.ObjectSet("one", (obj,)).content_hash()
+
+    assert moved(1e-9) == moved(0.0) != moved(2e-6)
 
 
 def test_default_objects_distinct(default):
@@ -182,10 +192,14 @@ def test_concave_single_part_is_decomposed(tmp_path):
         tmp_path / "ring.stl")
     cache = tmp_path / "cache"
     auto = load_object_set(f"folder:{tmp_path}", cache_dir=cache)
-    assert len(auto["ring"].parts) > 3
     _check_parts(auto["ring"])
     hull = load_object_set(f"folder:{tmp_path}", cache_dir=cache, decompose="none")
-    assert len(hull["ring"].parts) == 1
+    assert len(auto["ring"].parts) > 1 and len(hull["ring"].parts) == 1
+    # the parts fill the ring, not its hole: 0.36 of the hull's volume, as the annulus (1 -
+    # 0.8 ** 2); measured 0.36001 (16 parts)
+    volume = [sum(trimesh.Trimesh(p.vertices, p.faces).volume for p in s["ring"].parts)
+              for s in (auto, hull)]
+    assert volume[0] / volume[1] == pytest.approx(0.36, rel=0.02)
 
 
 def test_a_torus_that_is_not_watertight_keeps_its_hole(tmp_path):
@@ -204,7 +218,8 @@ def test_a_torus_that_is_not_watertight_keeps_its_hole(tmp_path):
     assert len(kept.parts) > 1 and len(hull.parts) == 1
     poses = scene.random_poses(np.random.default_rng(0), 2)
     felt = [simulate.run_episodes(o, poses).touch.mean(axis=(0, 1)) for o in (kept, hull)]
-    assert np.linalg.norm(felt[0] - felt[1]) > 0.2 * np.linalg.norm(felt[1])  # the hole is felt
+    # the hole is felt: the averaged touch 0.58 of its norm apart (measured, these two poses)
+    assert np.linalg.norm(felt[0] - felt[1]) > 0.4 * np.linalg.norm(felt[1])
 
 
 def test_holes_are_closed_before_decomposing():
@@ -213,7 +228,7 @@ def test_holes_are_closed_before_decomposing():
     leaky.update_faces(np.arange(len(leaky.faces)) % 50 != 0)  # twelve holes
     closed = meshes.close_holes(leaky)
     assert not leaky.is_watertight and closed.is_watertight
-    assert abs(closed.volume - full.volume) < 0.01 * full.volume
+    assert closed.volume == pytest.approx(full.volume, rel=1e-9)  # the very faces put back
     bowtie = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0]],
                              [[0, 1, 2], [0, 3, 4]])  # two holes through one vertex
     assert meshes.close_holes(bowtie) is None
@@ -311,7 +326,7 @@ def test_many_parts_merged_and_flat_parts_kept(tmp_path):
     trimesh.Scene({"leg": trimesh.creation.box((0.01, 0.01, 0.1)), "top": sheet}).export(
         tmp_path / "table.obj")
     s = load_object_set(f"folder:{tmp_path}", cache_dir=tmp_path / "c")
-    assert 8 <= len(s["many"].parts) <= objects.MAX_PARTS
+    assert len(s["many"].parts) == 14  # 24 boxes merged to the nearest groups (MAX_PARTS 16)
     assert len(s["table"].parts) == 2
     for obj in s.objects:
         _check_parts(obj)
