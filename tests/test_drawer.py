@@ -88,11 +88,14 @@ def test_clamped_exploration_reproduces_the_dataset():
             foreign += int((with_hand & (others[g1] | others[g2])).sum())
             felt += int(with_hand.sum())
         agent.cur = ctrl[-1]
-        assert felt > 100 and foreign == 0, f"{names[i]}: the hand touched something else"
+        # hand contacts over the routine: 938 (remote) to 1440 (vase) measured
+        assert felt > 800 and foreign == 0, f"{names[i]}: the hand touched something else"
         ref = simulate.touch_loop(scene.build_model(d.objects[i]), pose[None],
                                   routine.controls())[0].mean(axis=0)
         errors.append(np.linalg.norm(total / len(ctrl) - ref) / np.linalg.norm(ref))
-    assert np.mean(errors) < 0.1 and max(errors) < 0.3, errors
+    # measured: mean 0.023, largest 0.087 (remote; bowl, teapot, banana and cylinder_lying
+    # below 2e-6): the bounds are 1.5x those
+    assert np.mean(errors) < 0.035 and max(errors) < 0.13, errors
     # the hand leaving lowers the last object back where it rested, then lets go
     agent.go((0, 0, 0), 0.25, drawer.rest_pose())
     agent.rest(80)
@@ -116,9 +119,13 @@ def test_scripted_retrieval_lifts_the_right_object(tmp_path):
     import imageio.v2 as imageio
 
     frames = imageio.mimread(result["video"], memtest=False)
-    assert len(frames) > 100 and frames[0].shape == (*render.VIDEO_SIZE[::-1], 3)
+    # a frame at the start and every VIDEO_STRIDE steps: 539 of 4308 steps measured
+    assert len(frames) == 1 + decision["sim_steps"] // drawer.retrieval.VIDEO_STRIDE
+    assert frames[0].shape == (*render.VIDEO_SIZE[::-1], 3)
+    # the query inset stays put (measured: 1 grey level apart, the video's encoding) and its
+    # white border's row is white (255 measured)
     inset = [f[10:20, -20:-10].astype(int) for f in (frames[0], frames[-1])]
-    assert np.abs(inset[0] - inset[1]).max() < 12 and frames[-1][7, -100:-10].min() > 200  # inset
+    assert np.abs(inset[0] - inset[1]).max() < 12 and frames[-1][7, -100:-10].min() > 200
     top, left, width, height = drawer.retrieval.BARS  # the distances' chart, once decided
     bar = frames[-1][top:top + 2 * (height + 4), left:left + width].astype(int)
     assert (bar[..., 1] - bar[..., 0] > 80).any() and not frames[0][top:top + height, left].any()
@@ -232,6 +239,8 @@ def test_ten_retrievals_by_touch_beat_chance_by_far():
     trio = ObjectSet("trio", tuple(OBJECTS[n] for n in ("can", "star", "bowl")))
     oracle = drawer.OracleIdentifier(trio, episodes=2, gallery=12)
     result = drawer.retrieve(trio, oracle, p=2, split="novel", trials=10, progress=False)
+    # measured (seed 0): identified 9 of 10, retrieved 9 of 10, every empty compartment felt
+    # empty; floors: no miss more in identification (p = 1 % by chance), one more grasp miss
     assert result["identification_accuracy"] >= 0.9, result["decisions"]
     assert result["overall_success"] >= 0.8 and result["empty_recognised"] == 1.0
 
@@ -248,14 +257,21 @@ def test_trials_in_parallel_decide_as_one_process():
 def test_grasps_are_tuned_on_training_objects_by_a_command(tmp_path):
     out = tmp_path / "grasp.json"
     from darkdrawer.cli import main
+    from darkdrawer.drawer import tune
 
     assert main(["tune-grasp", "--kind", "free", "--candidates", "2", "--trials", "2",
                  "--confirm", "1", "--workers", "1", "--out", str(out), "--json"]) == 0
     import json
 
     result = json.loads(out.read_text())
+    assert result == json.loads(json.dumps(tune.tune_grasp(
+        OBJECTS, "free", candidates=2, trials=2, confirm=1, workers=1, progress=False)))
     assert result["objects"] == list(OBJECTS.split("train").names)
-    assert len(result["candidates"]) == 2 and 0.0 <= result["confirm_success"] <= 1.0
+    assert len(result["candidates"]) == 2
+    confirmed = [c for c in result["candidates"] if c["confirm_success"] is not None]
+    assert result["confirm_success"] == max(c["confirm_success"] for c in confirmed)
+    assert result["grasp"] in [c["grasp"] for c in confirmed
+                               if c["confirm_success"] == result["confirm_success"]]
     assert drawer.load_grasp(out) == ("free", drawer.FreeGrasp(**result["grasp"]))
     with pytest.raises(ValueError, match="not a grasp"):
         (tmp_path / "bad.json").write_text("{}")
@@ -272,13 +288,18 @@ def test_a_grasp_is_scored_on_any_objects_by_a_command(capsys):
     import json
 
     from darkdrawer.cli import main
+    from darkdrawer.drawer import tune
 
     assert main(["grasp-score", "--set", "procedural-val:4", "--trials", "3", "--workers", "1",
                  "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert len(result["objects"]) == 4 and result["attempts"] == drawer.agent.GRASP_ATTEMPTS["free"]
-    assert 0.0 <= result["success_first_attempt"] <= result["success_within_attempts"] <= 1.0
     assert result["grasp"] == drawer.grasping.DEFAULTS["free"].to_json()
+    assert result == json.loads(json.dumps(tune.score_grasp(
+        load_object_set("procedural-val:4"), drawer.grasping.DEFAULTS["free"], "free", 3,
+        workers=1, progress=False)))
+    # measured: none of the 3 at the first attempt, 1 within the 5 attempts
+    assert (result["success_first_attempt"], result["success_within_attempts"]) == (0.0, 1 / 3)
 
 
 @pytest.mark.parametrize("mode", drawer.MODES)
