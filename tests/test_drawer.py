@@ -127,7 +127,7 @@ def test_scripted_retrieval_lifts_the_right_object(tmp_path):
     inset = [f[10:20, -20:-10].astype(int) for f in (frames[0], frames[-1])]
     assert np.abs(inset[0] - inset[1]).max() < 12 and frames[-1][7, -100:-10].min() > 200
     top, left, width, height = drawer.retrieval.BARS  # the distances' chart, once decided
-    bar = frames[-1][top:top + 2 * (height + 4), left:left + width].astype(int)
+    bar = frames[-1][top:top + 2 * (height + 4), left:left + width].astype(int)  # green: 143
     assert (bar[..., 1] - bar[..., 0] > 80).any() and not frames[0][top:top + height, left].any()
 
 
@@ -361,7 +361,8 @@ def test_the_pinch_point_is_where_the_hand_puts_it():
         agent.play(np.repeat(pose[None], 150, axis=0))
         thumb, index, middle = body.sensor_positions()[tips]
         felt = (thumb + (index + middle) / 2) / 2 - body.mount()
-        assert np.abs(felt - body.pinch_point(pose)).max() < 0.01, (felt, body.pinch_point(pose))
+        # measured 0.5 um (pre) and 4.7 um (grip) in free air: the bound is 10x that
+        assert np.abs(felt - body.pinch_point(pose)).max() < 5e-5, (felt, body.pinch_point(pose))
 
 
 def test_the_claws_tips_are_where_the_agent_believes():
@@ -371,4 +372,5 @@ def test_the_claws_tips_are_where_the_agent_believes():
     agent.play(np.repeat(agent.claw[None], 150, axis=0))
     tips = [hand.TOUCH_SENSORS.index(f"S_{f}_distal") for f in ("thumb", *hand.FINGERS)]
     offset = body.sensor_positions()[tips].mean(axis=0) - body.mount()
-    assert np.abs(offset - drawer.agent.CLAW_TIPS).max() < 0.01, offset
+    # measured 3.8 mm (CLAW_TIPS is given to 1 mm): the bound is 1.5x that
+    assert np.abs(offset - drawer.agent.CLAW_TIPS).max() < 0.006, offset
