@@ -88,11 +88,14 @@ def test_clamped_exploration_reproduces_the_dataset():
             foreign += int((with_hand & (others[g1] | others[g2])).sum())
             felt += int(with_hand.sum())
         agent.cur = ctrl[-1]
-        assert felt > 100 and foreign == 0, f"{names[i]}: the hand touched something else"
+        # hand contacts over the routine: 938 (remote) to 1440 (vase) measured
+        assert felt > 800 and foreign == 0, f"{names[i]}: the hand touched something else"
         ref = simulate.touch_loop(scene.build_model(d.objects[i]), pose[None],
                                   routine.controls())[0].mean(axis=0)
         errors.append(np.linalg.norm(total / len(ctrl) - ref) / np.linalg.norm(ref))
-    assert np.mean(errors) < 0.1 and max(errors) < 0.3, errors
+    # measured: mean 0.023, largest 0.087 (remote; bowl, teapot, banana and cylinder_lying
+    # below 2e-6): the bounds are 1.5x those
+    assert np.mean(errors) < 0.035 and max(errors) < 0.13, errors
     # the hand leaving lowers the last object back where it rested, then lets go
     agent.go((0, 0, 0), 0.25, drawer.rest_pose())
     agent.rest(80)
@@ -116,36 +119,88 @@ def test_scripted_retrieval_lifts_the_right_object(tmp_path):
     import imageio.v2 as imageio
 
     frames = imageio.mimread(result["video"], memtest=False)
-    assert len(frames) > 100 and frames[0].shape == (*render.VIDEO_SIZE[::-1], 3)
+    # a frame at the start and every VIDEO_STRIDE steps: 539 of 4308 steps measured
+    assert len(frames) == 1 + decision["sim_steps"] // drawer.retrieval.VIDEO_STRIDE
+    assert frames[0].shape == (*render.VIDEO_SIZE[::-1], 3)
+    # the query inset stays put (measured: 1 grey level apart, the video's encoding) and its
+    # white border's row is white (255 measured)
     inset = [f[10:20, -20:-10].astype(int) for f in (frames[0], frames[-1])]
-    assert np.abs(inset[0] - inset[1]).max() < 12 and frames[-1][7, -100:-10].min() > 200  # inset
+    assert np.abs(inset[0] - inset[1]).max() < 12 and frames[-1][7, -100:-10].min() > 200
     top, left, width, height = drawer.retrieval.BARS  # the distances' chart, once decided
-    bar = frames[-1][top:top + 2 * (height + 4), left:left + width].astype(int)
+    bar = frames[-1][top:top + 2 * (height + 4), left:left + width].astype(int)  # green: 143
     assert (bar[..., 1] - bar[..., 0] > 80).any() and not frames[0][top:top + height, left].any()
 
 
-def test_the_decision_reads_no_object_identity_or_pose():
-    """The agent decides the same with the simulator's object names, compartments and poses
-    scrambled after setup: it senses only through its hand."""
-    trio = ObjectSet("trio", tuple(OBJECTS[n] for n in ("can", "star", "bowl")))
-    ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
-    trial = drawer.sample_trial(trio.names, 3, np.random.default_rng(3))
+TRIO = ObjectSet("trio", tuple(OBJECTS[n] for n in ("can", "star", "bowl")))
+TRIO_TRIAL = drawer.sample_trial(TRIO.names, 3, np.random.default_rng(3))  # compartments 0, 5, 4
+REVERSED = slice(None, None, -1)
 
-    def decision(scramble: bool):
-        d = drawer.Drawer([trio[n] for n in trial.objects], list(trial.compartments),
-                          trial.poses)
-        data = mujoco.MjData(d.model)
-        d.reset(data)
-        if scramble:
-            rng = np.random.default_rng(9)
-            d.objects, d.compartments = d.objects[::-1], list(rng.permutation(6)[:3])
-            d.model.body_quat[d.bodies] = scene.random_poses(rng, 3)
-            d.model.body_pos[d.bodies] += rng.normal(0, 0.05, (3, 3))
-        _, pick, dist = drawer.decide(drawer.Agent(drawer.Hand(d, data)), ident,
-                                      np.zeros((64, 64), np.uint8))
-        return pick.compartment, dist
 
-    assert decision(False) == decision(True)
+def _decision(names, compartments, poses, cfg, offsets=None, moved_from=None) -> dict:
+    """What the agent does in a drawer of TRIO's ``names`` listed in ``compartments``: search,
+    choose (a fixed template), grasp. ``moved_from`` (a Drawer): before settling, every object
+    is put where that drawer's object of the same name starts (qpos), whatever the lists say."""
+    d = drawer.Drawer([TRIO[n] for n in names], list(compartments), poses, cfg, offsets)
+    data = mujoco.MjData(d.model)
+    qpos = None
+    if moved_from is not None:
+        qpos = d.model.qpos0.copy()
+        for j, obj in enumerate(d.objects):
+            i = [o.name for o in moved_from.objects].index(obj.name)
+            for ours, theirs in ((d.free_pos, moved_from.free_pos),
+                                 (d.free_quat, moved_from.free_quat)):
+                qpos[ours[j]] = moved_from.model.qpos0[theirs[i]]
+    d.reset(data, qpos)
+    agent = drawer.Agent(drawer.Hand(d, data), cfg)
+    found, pick, distances = drawer.decide(agent, TemplateIdentifier(
+        np.linspace(0.0, 1.0, 19)[None]), np.zeros((64, 64), np.uint8))
+    attempts = agent.retrieve(pick)
+    lifted = [d.objects[j].name for j in range(3) if d.retrieved(data, j)]
+    return {"drawer": d, "chosen": pick.compartment, "distances": distances,
+            "felt_empty": sorted(f.compartment for f in found if f.touch is None),
+            "touch": {f.compartment: f.touch for f in found if f.touch is not None},
+            "attempts": attempts, "lifted": lifted, "steps": agent.hand.steps}
+
+
+@pytest.mark.parametrize(("mode", "tolerance"), [("clamped", 0.03), ("free", 1e-3)])
+def test_the_decision_does_not_depend_on_how_the_simulator_lists_the_objects(mode, tolerance):
+    """The same physical drawer with its objects' bodies, names, geoms and colours in reverse
+    order: the same compartments felt empty, the same choice, the same object lifted out. The
+    contacts come in another order, so the explored touch's distances agree to ``tolerance``
+    (relative), not bit for bit: measured 0.9 % (clamped) and 2.3e-5 (free) on this drawer."""
+    cfg = drawer.DrawerConfig(mode=mode)
+    t = TRIO_TRIAL
+    listed = _decision(t.objects, t.compartments, t.poses, cfg, t.offsets)
+    reverse = _decision(t.objects[REVERSED], t.compartments[REVERSED], t.poses[REVERSED], cfg,
+                        t.offsets[REVERSED])
+    for key in ("chosen", "felt_empty", "attempts", "lifted"):
+        assert listed[key] == reverse[key], key
+    assert listed["felt_empty"] == [1, 2, 3] and len(listed["lifted"]) == 1
+    for c, x in listed["distances"].items():
+        assert reverse["distances"][c] == pytest.approx(x, rel=tolerance), c
+
+
+def test_the_free_decision_follows_where_the_objects_lie_not_the_simulators_lists():
+    """A drawer whose lists (compartments, body positions in the model) say the objects lie in
+    the three empty compartments, but whose objects are put by their free joints where another
+    drawer has them: the agent's every touch, distance, choice and grasp are bit for bit those
+    of the drawer built with them there; left where the lists say, it decides otherwise."""
+    cfg = drawer.DrawerConfig(mode="free")
+    t = TRIO_TRIAL
+    names, poses = t.objects[REVERSED], t.poses[REVERSED]
+    empty = [c for c in range(drawer.MAX_OBJECTS) if c not in t.compartments]
+    there = _decision(names, t.compartments[REVERSED], poses, cfg, t.offsets[REVERSED])
+    moved = _decision(names, empty, poses, cfg, moved_from=there["drawer"])
+    assert moved["drawer"].compartments == empty
+    assert not np.array_equal(moved["drawer"].model.body_pos[moved["drawer"].bodies],
+                              there["drawer"].model.body_pos[there["drawer"].bodies])
+    for key in ("chosen", "distances", "felt_empty", "attempts", "lifted", "steps"):
+        assert moved[key] == there[key], key
+    assert moved["touch"].keys() == there["touch"].keys() == set(t.compartments)
+    for c, touch in there["touch"].items():
+        np.testing.assert_array_equal(moved["touch"][c], touch)
+    unmoved = _decision(names, empty, poses, cfg)
+    assert unmoved["felt_empty"] == sorted(t.compartments) and unmoved["chosen"] in empty
 
 
 def test_bad_inputs_fail_clearly():
@@ -184,6 +239,8 @@ def test_ten_retrievals_by_touch_beat_chance_by_far():
     trio = ObjectSet("trio", tuple(OBJECTS[n] for n in ("can", "star", "bowl")))
     oracle = drawer.OracleIdentifier(trio, episodes=2, gallery=12)
     result = drawer.retrieve(trio, oracle, p=2, split="novel", trials=10, progress=False)
+    # measured (seed 0): identified 9 of 10, retrieved 9 of 10, every empty compartment felt
+    # empty; floors: no miss more in identification (p = 1 % by chance), one more grasp miss
     assert result["identification_accuracy"] >= 0.9, result["decisions"]
     assert result["overall_success"] >= 0.8 and result["empty_recognised"] == 1.0
 
@@ -200,14 +257,21 @@ def test_trials_in_parallel_decide_as_one_process():
 def test_grasps_are_tuned_on_training_objects_by_a_command(tmp_path):
     out = tmp_path / "grasp.json"
     from darkdrawer.cli import main
+    from darkdrawer.drawer import tune
 
     assert main(["tune-grasp", "--mode", "free", "--candidates", "2", "--trials", "2",
                  "--confirm", "1", "--workers", "1", "--out", str(out), "--json"]) == 0
     import json
 
     result = json.loads(out.read_text())
+    assert result == json.loads(json.dumps(tune.tune_grasp(
+        OBJECTS, "free", candidates=2, trials=2, confirm=1, workers=1, progress=False)))
     assert result["objects"] == list(OBJECTS.split("train").names)
-    assert len(result["candidates"]) == 2 and 0.0 <= result["confirm_success"] <= 1.0
+    assert len(result["candidates"]) == 2
+    confirmed = [c for c in result["candidates"] if c["confirm_success"] is not None]
+    assert result["confirm_success"] == max(c["confirm_success"] for c in confirmed)
+    assert result["grasp"] in [c["grasp"] for c in confirmed
+                               if c["confirm_success"] == result["confirm_success"]]
     assert drawer.load_grasp(out) == (drawer.MODES["free"], drawer.FreeGrasp(**result["grasp"]))
     with pytest.raises(ValueError, match="not a grasp"):
         (tmp_path / "bad.json").write_text("{}")
@@ -224,13 +288,18 @@ def test_a_grasp_is_scored_on_any_objects_by_a_command(capsys):
     import json
 
     from darkdrawer.cli import main
+    from darkdrawer.drawer import tune
 
     assert main(["grasp-score", "--set", "procedural-val:4", "--trials", "3", "--workers", "1",
                  "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert len(result["objects"]) == 4 and result["attempts"] == drawer.MODES["free"].attempts
-    assert 0.0 <= result["success_first_attempt"] <= result["success_within_attempts"] <= 1.0
     assert result["grasp"] == drawer.MODES["free"].grasp.to_json()
+    assert result == json.loads(json.dumps(tune.score_grasp(
+        load_object_set("procedural-val:4"), drawer.MODES["free"].grasp, "free", 3,
+        workers=1, progress=False)))
+    # measured: none of the 3 at the first attempt, 1 within the 5 attempts
+    assert (result["success_first_attempt"], result["success_within_attempts"]) == (0.0, 1 / 3)
 
 
 @pytest.mark.parametrize("mode", drawer.MODES)
@@ -292,7 +361,8 @@ def test_the_pinch_point_is_where_the_hand_puts_it():
         agent.play(np.repeat(pose[None], 150, axis=0))
         thumb, index, middle = body.sensor_positions()[tips]
         felt = (thumb + (index + middle) / 2) / 2 - body.mount()
-        assert np.abs(felt - body.pinch_point(pose)).max() < 0.01, (felt, body.pinch_point(pose))
+        # measured 0.5 um (pre) and 4.7 um (grip) in free air: the bound is 10x that
+        assert np.abs(felt - body.pinch_point(pose)).max() < 5e-5, (felt, body.pinch_point(pose))
 
 
 def test_the_claws_tips_are_where_the_agent_believes():
@@ -302,4 +372,5 @@ def test_the_claws_tips_are_where_the_agent_believes():
     agent.play(np.repeat(agent.claw[None], 150, axis=0))
     tips = [hand.TOUCH_SENSORS.index(f"S_{f}_distal") for f in ("thumb", *hand.FINGERS)]
     offset = body.sensor_positions()[tips].mean(axis=0) - body.mount()
-    assert np.abs(offset - drawer.agent.CLAW_TIPS).max() < 0.01, offset
+    # measured 3.8 mm (CLAW_TIPS is given to 1 mm): the bound is 1.5x that
+    assert np.abs(offset - drawer.agent.CLAW_TIPS).max() < 0.006, offset
