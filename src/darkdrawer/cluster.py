@@ -107,8 +107,9 @@ class RayPool:
         workers = min(workers or total, total)  # more actors than CPUs would wait for ever
         actor = self.ray.remote(num_cpus=1, max_restarts=TASK_RETRIES,
                                 max_task_retries=TASK_RETRIES)(_Actor)
-        shared = self.ray.put(initargs)
-        self.actors = [actor.remote(initializer, shared) for _ in range(workers)]
+        # held as long as the pool: a restarted actor (its worker died) reads initargs again
+        self.initargs = self.ray.put(initargs)
+        self.actors = [actor.remote(initializer, self.initargs) for _ in range(workers)]
 
     def map(self, fn: Callable, items: Iterable, chunksize: int = 1) -> Iterator:
         """``fn`` over ``items`` on the actors, in order."""
