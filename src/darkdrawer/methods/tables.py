@@ -124,7 +124,9 @@ def table3(spaces: dict[str, tuple[np.ndarray, np.ndarray]], counts: np.ndarray,
             **{name: [float(np.mean(v)), float(np.std(v))] for name, v in scores.items()},
             "chance": 1.0 / p,
             "trials": {name: [float(x) for x in v] for name, v in scores.items()},
-            "per_object": {name: (h / np.maximum(asked, 1)).tolist() for name, h in hits.items()},
+            "per_object": {name: [float(x / a) if a else None  # None: no query asked for it
+                                  for x, a in zip(h, asked, strict=True)]
+                           for name, h in hits.items()},
         }
     return results
 
