@@ -66,11 +66,23 @@ def test_every_method_is_registered_for_train_and_reproduce():
         EmbeddingMethod("x", MethodConfig(objective="supervised"), PAPER.description)
 
 
+def nearest_touch_is_own_object(image_enc, touch_enc, data, episodes: np.ndarray) -> float:
+    """Share of ``episodes`` whose image embedding's nearest touch embedding (among the same
+    episodes') is of the same object: whether training put the two modalities in one space."""
+    q, t = image_enc.embed(data.image[episodes]), touch_enc.embed(data.touch[episodes])
+    nearest = ((q[:, None] - t[None]) ** 2).sum(-1).argmin(axis=1)
+    return float((data.object[episodes][nearest] == data.object[episodes]).mean())
+
+
 @pytest.mark.parametrize("name", EMBEDDING_METHODS)
-def test_each_method_trains_and_its_loss_falls(data, splits, name):
+def test_each_method_trains_its_two_sides_into_one_space(data, splits, name):
     image_enc, touch_enc, hist = train(name, data, splits)
     assert hist["epochs_run"] == 4 and len(hist["val_loss"]) == 4
-    assert hist["train_loss"][-1] < 0.8 * hist["train_loss"][0], hist["train_loss"]
+    # measured on the 84 training episodes of 6 objects (chance 1/6): 0.07-0.11 untrained,
+    # 0.40 (contrastive-sequence) to 0.74 (joint-sequence) after these 4 epochs; a random
+    # aligner reaches 0.3 (26 of 84) with p < 0.001
+    matched = nearest_touch_is_own_object(image_enc, touch_enc, data, splits["train"])
+    assert matched >= 0.3, matched
     emb = image_enc.embed(data.image[:5])
     assert emb.shape == (5, encoders.EMBED_DIM)
     np.testing.assert_allclose(np.linalg.norm(emb, axis=1), 1, rtol=1e-5)
@@ -258,9 +270,10 @@ def test_results_gain_the_methods_schema(method_runs):
         assert row["train_set"] == "tiny" and row["n_train_objects"] == 6
         ps = ["2", "3"] if label == "pool" else ["2", "3", "5"]
         assert list(row["table3"]) == ps
-        for p in ps:
-            assert set(row["table3"][p]) >= {"raw", "embedded", "chance"}
-            assert all(0 <= row["table3"][p][s][0] <= 1 for s in ("raw", "embedded"))
+        for p in ps:  # the method's row carries the run's Table 3
+            assert row["table3"][p]["chance"] == 1 / int(p)
+            for space in ("raw", "embedded", "touch_to_touch"):
+                assert row["table3"][p][space] == results["table3"][p][space]
     pool = runs["pool"]["novel_pool"]
     assert pool["name"] == "other" and pool["separate_store"]
     assert pool["objects"] == ["obj06", "obj07", "obj08"] and pool["episodes_per_object"] == [8] * 3
@@ -273,7 +286,8 @@ def test_summary_compares_methods_beside_the_paper(method_runs, tmp_path):
     summary = write_summary({k: runs[k] for k in ("paper", "contrastive")}, tmp_path)
     assert list(summary["methods"]) == ["paper", "contrastive"]
     assert json.loads((tmp_path / "results.json").read_text()) == summary
-    assert set(summary["methods"]["contrastive"]) >= {"table1", "table3", "train_set"}
+    assert summary["methods"]["contrastive"] == {
+        "method": "contrastive", **runs["contrastive"]["methods"]["contrastive"]}
     report = (tmp_path / "report.md").read_text()
     for text in ("| paper |", "| contrastive |", "paper (published)", "65.9 ± 0.8%", "chance"):
         assert text in report
