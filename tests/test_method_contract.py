@@ -31,9 +31,7 @@ def trained(request, data, tmp_path_factory):
     """Each registered method trained on the tiny store (quick profile), saved and reloaded."""
     method = METHODS[request.param]
     splits = protocol_splits(data, PROTOCOL, method.description.label_free)
-    model, histories = method.train(data, splits, RunSettings(threads=1, quick=True),
-                                    progress=False)
-    assert histories and all(isinstance(h, dict) for h in histories.values())
+    model, _ = method.train(data, splits, RunSettings(threads=1, quick=True), progress=False)
     out = tmp_path_factory.mktemp(method.name) / "checkpoint"
     save_checkpoint(out, method.name, model.f1, model.f2,
                     checkpoint_meta(data, **model.config))
@@ -51,20 +49,24 @@ def test_a_checkpoint_reloads_to_the_same_embeddings(trained, data):
     np.testing.assert_array_equal(explored, model.embed_touch(touch))
     assert loaded.predict_touch(images).shape == (5, 19)
     assert loaded.raw_query(images).shape == loaded.raw_touch(touch).shape == (5, 19)
+    for side, x in (("predict_touch", images), ("raw_query", images), ("raw_touch", touch)):
+        np.testing.assert_array_equal(getattr(loaded, side)(x), getattr(model, side)(x))
 
 
-def test_tables_1_and_3_run_on_the_loaded_model(trained, data):
-    method, _, out = trained
-    model = load_model(out)
+def test_tables_1_and_3_of_the_loaded_model_are_the_trained_ones(trained, data):
+    method, trained_model, out = trained
     splits = protocol_splits(data, PROTOCOL, method.description.label_free)
-    results = tables(model, data, splits, data, PROTOCOL, progress=False)
+    results = tables(load_model(out), data, splits, data, PROTOCOL, progress=False)
+    assert results == tables(trained_model, data, splits, data, PROTOCOL, progress=False)
     assert set(results["table1"]) == {"ground_truth_haptics", "predicted_haptics"}
-    assert all(0 <= v <= 1 for v in results["table1"].values())
     assert list(results["table3"]) == ["2", "3", "5"]
     for row in results["table3"].values():
         assert {"raw", "embedded", "touch_to_touch"} <= set(row)
-    # well-separated synthetic objects: even a few epochs tell true touch apart
-    assert results["table1"]["ground_truth_haptics"] > 0.5
+    # true touch against true touch (no image involved): measured 1.0 for each of the five
+    # methods (Table 1: its 5 or 6 test episodes; Table 3: 200 queries per p); the floors
+    # allow one miss in Table 1 and 10 % in Table 3 (chance: 0.2, and 1/p)
+    assert results["table1"]["ground_truth_haptics"] >= 0.8
+    assert all(row["touch_to_touch"][0] >= 0.9 for row in results["table3"].values())
     description = method.description
     assert description.kind in ("baseline", "method") and description.summary
 
@@ -74,8 +76,14 @@ def test_one_drawer_trial_runs_with_the_checkpoint(trained):
     model = load_model(out)  # trained on another object set: the drawer checks hand and sensors
     result = drawer.retrieve(default_object_set(), model, p=2, trials=1, progress=False)
     (decision,) = result["decisions"]
-    assert decision["chosen"] in decision["objects"] and len(decision["distances"]) == 2
-    assert result["identification_accuracy"] in (0.0, 1.0)
+    distances = {int(c): x for c, x in decision["distances"].items()}
+    assert sorted(distances) == sorted(decision["compartments"])  # both explored
+    nearest = min(distances, key=distances.get)  # the choice is the nearest embedded touch
+    assert decision["chosen_compartment"] == nearest
+    assert decision["chosen"] == decision["objects"][decision["compartments"].index(nearest)]
+    identified = decision["chosen"] == decision["target"]
+    assert decision["identified"] == identified
+    assert result["identification_accuracy"] == float(identified)
 
 
 def test_a_mismatched_checkpoint_is_refused(trained, data, tmp_path):
