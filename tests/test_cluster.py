@@ -126,7 +126,10 @@ def test_bench_compares_the_executors_in_one_run(cluster):
 
     result = bench_executor(GenerateConfig(episodes_per_object=2, steps=40, unit_size=2), 2)
     assert result["ray_store_equals_local"] and result["executor_units"] == 25
-    assert result["ray_over_local"] > 0 and "estimate" in result["scale_estimate"]
+    assert result["ray_cpus"] == 2 and result["executor_unit_size"] == 2
+    # the ratio is of the same two runs as the rates (each rounded to 0.1 episode/s)
+    assert result["ray_over_local"] == pytest.approx(
+        result["ray_episodes_per_s"] / result["local_episodes_per_s"], rel=0.02)
 
 
 def _runs(path: Path) -> int:

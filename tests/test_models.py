@@ -77,8 +77,11 @@ def test_same_seed_gives_identical_f1_weights(data, split):
 
 def test_f2_training_loss_falls_and_best_weights_are_kept(data, split):
     f2, hist = train_f2(data, split["train"], split["val"], FAST, progress=False)
+    # measured: the last epoch's training loss is 0.18 of the first's (1.42 -> 0.25)
+    # (the floor, 0.5, leaves a factor 2.8)
     assert hist["train_loss"][-1] < 0.5 * hist["train_loss"][0]
-    assert hist["epochs_run"] == 30 and 1 <= hist["best_epoch"] <= 30
+    assert hist["epochs_run"] == 30 and hist["best_val_loss"] == min(hist["val_loss"])
+    assert hist["best_epoch"] == int(np.argmin(hist["val_loss"])) + 1  # its weights, below
     x = torch.from_numpy(data.mean_touch()[split["val"]])
     y = torch.from_numpy(class_labels(data, split["val"]))
     with torch.no_grad():
@@ -89,7 +92,9 @@ def test_f2_training_loss_falls_and_best_weights_are_kept(data, split):
 def test_early_stopping_stops(data, split):
     cfg = TrainConfig(f2_epochs=500, f2_patience=2, f2_batch_size=8, threads=1, lr=0.5)
     _, hist = train_f2(data, split["train"], split["val"], cfg, progress=False)
-    assert hist["stopped_early"] and hist["epochs_run"] < 500
+    # it stops after exactly ``patience`` epochs without a better validation loss
+    assert hist["stopped_early"] and hist["epochs_run"] == hist["best_epoch"] + 2
+    assert min(hist["val_loss"][hist["best_epoch"]:]) >= hist["best_val_loss"]
 
 
 def test_f2_refuses_novel_episodes(data):
