@@ -12,7 +12,7 @@ import pytest
 from scipy import stats
 
 from darkdrawer.drawer.identify import choose
-from darkdrawer.methods.tables import table3
+from darkdrawer.evaluation.tables import table3
 
 N_TRIALS, N_QUERIES = 4, 5000
 DRAWS = N_TRIALS * N_QUERIES  # queries per p, each an independent draw

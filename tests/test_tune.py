@@ -4,7 +4,7 @@ Each placement is seeded by its own coordinates (tune._placements) and every wor
 from the same snapshot, so the search's scores, its chosen grasp and a grasp's scores must
 be equal, number for number, however the placements are spread. The settings are the
 smallest that spread placements over two workers and still give unequal scores (measured:
-seed 1 gives search scores 0, 1/3 and 2/3 for the clamped kind, so a worker that grasped
+seed 1 gives search scores 0, 1/3 and 2/3 for the clamped mode, so a worker that grasped
 from another state would change them).
 """
 
@@ -19,9 +19,9 @@ from darkdrawer.jsonio import dumps_json
 from darkdrawer.objects import load_object_set
 
 OBJECTS = load_object_set("default")
-TUNE = {"kind": "clamped", "candidates": 4, "trials": 3, "confirm": 2, "rounds": 1, "seed": 1,
+TUNE = {"mode": "clamped", "candidates": 4, "trials": 3, "confirm": 2, "rounds": 1, "seed": 1,
         "progress": False}
-SCORE = {"kind": "free", "trials": 4, "seed": 2, "progress": False}
+SCORE = {"mode": "free", "trials": 4, "seed": 2, "progress": False}
 
 
 @pytest.fixture(scope="module")
@@ -66,9 +66,9 @@ def test_both_commands_on_ray_decide_as_one_process(tuned, scored, capsys):
     ray.init(num_cpus=2, logging_level="warning")
     try:
         ray_args = ["--executor", "ray", "--workers", "2", "--json"]
-        tune_args = ["tune-grasp", "--kind", "clamped", "--candidates", "4", "--trials", "3",
+        tune_args = ["tune-grasp", "--mode", "clamped", "--candidates", "4", "--trials", "3",
                      "--confirm", "2", "--rounds", "1", "--seed", "1", *ray_args]
-        score_args = ["grasp-score", "--kind", "free", "--trials", "4", "--seed", "2",
+        score_args = ["grasp-score", "--mode", "free", "--trials", "4", "--seed", "2",
                       *ray_args]
         assert _cli(capsys, tune_args) == json.loads(dumps_json(tuned[0]))
         assert _cli(capsys, score_args) == json.loads(dumps_json(scored[0]))
