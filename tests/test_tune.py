@@ -13,7 +13,7 @@ import json
 import pytest
 
 from darkdrawer.cli import main
-from darkdrawer.drawer import grasping
+from darkdrawer.drawer.mode import MODES
 from darkdrawer.drawer.tune import TOP, score_grasp, tune_grasp
 from darkdrawer.jsonio import dumps_json
 from darkdrawer.objects import load_object_set
@@ -33,7 +33,7 @@ def tuned():
 @pytest.fixture(scope="module")
 def scored():
     """The free mode's grasp scored on this process and on two worker processes."""
-    return [score_grasp(OBJECTS, grasping.DEFAULTS["free"], workers=w, **SCORE) for w in (1, 2)]
+    return [score_grasp(OBJECTS, MODES["free"].grasp, workers=w, **SCORE) for w in (1, 2)]
 
 
 def test_the_search_is_the_same_on_two_workers(tuned):
