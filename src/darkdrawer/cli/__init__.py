@@ -1,0 +1,46 @@
+"""The ``darkdrawer`` command line: each command parses its arguments and calls the library.
+
+One module per group of commands (data, bench, experiments, drawer), each holding its commands'
+handlers beside the options they take; common holds what they share."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+
+import darkdrawer  # noqa: F401  (chooses the GL backend before mujoco is imported)
+from darkdrawer.cli import bench, data, drawer, experiments
+
+GROUPS = (data, bench, experiments, drawer)  # in the order `darkdrawer --help` lists them
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every command."""
+    parser = argparse.ArgumentParser(prog="darkdrawer", description=darkdrawer.__doc__)
+    parser.add_argument("--version", action="version", version=darkdrawer.__version__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    for group in GROUPS:
+        for command in group.COMMANDS:
+            p = sub.add_parser(command.name, help=command.help)
+            command.arguments(p)
+            p.set_defaults(func=command.run)
+    return parser
+
+
+def _one_line_warning(message, category, *_args, **_kwargs) -> str:
+    return f"darkdrawer: warning: {message}\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``darkdrawer`` console script."""
+    args = build_parser().parse_args(argv)
+    warnings.formatwarning = _one_line_warning
+    try:
+        return args.func(args)
+    except BrokenPipeError:  # output piped into e.g. `head`
+        return 0
+    except (ValueError, KeyError, FileNotFoundError, RuntimeError) as err:
+        message = err.args[0] if isinstance(err, KeyError) and err.args else err
+        print(f"darkdrawer {args.command}: error: {message}", file=sys.stderr)
+        return 2

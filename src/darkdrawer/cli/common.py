@@ -1,0 +1,99 @@
+"""What the commands share: the Command record, the object-set options, tables, JSON, and the
+options that several commands take (steps, seed, workers, executor, backend, device)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from darkdrawer.cluster import EXECUTORS
+from darkdrawer.devices import DEVICES
+from darkdrawer.sim import routine
+from darkdrawer.sim.warp_backend import BACKENDS
+
+
+@dataclass(frozen=True)
+class Command:
+    """One command: its name and one-line help, what adds its options, and what runs it."""
+
+    name: str
+    help: str
+    arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+
+
+def _set_name(args) -> str:
+    """The object set a command names: ``--set``, with ``--count N`` for procedural sets."""
+    if getattr(args, "count", None) is None:
+        return args.set
+    if not (args.set or "").startswith("procedural"):
+        raise ValueError("--count applies to the procedural set only (--set procedural)")
+    return f"procedural:{args.count}" + (":all" if args.set.endswith(":all") else "")
+
+
+def _add_set(p, default: str | None = "default") -> None:
+    """The --set and --count options."""
+    p.add_argument("--set", default=default,
+                   help="'default', 'default:same-size', 'procedural[:N][:all]' or 'folder:PATH'"
+                        + (" (default: default)" if default is None else ""))
+    p.add_argument("--count", type=int, default=None,
+                   help="number of procedural train objects (with --set procedural)")
+    p.add_argument("--decompose", choices=("auto", "coacd", "none"), default="auto",
+                   help="a folder set's meshes into convex parts: coacd where concave (auto, "
+                        "the default), always, or never (convex hulls)")
+
+
+def _print_json(obj) -> None:
+    """``obj`` as indented JSON on stdout."""
+    print(json.dumps(obj, indent=2))
+
+
+def _table(rows: list[list], header: list[str]) -> str:
+    """``rows`` under ``header`` as a text table, each column as wide as its widest cell."""
+    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
+    lines = ["  ".join(str(h).ljust(w) for h, w in zip(header, widths, strict=True))]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    return "\n".join(lines)
+
+
+def _json_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+def _steps_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--steps", type=int, default=routine.DEFAULT_STEPS,
+                   help=f"control steps per episode (default {routine.DEFAULT_STEPS})")
+
+
+def _seed_argument(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--seed", type=int, default=0, help=f"seed of {what} (default 0)")
+
+
+def _workers_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--workers", type=int, default=None,
+                   help="parallel workers: physics threads or processes (default: all cores)")
+
+
+def _executor_arguments(p: argparse.ArgumentParser) -> None:
+    """--executor and --address: this machine, or a Ray cluster."""
+    p.add_argument("--executor", choices=EXECUTORS, default="local",
+                   help="local: this machine's cores (default); ray: tasks on a Ray cluster "
+                        '(pip install "darkdrawer[ray]")')
+    p.add_argument("--address", default=None,
+                   help="the Ray cluster (e.g. auto or HOST:6379; default: start a local Ray)")
+
+
+def _backend_arguments(p: argparse.ArgumentParser) -> None:
+    """--backend and --device: the physics engine of generation."""
+    p.add_argument("--backend", choices=BACKENDS, default="c",
+                   help="c: MuJoCo's C engine through mujoco.rollout (default); warp: MuJoCo "
+                        'Warp, one world per episode (pip install "darkdrawer[gpu]")')
+    _device_argument(p, "where the warp backend runs")
+
+
+def _device_argument(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--device", choices=DEVICES, default="auto",
+                   help=f"{what}: auto (CUDA when there is one, the default), cpu or cuda")

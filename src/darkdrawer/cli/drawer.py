@@ -1,0 +1,202 @@
+"""The drawer commands: ``retrieve``, ``tune-grasp``, ``grasp-score``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from darkdrawer.cli.common import (
+    Command,
+    _add_set,
+    _device_argument,
+    _executor_arguments,
+    _json_argument,
+    _print_json,
+    _seed_argument,
+    _set_name,
+    _table,
+    _workers_argument,
+)
+from darkdrawer.drawer.grasping import ALL_KINDS
+from darkdrawer.drawer.scene import MODES
+from darkdrawer.jsonio import dumps_json
+from darkdrawer.sim.simulate import default_threads
+
+
+def _pool_workers(args) -> int | None:
+    """--workers, defaulting to all cores here (all the cluster's CPUs with Ray)."""
+    return args.workers or (None if args.executor == "ray" else default_threads())
+
+
+def _mode_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--mode", choices=MODES, default="clamped",
+                   help="clamped: each object is held at its compartment's clamp point while "
+                        "explored (the paper's conditions); free: objects lie where they fell "
+                        "(default clamped)")
+
+
+def cmd_retrieve(args) -> int:
+    """`darkdrawer retrieve`: drawer trials with the oracle or a checkpoint; exit status."""
+    from darkdrawer.drawer import DrawerConfig, load_grasp, retrieve
+    from darkdrawer.drawer.scene import DATA_SCENE
+    from darkdrawer.methods.registry import load_model
+    from darkdrawer.objects import load_object_set
+
+    objects = load_object_set(_set_name(args), decompose=args.decompose)
+    identifier = load_model(args.checkpoint) if args.checkpoint else None
+    grasps = dict(load_grasp(path) for path in args.grasp or ())
+    trained = (identifier.checkpoint or {}).get("scene", "fixed") if identifier else None
+    if trained is not None and trained != DATA_SCENE[args.mode]:
+        print(f"darkdrawer retrieve: warning: the checkpoint was trained on the {trained!r} "
+              f"scene; the {args.mode} mode explores as the {DATA_SCENE[args.mode]!r} scene "
+              "does (generate --scene)", file=sys.stderr)
+    query = None
+    if args.query:
+        from PIL import Image
+
+        query = np.asarray(Image.open(args.query).convert("L"))
+    result = retrieve(objects, identifier, p=args.p, split=args.split, target=args.target,
+                      query=query, trials=args.trials, seed=args.seed, video=args.video,
+                      progress=not args.json, cfg=DrawerConfig(mode=args.mode),
+                      workers=_pool_workers(args), grasps=grasps, executor=args.executor,
+                      address=args.address, device=args.device)
+    if args.json:
+        _print_json(result)
+        return 0
+    rows = [[k, " ".join(d["objects"]), d["target"] or "?", d["chosen"], d["identified"],
+             d["grasped"]] for k, d in enumerate(result["decisions"][:args.show])]
+    print(_table(rows, ["trial", "drawer", "target", "chosen", "identified", "grasped"]))
+    who = (f"method {identifier.method.name}, checkpoint {identifier.checkpoint['directory']}"
+           if identifier else "oracle identifier")
+    print(f"\n{args.trials} trials, p={args.p}, {args.mode} mode, {args.split} objects of "
+          f"{objects.name!r} ({who}; chance {1 / args.p:.3f}):")
+    for key, label in (("identification_accuracy", "identification accuracy"),
+                       ("grasp_success_given_identified",
+                        "grasp success given correct identification"),
+                       ("overall_success", "overall success"),
+                       ("empty_recognised", "empty compartments recognised (all, per trial)")):
+        value = result[key]
+        print(f"  {label:44s} {'n/a' if value is None else f'{value:.3f}'}")
+    print(f"  {result['seconds_per_trial']:.2f} s per trial")
+    if result["video"]:
+        print(f"video: {result['video']}")
+    return 0
+
+
+def _retrieve_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--checkpoint", default=None,
+                   help="a checkpoint directory or the run folder holding one, of any method "
+                        "(default: the oracle identifier, an upper bound)")
+    _add_set(p)
+    p.add_argument("--split", choices=("train", "novel", "all"), default="novel",
+                   help="which objects of the set fill the drawer (default novel)")
+    p.add_argument("--p", type=int, default=3, help="objects in the drawer (2 to 6)")
+    p.add_argument("--target", default=None, help="the wanted object in every trial")
+    p.add_argument("--query", default=None, help="a 64x64 grayscale query image file")
+    p.add_argument("--trials", type=int, default=10, help="drawers to retrieve from")
+    _seed_argument(p, "the drawers")
+    p.add_argument("--video", default=None, help="MP4 of the first trial")
+    p.add_argument("--show", type=int, default=10, help="trials listed in the table")
+    _mode_argument(p)
+    p.add_argument("--grasp", action="append", default=None,
+                   help="a grasp JSON of `tune-grasp --out`, for its kind (repeatable; "
+                        "default: the kinds' chosen grasps)")
+    _workers_argument(p)
+    _executor_arguments(p)
+    _device_argument(p, "where a checkpoint's networks run")
+    _json_argument(p)
+
+
+def cmd_tune_grasp(args) -> int:
+    """`darkdrawer tune-grasp`: choose a grasp on training objects; exit status."""
+    from darkdrawer.drawer.tune import tune_grasp
+    from darkdrawer.objects import load_object_set
+
+    objects = load_object_set(_set_name(args), decompose=args.decompose)
+    result = tune_grasp(objects, args.kind, args.candidates, args.trials, args.confirm,
+                        args.seed, _pool_workers(args), args.rounds, progress=not args.json,
+                        executor=args.executor, address=args.address)
+    if args.out:
+        Path(args.out).write_text(dumps_json(result))
+    if args.json:
+        _print_json(result)
+        return 0
+    ranked = sorted(result["candidates"], key=lambda c: -c["success"])[:args.show]
+    rows = [[f"{c['success']:.3f}", "-" if c["confirm_success"] is None
+             else f"{c['confirm_success']:.3f}", " ".join(f"{v:g}" for v in c["grasp"].values())]
+            for c in ranked]
+    print(_table(rows, ["search", "confirm", " ".join(result["grasp"])]))
+    print(f"\nchosen as the {args.kind} grasp on {len(result['objects'])} training objects of "
+          f"{objects.name!r}: success {result['confirm_success']:.3f} over {args.confirm} fresh "
+          f"placements\n{json.dumps(result['grasp'])}" + (f"\nwrote {args.out}" if args.out
+                                                           else ""))
+
+
+def _tune_grasp_arguments(p: argparse.ArgumentParser) -> None:
+    _add_set(p)
+    p.add_argument("--kind", choices=ALL_KINDS, default="clamped",
+                   help="which grasp: the clamped mode's or the free mode's (default clamped)")
+    p.add_argument("--candidates", type=int, default=48, help="random grasps tried (default 48)")
+    p.add_argument("--trials", type=int, default=16,
+                   help="placements each candidate is scored on (default 16)")
+    p.add_argument("--rounds", type=int, default=0,
+                   help="refinement rounds: perturbations of the best four (default 0)")
+    p.add_argument("--confirm", type=int, default=48,
+                   help="fresh placements the best five are scored on again (default 48)")
+    _seed_argument(p, "the candidates and placements")
+    p.add_argument("--out", default=None, help="write the result (and the grasp) as JSON here")
+    p.add_argument("--show", type=int, default=10, help="candidates listed in the table")
+    _workers_argument(p)
+    _executor_arguments(p)
+    _json_argument(p)
+
+
+def cmd_grasp_score(args) -> int:
+    """`darkdrawer grasp-score`: a grasp's success on drawers of a set's objects; exit status."""
+    from darkdrawer.drawer.grasping import DEFAULTS, load_grasp
+    from darkdrawer.drawer.tune import score_grasp
+    from darkdrawer.objects import load_object_set
+
+    kind, grasp = load_grasp(args.grasp) if args.grasp else (args.kind, DEFAULTS[args.kind])
+    objects = load_object_set(_set_name(args), decompose=args.decompose)
+    result = score_grasp(objects, grasp, kind, args.trials, args.seed, _pool_workers(args),
+                         progress=not args.json, executor=args.executor, address=args.address,
+                         attempts=args.attempts)
+    if args.json:
+        _print_json(result)
+        return 0
+    print(f"the {kind} grasp{' of ' + args.grasp if args.grasp else ''} on {args.trials} drawers "
+          f"of {len(result['objects'])} objects of {objects.name!r}: success "
+          f"{result['success_first_attempt']:.3f} at the first attempt, "
+          f"{result['success_within_attempts']:.3f} within {result['attempts']}")
+    return 0
+
+
+def _grasp_score_arguments(p: argparse.ArgumentParser) -> None:
+    _add_set(p)
+    p.add_argument("--kind", choices=ALL_KINDS, default="free",
+                   help="the grasp kind scored when no --grasp is given (default free)")
+    p.add_argument("--grasp", default=None,
+                   help="a grasp JSON of `tune-grasp --out` (default: the kind's chosen grasp)")
+    p.add_argument("--trials", type=int, default=96, help="drawers scored (default 96)")
+    p.add_argument("--attempts", type=int, default=None,
+                   help="grasps tried while the hand comes up empty (default: the agent's, "
+                        "5 in the free mode)")
+    _seed_argument(p, "the drawers")
+    _workers_argument(p)
+    _executor_arguments(p)
+    _json_argument(p)
+
+
+COMMANDS = (
+    Command("retrieve", "retrieve an object from the dark drawer by touch", _retrieve_arguments,
+            cmd_retrieve),
+    Command("tune-grasp", "choose a grasp on training objects", _tune_grasp_arguments,
+            cmd_tune_grasp),
+    Command("grasp-score", "a grasp's success on drawers of any set's objects",
+            _grasp_score_arguments, cmd_grasp_score),
+)

@@ -1,0 +1,182 @@
+"""The experiment commands: ``methods``, ``reproduce``, ``train``, ``evaluate``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from darkdrawer.cli.common import (
+    Command,
+    _add_set,
+    _device_argument,
+    _executor_arguments,
+    _json_argument,
+    _print_json,
+    _seed_argument,
+    _set_name,
+    _table,
+    _workers_argument,
+)
+from darkdrawer.jsonio import dumps_json
+from darkdrawer.methods.protocol import RunSettings
+
+METHOD_HELP = "a registered method (`darkdrawer methods` lists them; default: the paper's)"
+
+
+def _settings(args) -> RunSettings:
+    return RunSettings(seed=args.seed, threads=args.threads, quick=args.quick,
+                       device=args.device)
+
+
+def _novel_arguments(p: argparse.ArgumentParser) -> None:
+    """--novel-set / --novel-data: Table 3's novel pool from another object set or store."""
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--novel-set", default=None,
+                       help="novel pool from an object set, e.g. folder:PATH (its store is "
+                            "generated when missing, every object novel)")
+    group.add_argument("--novel-data", default=None,
+                       help="novel pool from a dataset store, e.g. data/default.zarr")
+
+
+def _threads_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--threads", type=int, default=RunSettings.threads,
+                   help=f"torch threads (default {RunSettings.threads}; 1 is faster on a busy "
+                        "machine; weights are deterministic for a given seed and thread count)")
+
+
+def _verify_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--skip-verify", action="store_true",
+                   help="do not check the stores' chunk checksums before reading (a warning "
+                        "says so)")
+
+
+def _quick_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quick", action="store_true",
+                   help="the small profile (a few epochs, fewer Table 3 trials): minutes")
+
+
+def cmd_methods(args) -> int:
+    """`darkdrawer methods`: the registered methods; exit status."""
+    from darkdrawer.methods.registry import DEFAULT_METHOD, METHODS
+
+    rows = [{"name": name, "default": name == DEFAULT_METHOD, "kind": m.description.kind,
+             "label_free": m.description.label_free, "summary": m.description.summary}
+            for name, m in METHODS.items()]
+    if args.json:
+        _print_json(rows)
+        return 0
+    print(_table([[r["name"] + (" (default)" if r["default"] else ""), r["kind"],
+                   "yes" if r["label_free"] else "no", r["summary"]] for r in rows],
+                 ["method", "kind", "label-free", "summary"]))
+    return 0
+
+
+def _methods_arguments(p: argparse.ArgumentParser) -> None:
+    _json_argument(p)
+
+
+def cmd_reproduce(args) -> int:
+    """`darkdrawer reproduce`: dataset, training, tables and report; exit status."""
+    from darkdrawer.methods.registry import DEFAULT_METHOD
+    from darkdrawer.methods.report import format_tables
+    from darkdrawer.pipeline import reproduce
+
+    results = reproduce(Path(args.out), object_set=_set_name(args), settings=_settings(args),
+                        method=args.method or DEFAULT_METHOD, data_path=args.data,
+                        workers=args.workers, novel_set=args.novel_set,
+                        novel_data=args.novel_data, select_on=args.select_on,
+                        decompose=args.decompose, verify=not args.skip_verify,
+                        executor=args.executor, address=args.address, grid=args.grid)
+    print(format_tables(results))
+    print(f"\nreport: {Path(args.out) / 'report.md'}")
+    return 0
+
+
+def _reproduce_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", required=True, help="run folder: checkpoint, results.json, report")
+    _add_set(p, default=None)
+    _quick_argument(p)
+    p.add_argument("--method", default=None,
+                   help=f"{METHOD_HELP}; a comma-separated list or 'all' compares them (one "
+                        "folder each)")
+    p.add_argument("--data", default=None,
+                   help="dataset store (default data/<set>.zarr); generated when missing only "
+                        "if --set says what to generate")
+    p.add_argument("--select-on", default=None,
+                   help="a store of validation objects (e.g. generated from procedural-val): "
+                        "each method's declared settings are chosen there first, never on "
+                        "the test objects")
+    p.add_argument("--grid", action="append", default=None, metavar="NAME=V1,V2",
+                   help="with --select-on: search these values of a setting (e.g. "
+                        "steps=420,840) instead of the method's declared ones (repeatable)")
+    _novel_arguments(p)
+    _threads_argument(p)
+    _workers_argument(p)
+    _executor_arguments(p)
+    _verify_argument(p)
+    _device_argument(p, "where the networks train")
+    _seed_argument(p, "the dataset, the splits and the training")
+
+
+def cmd_train(args) -> int:
+    """`darkdrawer train`: train a method and save its checkpoint; exit status."""
+    from darkdrawer.methods.registry import DEFAULT_METHOD
+    from darkdrawer.pipeline import train
+
+    path = train(args.data, Path(args.out), method=args.method or DEFAULT_METHOD,
+                 settings=_settings(args), verify=not args.skip_verify)
+    print(f"checkpoint: {path}")
+    return 0
+
+
+def _train_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data", required=True, help="the store, e.g. data/default.zarr")
+    p.add_argument("--out", required=True, help="checkpoint directory")
+    p.add_argument("--method", default=None, help=METHOD_HELP)
+    _threads_argument(p)
+    _quick_argument(p)
+    _verify_argument(p)
+    _device_argument(p, "where the networks train")
+    _seed_argument(p, "the splits and the training")
+
+
+def cmd_evaluate(args) -> int:
+    """`darkdrawer evaluate`: Tables 1 and 3 of a checkpoint; exit status."""
+    from darkdrawer.pipeline import evaluate
+
+    results = evaluate(args.data, Path(args.checkpoint), quick=args.quick,
+                       method=args.method, novel_set=args.novel_set, novel_data=args.novel_data,
+                       seed=args.seed, threads=args.threads, verify=not args.skip_verify,
+                       device=args.device)
+    text = dumps_json(results)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+    print(text)
+    return 0
+
+
+def _evaluate_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data", required=True,
+                   help="the store the checkpoint was trained on (its test poses: Table 1)")
+    p.add_argument("--checkpoint", required=True,
+                   help="a checkpoint directory or the run folder holding one")
+    p.add_argument("--out", default=None, help="write the results JSON here")
+    p.add_argument("--method", default=None, help="refuse a checkpoint of another method")
+    _novel_arguments(p)
+    p.add_argument("--quick", action="store_true", help="fewer Table 3 trials and queries")
+    _seed_argument(p, "a --novel-set store generated when missing; the splits are the "
+                      "checkpoint's own")
+    _threads_argument(p)
+    _verify_argument(p)
+    _device_argument(p, "where the networks run")
+
+
+COMMANDS = (
+    Command("methods", "the registered methods", _methods_arguments, cmd_methods),
+    Command("reproduce", "the paper's three experiments, end to end", _reproduce_arguments,
+            cmd_reproduce),
+    Command("train", "train a method's networks on a dataset store", _train_arguments,
+            cmd_train),
+    Command("evaluate", "Tables 1 and 3 of a checkpoint on a dataset store",
+            _evaluate_arguments, cmd_evaluate),
+)
