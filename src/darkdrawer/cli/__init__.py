@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 import warnings
+from collections.abc import Container
 
 import darkdrawer  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from darkdrawer.cli import bench, data, drawer, experiments
@@ -15,15 +16,17 @@ from darkdrawer.cli import bench, data, drawer, experiments
 GROUPS = (data, bench, experiments, drawer)  # in the order `darkdrawer --help` lists them
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of every command."""
+def build_parser(only: Container[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser of every command; with ``only``, the options of those commands alone
+    (the others keep their names and help), so that what the rest import stays unloaded."""
     parser = argparse.ArgumentParser(prog="darkdrawer", description=darkdrawer.__doc__)
     parser.add_argument("--version", action="version", version=darkdrawer.__version__)
     sub = parser.add_subparsers(dest="command", required=True)
     for group in GROUPS:
         for command in group.COMMANDS:
             p = sub.add_parser(command.name, help=command.help)
-            command.arguments(p)
+            if only is None or command.name in only:
+                command.arguments(p)
             p.set_defaults(func=command.run)
     return parser
 
@@ -34,7 +37,9 @@ def _one_line_warning(message, category, *_args, **_kwargs) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``darkdrawer`` console script."""
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    command = [a for a in argv if not a.startswith("-")][:1]  # top-level options take no value
+    args = build_parser(only=command).parse_args(argv)
     warnings.formatwarning = _one_line_warning
     try:
         return args.func(args)

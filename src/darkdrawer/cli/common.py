@@ -1,5 +1,9 @@
 """What the commands share: the Command record, the object-set options, tables, JSON, and the
-options that several commands take (steps, seed, workers, executor, backend, device)."""
+options that several commands take (steps, seed, workers, executor, backend, device).
+
+Importing a command module is light: whatever an option needs from the library (a default, the
+names it may take) is imported where the option is added, and only the command that runs has
+its options added (cli.build_parser), so that ``--help`` and ``hand`` do not load the rest."""
 
 from __future__ import annotations
 
@@ -10,8 +14,6 @@ from dataclasses import dataclass
 
 from darkdrawer.cluster import EXECUTORS
 from darkdrawer.devices import DEVICES
-from darkdrawer.sim import routine
-from darkdrawer.sim.warp_backend import BACKENDS
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,8 @@ def _json_argument(p: argparse.ArgumentParser) -> None:
 
 
 def _steps_argument(p: argparse.ArgumentParser) -> None:
+    from darkdrawer.sim import routine
+
     p.add_argument("--steps", type=int, default=routine.DEFAULT_STEPS,
                    help=f"control steps per episode (default {routine.DEFAULT_STEPS})")
 
@@ -88,6 +92,8 @@ def _executor_arguments(p: argparse.ArgumentParser) -> None:
 
 def _backend_arguments(p: argparse.ArgumentParser) -> None:
     """--backend and --device: the physics engine of generation."""
+    from darkdrawer.sim.warp_backend import BACKENDS
+
     p.add_argument("--backend", choices=BACKENDS, default="c",
                    help="c: MuJoCo's C engine through mujoco.rollout (default); warp: MuJoCo "
                         'Warp, one world per episode (pip install "darkdrawer[gpu]")')

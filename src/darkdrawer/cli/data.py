@@ -18,7 +18,6 @@ from darkdrawer.cli.common import (
     _table,
     _workers_argument,
 )
-from darkdrawer.dataset.generation import SCENES, GenerateConfig
 
 
 def cmd_hand(args) -> int:
@@ -121,6 +120,8 @@ def cmd_probe(args) -> int:
 
 
 def _probe_arguments(p: argparse.ArgumentParser) -> None:
+    from darkdrawer.dataset.generation import GenerateConfig
+
     _add_set(p)
     p.add_argument("--episodes", type=int, default=50, help="episodes per object")
     _steps_argument(p)
@@ -133,7 +134,7 @@ def _probe_arguments(p: argparse.ArgumentParser) -> None:
 
 def cmd_generate(args) -> int:
     """`darkdrawer generate`: generate (or resume) a dataset store; exit status."""
-    from darkdrawer.dataset.generation import generate
+    from darkdrawer.dataset.generation import GenerateConfig, generate
 
     cfg = GenerateConfig(object_set=_set_name(args), episodes_per_object=args.episodes_per_object,
                          steps=args.steps, seed=args.seed, rotation=args.rotation,
@@ -147,6 +148,8 @@ def cmd_generate(args) -> int:
 
 
 def _generate_arguments(p: argparse.ArgumentParser) -> None:
+    from darkdrawer.dataset.generation import SCENES, GenerateConfig
+
     _add_set(p)
     p.add_argument("--episodes-per-object", type=int, default=GenerateConfig.episodes_per_object,
                    help=f"episodes per object (default {GenerateConfig.episodes_per_object})")

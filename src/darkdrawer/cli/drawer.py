@@ -7,8 +7,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from darkdrawer.cli.common import (
     Command,
     _add_set,
@@ -21,18 +19,18 @@ from darkdrawer.cli.common import (
     _table,
     _workers_argument,
 )
-from darkdrawer.drawer.grasping import ALL_KINDS
-from darkdrawer.drawer.scene import MODES
-from darkdrawer.jsonio import dumps_json
-from darkdrawer.sim.simulate import default_threads
 
 
 def _pool_workers(args) -> int | None:
     """--workers, defaulting to all cores here (all the cluster's CPUs with Ray)."""
+    from darkdrawer.sim.simulate import default_threads
+
     return args.workers or (None if args.executor == "ray" else default_threads())
 
 
 def _mode_argument(p: argparse.ArgumentParser) -> None:
+    from darkdrawer.drawer.scene import MODES
+
     p.add_argument("--mode", choices=MODES, default="clamped",
                    help="clamped: each object is held at its compartment's clamp point while "
                         "explored (the paper's conditions); free: objects lie where they fell "
@@ -41,6 +39,8 @@ def _mode_argument(p: argparse.ArgumentParser) -> None:
 
 def cmd_retrieve(args) -> int:
     """`darkdrawer retrieve`: drawer trials with the oracle or a checkpoint; exit status."""
+    import numpy as np
+
     from darkdrawer.drawer import DrawerConfig, load_grasp, retrieve
     from darkdrawer.drawer.scene import DATA_SCENE
     from darkdrawer.methods.registry import load_model
@@ -114,6 +114,7 @@ def _retrieve_arguments(p: argparse.ArgumentParser) -> None:
 def cmd_tune_grasp(args) -> int:
     """`darkdrawer tune-grasp`: choose a grasp on training objects; exit status."""
     from darkdrawer.drawer.tune import tune_grasp
+    from darkdrawer.jsonio import dumps_json
     from darkdrawer.objects import load_object_set
 
     objects = load_object_set(_set_name(args), decompose=args.decompose)
@@ -137,6 +138,8 @@ def cmd_tune_grasp(args) -> int:
 
 
 def _tune_grasp_arguments(p: argparse.ArgumentParser) -> None:
+    from darkdrawer.drawer.grasping import ALL_KINDS
+
     _add_set(p)
     p.add_argument("--kind", choices=ALL_KINDS, default="clamped",
                    help="which grasp: the clamped mode's or the free mode's (default clamped)")
@@ -177,6 +180,8 @@ def cmd_grasp_score(args) -> int:
 
 
 def _grasp_score_arguments(p: argparse.ArgumentParser) -> None:
+    from darkdrawer.drawer.grasping import ALL_KINDS
+
     _add_set(p)
     p.add_argument("--kind", choices=ALL_KINDS, default="free",
                    help="the grasp kind scored when no --grasp is given (default free)")

@@ -17,13 +17,13 @@ from darkdrawer.cli.common import (
     _table,
     _workers_argument,
 )
-from darkdrawer.jsonio import dumps_json
-from darkdrawer.methods.protocol import RunSettings
 
 METHOD_HELP = "a registered method (`darkdrawer methods` lists them; default: the paper's)"
 
 
-def _settings(args) -> RunSettings:
+def _settings(args):
+    from darkdrawer.methods.protocol import RunSettings
+
     return RunSettings(seed=args.seed, threads=args.threads, quick=args.quick,
                        device=args.device)
 
@@ -39,6 +39,8 @@ def _novel_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _threads_argument(p: argparse.ArgumentParser) -> None:
+    from darkdrawer.methods.protocol import RunSettings
+
     p.add_argument("--threads", type=int, default=RunSettings.threads,
                    help=f"torch threads (default {RunSettings.threads}; 1 is faster on a busy "
                         "machine; weights are deterministic for a given seed and thread count)")
@@ -142,6 +144,7 @@ def _train_arguments(p: argparse.ArgumentParser) -> None:
 
 def cmd_evaluate(args) -> int:
     """`darkdrawer evaluate`: Tables 1 and 3 of a checkpoint; exit status."""
+    from darkdrawer.jsonio import dumps_json
     from darkdrawer.pipeline import evaluate
 
     results = evaluate(args.data, Path(args.checkpoint), quick=args.quick,
