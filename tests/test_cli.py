@@ -1,6 +1,8 @@
 """The command line, as a user runs it: JSON schemas, files written, clear errors."""
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -77,3 +79,51 @@ def test_objects_out_draws_each_objects_collision_parts(tmp_path, capsys, monkey
     for row in rows:
         assert row["parts_png"] == str(out / f"{row['name']}_parts.png")
         assert (out / f"{row['name']}_parts.png").stat().st_size > 5000
+
+
+COMMANDS = ["hand", "objects", "show", "probe", "generate", "inspect", "bench", "methods",
+            "reproduce", "train", "evaluate", "retrieve", "tune-grasp", "grasp-score"]
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_commands_help_parses(command, capsys):
+    with pytest.raises(SystemExit) as done:
+        main([command, "--help"])
+    assert done.value.code == 0
+    assert capsys.readouterr().out.startswith(f"usage: darkdrawer {command} ")
+
+
+def test_the_full_parser_knows_every_command():
+    from darkdrawer.cli import build_parser
+
+    actions = [a for a in build_parser()._actions if a.dest == "command"]
+    assert list(actions[0].choices) == COMMANDS
+
+
+HEAVY = ("mujoco", "torch", "zarr", "trimesh", "scipy")
+
+
+def _loaded_after(argv: list[str]) -> list[str]:
+    """The heavy modules loaded by a fresh interpreter that ran ``darkdrawer ARGV``."""
+    code = ("import sys\nfrom darkdrawer.cli import main\ntry:\n    main(sys.argv[1:])\n"
+            "except SystemExit:\n    pass\n"
+            f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))")
+    run = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True,
+                         check=True)
+    return run.stdout.splitlines()[-1].split()
+
+
+def test_help_and_hand_import_only_what_they_need():
+    assert _loaded_after(["--help"]) == []
+    assert _loaded_after(["hand", "--json"]) == ["mujoco"]
+
+
+def test_methods_fits_100_columns_with_every_summary_whole(capsys):
+    from darkdrawer.methods.registry import METHODS
+
+    assert main(["methods"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert max(len(line) for line in lines) <= 100
+    start = lines[0].index("summary")
+    text = " ".join(line[start:].strip() for line in lines[2:])
+    assert text == " ".join(m.description.summary for m in METHODS.values())

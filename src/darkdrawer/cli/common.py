@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from darkdrawer.cluster import EXECUTORS
 from darkdrawer.devices import DEVICES
+
+WIDTH = 100  # columns that a table whose last column wraps fits in
 
 
 @dataclass(frozen=True)
@@ -52,13 +55,28 @@ def _print_json(obj) -> None:
     print(json.dumps(obj, indent=2))
 
 
-def _table(rows: list[list], header: list[str]) -> str:
-    """``rows`` under ``header`` as a text table, each column as wide as its widest cell."""
+def _table(rows: list[list], header: list[str], wrap: bool = False) -> str:
+    """``rows`` under ``header`` as a text table, each column as wide as its widest cell; with
+    ``wrap``, the last column's text wrapped onto further lines so that every line fits WIDTH."""
+    if wrap:
+        rows = _wrapped(rows, header)
     widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
     lines = ["  ".join(str(h).ljust(w) for h, w in zip(header, widths, strict=True))]
     lines.append("  ".join("-" * w for w in widths))
     lines += ["  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
     return "\n".join(lines)
+
+
+def _wrapped(rows: list[list], header: list[str]) -> list[list]:
+    """``rows`` with each last cell cut into lines that fit beside the other columns, one row
+    per line (the others' cells blank on the following ones)."""
+    lead = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header) - 1)]
+    room = max(WIDTH - sum(lead) - 2 * len(lead), 20)
+    out = []
+    for row in rows:
+        first, *more = textwrap.wrap(str(row[-1]), room) or [""]
+        out += [[*row[:-1], first], *([""] * len(lead) + [line] for line in more)]
+    return out
 
 
 def _json_argument(p: argparse.ArgumentParser) -> None:

@@ -69,7 +69,7 @@ def cmd_methods(args) -> int:
         return 0
     print(_table([[r["name"] + (" (default)" if r["default"] else ""), r["kind"],
                    "yes" if r["label_free"] else "no", r["summary"]] for r in rows],
-                 ["method", "kind", "label-free", "summary"]))
+                 ["method", "kind", "label-free", "summary"], wrap=True))
     return 0
 
 
