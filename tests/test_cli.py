@@ -127,3 +127,57 @@ def test_methods_fits_100_columns_with_every_summary_whole(capsys):
     start = lines[0].index("summary")
     text = " ".join(line[start:].strip() for line in lines[2:])
     assert text == " ".join(m.description.summary for m in METHODS.values())
+
+
+def _options(argv: list[str]):
+    from darkdrawer.cli import build_parser
+    from darkdrawer.cli.common import _run_options
+
+    return _run_options(build_parser(only=argv[:1]).parse_args(argv))
+
+
+def test_the_run_options_are_one_value_built_from_the_arguments():
+    from darkdrawer.options import RunOptions
+
+    given = ["--workers", "3", "--executor", "ray", "--address", "auto", "--device", "cpu",
+             "--threads", "4", "--skip-verify"]
+    assert _options(["reproduce", "--out", "x", *given]) == RunOptions(
+        workers=3, executor="ray", address="auto", device="cpu", threads=4, verify=False)
+    assert _options(["train", "--data", "d", "--out", "x"]) == RunOptions()
+    assert _options(["generate", "--out", "x", "--workers", "2", "--device", "cuda"]) == \
+        RunOptions(workers=2, device="cuda")
+
+
+def test_the_drawer_commands_default_to_every_core_here_and_every_cpu_on_ray():
+    from darkdrawer.cli import build_parser
+    from darkdrawer.cli.drawer import _pool_options
+    from darkdrawer.sim.simulate import default_threads
+
+    def workers(argv):
+        return _pool_options(build_parser(only=argv[:1]).parse_args(argv)).workers
+
+    assert workers(["retrieve"]) == default_threads()
+    assert workers(["tune-grasp", "--workers", "2"]) == 2
+    assert workers(["grasp-score", "--executor", "ray"]) is None
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("workers", 0, "workers must be >= 1, got 0"),
+    ("executor", "slurm", "executor must be one of local, ray, got 'slurm'"),
+    ("device", "tpu", "device must be one of auto, cpu, cuda, got 'tpu'"),
+    ("threads", 0, "threads must be >= 1, got 0"),
+])
+def test_a_bad_run_option_is_refused_by_name(field, value, message):
+    from darkdrawer.options import RunOptions
+
+    with pytest.raises(ValueError, match=message):
+        RunOptions(**{field: value}).validate()
+
+
+def test_a_bad_workers_count_is_refused_before_anything_is_written(tmp_path, capsys):
+    out = tmp_path / "x.zarr"
+    argv = ["generate", "--episodes-per-object", "1", "--steps", "60", "--out", str(out)]
+    assert main([*argv, "--workers", "0"]) == 2
+    assert capsys.readouterr().err.strip() == \
+        "darkdrawer generate: error: workers must be >= 1, got 0"
+    assert not out.exists()

@@ -17,11 +17,13 @@ from darkdrawer.dataset import store as dataset
 from darkdrawer.dataset.generation import GenerateConfig, generate
 from darkdrawer.dataset.store import StoreError
 from darkdrawer.dataset.validate import inspect_store
+from darkdrawer.options import RunOptions
 
 ray = pytest.importorskip("ray", reason='the Ray tests need the extra: pip install '
                                         '"darkdrawer[ray]"')
 
 CFG = GenerateConfig(episodes_per_object=4, steps=240, seed=5, unit_size=4)  # 25 units
+RAY = RunOptions(executor="ray")  # on the module's local Ray
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +37,7 @@ def cluster():
 @pytest.fixture(scope="module")
 def local_store(tmp_path_factory):
     path = tmp_path_factory.mktemp("local") / "local.zarr"
-    generate(CFG, path, workers=2, show_progress=False)
+    generate(CFG, path, RunOptions(workers=2), show_progress=False)
     return path
 
 
@@ -60,14 +62,14 @@ def _unit_workers() -> list[int]:
 
 def test_ray_store_equals_the_local_one_byte_for_byte(cluster, local_store, tmp_path):
     out = tmp_path / "ray.zarr"
-    generate(CFG, out, executor="ray", show_progress=False)
+    generate(CFG, out, RAY, show_progress=False)
     _assert_same(local_store, out)
 
 
 def test_a_worker_killed_mid_unit_is_retried(cluster, local_store, tmp_path):
     out = tmp_path / "killed-worker.zarr"
     errors = []
-    run = threading.Thread(target=lambda: _catch(errors, generate, CFG, out, executor="ray",
+    run = threading.Thread(target=lambda: _catch(errors, generate, CFG, out, RAY,
                                                   show_progress=False))
     run.start()
     killed = None
@@ -103,7 +105,7 @@ def test_a_killed_driver_resumes(cluster, local_store, tmp_path, kill_generate):
 
 def test_a_memory_store_is_refused_for_ray_workers(cluster):
     with pytest.raises(StoreError, match="memory://"):
-        generate(CFG, "memory://ray/x.zarr", executor="ray", show_progress=False)
+        generate(CFG, "memory://ray/x.zarr", RAY, show_progress=False)
 
 
 def test_drawer_trials_on_ray_decide_as_local_ones(cluster):
@@ -111,8 +113,9 @@ def test_drawer_trials_on_ray_decide_as_local_ones(cluster):
     from darkdrawer.objects import load_object_set
 
     objects = load_object_set("default")
-    runs = [retrieve(objects, p=2, trials=2, seed=4, progress=False, workers=2,
-                     executor=executor) for executor in ("local", "ray")]
+    runs = [retrieve(objects, p=2, trials=2, seed=4, progress=False,
+                     options=RunOptions(workers=2, executor=executor))
+            for executor in ("local", "ray")]
     keys = ("objects", "target", "chosen", "identified", "grasped", "empty_correct")
     assert [[d[k] for k in keys] for d in runs[0]["decisions"]] == \
         [[d[k] for k in keys] for d in runs[1]["decisions"]]

@@ -13,6 +13,7 @@ from darkdrawer.dataset import store as dataset
 from darkdrawer.dataset.generation import GenerateConfig, episode_problems, generate
 from darkdrawer.dataset.store import StoreError, load_episodes
 from darkdrawer.dataset.validate import inspect_store
+from darkdrawer.options import RunOptions
 
 SMALL = GenerateConfig(episodes_per_object=4, steps=40, seed=3, unit_size=2)
 
@@ -26,7 +27,7 @@ def _arrays(path):
 def reference(tmp_path_factory):
     """An uninterrupted small run with 2 workers."""
     path = tmp_path_factory.mktemp("ref") / "ref.zarr"
-    generate(SMALL, path, workers=2, show_progress=False)
+    generate(SMALL, path, RunOptions(workers=2), show_progress=False)
     return path
 
 
@@ -46,7 +47,7 @@ def test_store_is_plain_zarr_with_schema(reference):
 
 def test_worker_count_invariance(reference, tmp_path):
     other = tmp_path / "one.zarr"
-    generate(SMALL, other, workers=1, show_progress=False)
+    generate(SMALL, other, RunOptions(workers=1), show_progress=False)
     a, b = _arrays(reference), _arrays(other)
     for name in dataset.ARRAYS:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
@@ -54,7 +55,7 @@ def test_worker_count_invariance(reference, tmp_path):
 
 def test_complete_store_is_not_overwritten_silently(reference, tmp_path):
     with pytest.raises(StoreError, match="--overwrite"):
-        generate(SMALL, reference, workers=2, show_progress=False)
+        generate(SMALL, reference, RunOptions(workers=2), show_progress=False)
     other = tmp_path / "o.zarr"
     generate(GenerateConfig(episodes_per_object=2, steps=40, unit_size=2), other,
              show_progress=False)
@@ -159,8 +160,8 @@ def test_free_drawer_scene_store_is_valid_faithful_and_worker_invariant(tmp_path
 
     cfg = GenerateConfig(episodes_per_object=1, steps=60, seed=2, unit_size=5,
                          scene="drawer-free")
-    one, two = generate(cfg, tmp_path / "one.zarr", workers=1, show_progress=False), generate(
-        cfg, tmp_path / "two.zarr", workers=2, show_progress=False)
+    one, two = (generate(cfg, tmp_path / f"{w}.zarr", RunOptions(workers=w), show_progress=False)
+                for w in (1, 2))
     a, b = _arrays(one), _arrays(two)
     assert all(np.array_equal(a[k], b[k]) for k in a)
     report = inspect_store(one)
@@ -219,7 +220,7 @@ def test_an_altered_chunk_is_named(reference, tmp_path):
 
 def test_a_store_on_a_url_round_trips(reference):
     url = "memory://round-trip/small.zarr"
-    generate(SMALL, url, workers=2, show_progress=False)
+    generate(SMALL, url, RunOptions(workers=2), show_progress=False)
     assert inspect_store(url)["ok"]
     a, b = load_episodes(reference), load_episodes(url)
     np.testing.assert_array_equal(a.touch, b.touch)

@@ -6,6 +6,7 @@ import pytest
 
 from darkdrawer import drawer
 from darkdrawer.objects import ObjectSet, load_object_set
+from darkdrawer.options import RunOptions
 from darkdrawer.sim import hand, render, routine, scene, simulate
 
 OBJECTS = load_object_set("default")
@@ -190,8 +191,9 @@ def test_ten_retrievals_by_touch_beat_chance_by_far():
 
 def test_trials_in_parallel_decide_as_one_process():
     ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
-    runs = [drawer.retrieve(PAIR, ident, p=2, trials=3, seed=4, progress=False, workers=w,
-                            cfg=drawer.DrawerConfig(mode="free")) for w in (1, 2)]
+    runs = [drawer.retrieve(PAIR, ident, p=2, trials=3, seed=4, progress=False,
+                            cfg=drawer.DrawerConfig(mode="free"), options=RunOptions(workers=w))
+            for w in (1, 2)]
     strip = [[{k: v for k, v in d.items() if k != "sim_steps"} for d in r["decisions"]]
              for r in runs]
     assert strip[0] == strip[1] and runs[0]["mode"] == "free"

@@ -5,10 +5,11 @@ import numpy as np
 import pytest
 
 from darkdrawer.cli import main
-from darkdrawer.methods.protocol import LeakageError, RunSettings, episode_ids, store_fingerprint
+from darkdrawer.methods.protocol import LeakageError, episode_ids, store_fingerprint
+from darkdrawer.options import RunOptions
 from darkdrawer.pipeline import evaluate, reproduce
 
-QUICK = RunSettings(threads=1, quick=True)
+ONE_THREAD = RunOptions(threads=1)
 
 
 @pytest.fixture(scope="module")
@@ -16,8 +17,8 @@ def trained(tmp_path_factory, make_data, write_store):
     """A joint run on a 16-episode store; the store and the run folder."""
     root = tmp_path_factory.mktemp("leak")
     store = write_store(root / "full.zarr", make_data(episodes=16))
-    results = reproduce(root / "run", settings=QUICK, method="joint", data_path=store,
-                        progress=False)
+    results = reproduce(root / "run", quick=True, method="joint", data_path=store,
+                        progress=False, options=ONE_THREAD)
     return store, root / "run", results
 
 
@@ -55,8 +56,8 @@ def test_a_novel_pool_of_training_episodes_is_refused(trained, tmp_path, make_da
     with pytest.raises(LeakageError, match="Table 3's novel pool"):
         evaluate(store, run, novel_data=pool, quick=True, progress=False)
     with pytest.raises(LeakageError, match="Table 3's novel pool"):  # before any training
-        reproduce(tmp_path / "again", settings=QUICK, method="joint", data_path=store,
-                  novel_data=pool, progress=False)
+        reproduce(tmp_path / "again", quick=True, method="joint", data_path=store,
+                  novel_data=pool, progress=False, options=ONE_THREAD)
 
 
 def test_a_mistyped_store_path_is_refused_not_generated(tmp_path, capsys):

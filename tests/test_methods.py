@@ -329,7 +329,7 @@ def test_reproduce_with_a_folder_as_the_novel_pool(tmp_path, monkeypatch, make_d
     folder.mkdir()
     for i, size in enumerate((0.05, 0.07, 0.09)):
         trimesh.creation.box((size, 0.04, 0.05)).export(folder / f"block{i}.stl")
-    results = reproduce(tmp_path / "run", settings=RunSettings(quick=True), method="contrastive",
+    results = reproduce(tmp_path / "run", quick=True, method="contrastive",
                         data_path=store, novel_set=f"folder:{folder}", progress=False)
     assert results["novel_pool"]["objects"] == ["block0", "block1", "block2"]
     assert results["novel_pool"]["name"] == f"folder:{folder}"

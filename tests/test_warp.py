@@ -11,6 +11,7 @@ from darkdrawer.dataset.generation import GenerateConfig, generate
 from darkdrawer.dataset.store import load_episodes
 from darkdrawer.dataset.validate import inspect_store
 from darkdrawer.objects import load_object_set
+from darkdrawer.options import RunOptions
 from darkdrawer.sim import routine, scene, simulate, warp_backend
 
 SHORT = 120  # steps: the whole routine, compressed
@@ -48,7 +49,7 @@ def test_a_warp_store_is_valid_and_says_how_it_was_made(tmp_path):
     """Several objects' episodes (two units each) share a launch: each episode is what it is
     simulated alone, bit for bit."""
     cfg = GenerateConfig(episodes_per_object=4, steps=30, seed=1, unit_size=2, backend="warp")
-    path = generate(cfg, tmp_path / "warp.zarr", device="cpu", show_progress=False)
+    path = generate(cfg, tmp_path / "warp.zarr", RunOptions(device="cpu"), show_progress=False)
     assert inspect_store(path)["ok"]
     data = load_episodes(path)
     assert data.touch.shape == (100, 30, 19) and data.touch.any()

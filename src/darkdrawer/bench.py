@@ -16,6 +16,7 @@ import zarr
 from darkdrawer.dataset.generation import GenerateConfig, generate
 from darkdrawer.dataset.store import ARRAYS
 from darkdrawer.objects import load_object_set
+from darkdrawer.options import LOCAL, RunOptions
 from darkdrawer.sim import hand, probe, routine, scene, simulate
 
 
@@ -92,10 +93,10 @@ def bench_envs(steps: int = 5000, seed: int = 0) -> dict:
     return out
 
 
-def _timed_generate(cfg: GenerateConfig, out: Path, **kwargs) -> float:
-    """Seconds ``generate`` takes to write ``cfg`` into ``out``."""
+def _timed_generate(cfg: GenerateConfig, out: Path, options: RunOptions) -> float:
+    """Seconds ``generate`` takes to write ``cfg`` into ``out`` as ``options`` say."""
     start = time.perf_counter()
-    generate(cfg, out, show_progress=False, **kwargs)
+    generate(cfg, out, options, show_progress=False)
     return time.perf_counter() - start
 
 
@@ -113,10 +114,11 @@ def bench_executor(cfg: GenerateConfig, workers: int, address: str | None = None
     episodes = n * cfg.episodes_per_object
     units = -(-episodes // cfg.unit_size)
     warm = dataclasses.replace(cfg, episodes_per_object=cfg.unit_size, steps=len(routine.ROUTINE))
+    on_ray = RunOptions(executor="ray", address=address)
     with tempfile.TemporaryDirectory() as tmp:
-        _timed_generate(warm, Path(tmp) / "warm.zarr", executor="ray", address=address)
-        local = _timed_generate(cfg, Path(tmp) / "local.zarr", workers=workers)
-        ray = _timed_generate(cfg, Path(tmp) / "ray.zarr", executor="ray", address=address)
+        _timed_generate(warm, Path(tmp) / "warm.zarr", on_ray)
+        local = _timed_generate(cfg, Path(tmp) / "local.zarr", RunOptions(workers=workers))
+        ray = _timed_generate(cfg, Path(tmp) / "ray.zarr", on_ray)
         a, b = (zarr.open_group(str(Path(tmp) / f"{k}.zarr"), mode="r") for k in ("local", "ray"))
         same = all(np.array_equal(a[k][:], b[k][:]) for k in ARRAYS)
     episode_cost = ray * cpus / episodes  # core-seconds per episode, all included
@@ -210,26 +212,27 @@ def bench_backend(objects, episodes: int, steps: int, workers: int, device: str 
 
 
 def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.DEFAULT_STEPS,
-          workers: int | None = None, loop_episodes: int = 1, seed: int = 0,
-          decompose: str = "auto", env_steps: int = 5000, executor: str = "local",
-          address: str | None = None, backend: str = "c", device: str = "auto") -> dict:
-    """Steps/s of rollout alone, of end-to-end generation and of a Python loop, and ratios;
-    with ``env_steps`` > 0 also each env against its physics alone (bench_envs); with
-    ``executor="ray"`` also generation on Ray against the local executor (bench_executor);
-    with ``backend="warp"`` only the warp backend against the C rollout (bench_backend)."""
-    workers = workers or simulate.default_threads()
+          loop_episodes: int = 1, seed: int = 0, decompose: str = "auto", env_steps: int = 5000,
+          backend: str = "c", options: RunOptions = LOCAL) -> dict:
+    """Steps/s of rollout alone, of end-to-end generation and of a Python loop, and ratios, on
+    ``options.workers`` (default: every core); with ``env_steps`` > 0 also each env against its
+    physics alone (bench_envs); with ``options.executor="ray"`` also generation on Ray against
+    the local executor (bench_executor); with ``backend="warp"`` only the warp backend against
+    the C rollout on ``options.device`` (bench_backend)."""
+    options.validate()
+    workers = options.workers or simulate.default_threads()
     objects = load_object_set(object_set, decompose=decompose)
     if backend == "warp":
         return {"object_set": object_set, "objects": len(objects.objects),
                 "episodes_per_object": episodes, "steps": steps, "workers": workers,
-                **bench_backend(objects, episodes, steps, workers, device, seed)}
+                **bench_backend(objects, episodes, steps, workers, options.device, seed)}
     for obj in objects.objects:  # compile (and cache) the models outside the timings
         scene.build_model(obj)
     rollout_rate = _rollout_rate(objects, episodes, steps, workers, seed)
     cfg = GenerateConfig(object_set=object_set, episodes_per_object=episodes, steps=steps,
                          seed=seed, unit_size=episodes, decompose=decompose)
     with tempfile.TemporaryDirectory() as tmp:
-        seconds = _timed_generate(cfg, Path(tmp) / "bench.zarr", workers=workers)
+        seconds = _timed_generate(cfg, Path(tmp) / "bench.zarr", RunOptions(workers=workers))
         generate_rate = len(objects.objects) * episodes * steps / seconds
     loop_rate = _python_loop_rate(objects, loop_episodes, steps)
     return {
@@ -244,5 +247,5 @@ def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.
         "generate_over_rollout": round(generate_rate / rollout_rate, 3),
         "python_loop_over_rollout": round(loop_rate / rollout_rate, 3),
         **(bench_envs(env_steps, seed) if env_steps > 0 else {}),
-        **(bench_executor(cfg, workers, address) if executor == "ray" else {}),
+        **(bench_executor(cfg, workers, options.address) if options.executor == "ray" else {}),
     }

@@ -30,6 +30,7 @@ from darkdrawer.methods.registry import DEFAULT_METHOD, get_method, load_model, 
 from darkdrawer.methods.run import run_method, tables
 from darkdrawer.methods.select import with_grid
 from darkdrawer.methods.training import checkpoint_meta, torch_settings
+from darkdrawer.options import LOCAL, RunOptions
 
 FULL_EPISODES = 500  # per object: the paper's dataset
 QUICK_EPISODES = 40  # per object: the quick profile
@@ -48,17 +49,16 @@ def default_store(object_set: str, quick: bool) -> Path:
     return Path("data") / f"{name}{'-quick' if quick else ''}.zarr"
 
 
-def ensure_dataset(cfg: GenerateConfig, store, workers: int | None = None,
-                   progress: bool = True, verify: bool = True, executor: str = "local",
-                   address: str | None = None) -> EpisodeData:
-    """Load the store (a path or URL), generating (or resuming) it first on ``executor`` when
-    it is missing or unfinished; its chunk checksums verified unless ``verify`` is False."""
+def ensure_dataset(cfg: GenerateConfig, store, options: RunOptions = LOCAL,
+                   progress: bool = True) -> EpisodeData:
+    """Load the store (a path or URL), generating (or resuming) it first as ``options`` say
+    when it is missing or unfinished; its chunk checksums verified unless ``options.verify``
+    is False."""
     try:
         open_store(store)
     except StoreError:
-        generate(cfg, store, workers=workers, show_progress=progress, executor=executor,
-                 address=address)
-    return load_episodes(store, verify)
+        generate(cfg, store, options, show_progress=progress)
+    return load_episodes(store, options.verify)
 
 
 def store_object_set(store) -> str | None:
@@ -67,42 +67,47 @@ def store_object_set(store) -> str | None:
 
 
 def novel_pool(novel_set: str | None = None, novel_data=None, quick: bool = False,
-               seed: int = 0, workers: int | None = None, progress: bool = True,
-               decompose: str = "auto", verify: bool = True, executor: str = "local",
-               address: str | None = None) -> tuple[EpisodeData | None, str | None]:
+               seed: int = 0, progress: bool = True, decompose: str = "auto",
+               options: RunOptions = LOCAL) -> tuple[EpisodeData | None, str | None]:
     """Table 3's novel pool from another store (``novel_data``), or from an object set such as
     "folder:PATH" whose store is generated when missing (data/<set>.zarr, every object of a
     folder being novel); (None, None) when neither is given: the training store's own."""
     if novel_data is not None:
-        return load_episodes(novel_data, verify), store_object_set(novel_data)
+        return load_episodes(novel_data, options.verify), store_object_set(novel_data)
     if novel_set is None:
         return None, None
     store = default_store(novel_set, quick)
-    return ensure_dataset(dataset_config(novel_set, quick, seed, decompose), store, workers,
-                          progress, verify, executor, address), novel_set
+    return ensure_dataset(dataset_config(novel_set, quick, seed, decompose), store, options,
+                          progress), novel_set
 
 
-def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | None = None,
-              method: str = DEFAULT_METHOD, data_path=None,
-              workers: int | None = None, progress: bool = True, novel_set: str | None = None,
-              novel_data=None, select_on=None, decompose: str = "auto", verify: bool = True,
-              executor: str = "local", address: str | None = None,
-              grid: list[str] | None = None) -> dict[str, Any]:
+def run_settings(seed: int, quick: bool, options: RunOptions) -> RunSettings:
+    """What a method's training takes: ``seed``, the ``quick`` profile, ``options``' threads and
+    device."""
+    return RunSettings(seed=seed, threads=options.threads, quick=quick, device=options.device)
+
+
+def reproduce(out: Path, object_set: str | None = None, method: str = DEFAULT_METHOD,
+              data_path=None, seed: int = 0, quick: bool = False, progress: bool = True,
+              novel_set: str | None = None, novel_data=None, select_on=None,
+              decompose: str = "auto", grid: list[str] | None = None,
+              options: RunOptions = LOCAL) -> dict[str, Any]:
     """Generate the dataset when missing, train ``method`` (a name, "a,b,c" or "all"), run its
     tables, write the report. Several methods: each in out/<name>/, the comparison in out/.
     ``select_on``: a store of validation objects on which each method's settings are chosen
     first (methods.select); Table 3 then runs once with the chosen ones. ``decompose``: how
     the meshes of a folder set to generate become convex parts. Stores are paths or URLs,
-    generated on ``executor`` (at ``address``) when missing; ``verify``: check their chunk
-    checksums before reading. ``grid``: axes ("name=v1,v2") searched with ``select_on`` in
-    place of (or beside) each method's declared ones.
+    generated as ``options`` say when missing (and verified unless ``options.verify`` is
+    False); ``seed`` seeds the dataset, the splits and the training, ``quick`` picks the small
+    profile. ``grid``: axes ("name=v1,v2") searched with ``select_on`` in place of (or beside)
+    each method's declared ones.
 
     ``object_set`` (default "default") is what a missing store is generated from; a missing
     ``data_path`` is refused unless ``object_set`` is given (a mistyped path is not a wish to
     generate the default set there).
     """
-    settings = settings or RunSettings()
-    settings.validate()
+    options.validate()
+    settings = run_settings(seed, quick, options)
     methods = parse_methods(method)
     if grid:
         if select_on is None:
@@ -114,32 +119,29 @@ def reproduce(out: Path, object_set: str | None = None, settings: RunSettings | 
     object_set = object_set or "default"
     store = data_path if data_path else default_store(object_set, settings.quick)
     data = ensure_dataset(dataset_config(object_set, settings.quick, settings.seed, decompose),
-                          store, workers, progress, verify, executor, address)
-    pool, pool_name = novel_pool(novel_set, novel_data, settings.quick, settings.seed, workers,
-                                 progress, decompose, verify, executor, address)
+                          store, options, progress)
+    pool, pool_name = novel_pool(novel_set, novel_data, settings.quick, settings.seed, progress,
+                                 decompose, options)
     train_set = store_object_set(store)
-    options = {"protocol": ProtocolConfig(seed=settings.seed), "novel": pool,
-               "train_set": train_set, "novel_set": pool_name or train_set,
-               "progress": progress}
+    run = {"protocol": ProtocolConfig(seed=settings.seed), "novel": pool,
+           "train_set": train_set, "novel_set": pool_name or train_set, "progress": progress}
     if select_on is not None:
-        options.update(select_on=load_episodes(select_on, verify),
-                       select_set=store_object_set(select_on))
+        run.update(select_on=load_episodes(select_on, options.verify),
+                   select_set=store_object_set(select_on))
     if len(methods) == 1:
-        return run_method(methods[0], data, out, settings, **options)
-    runs = {m.name: run_method(m, data, Path(out) / m.name, settings, **options)
-            for m in methods}
+        return run_method(methods[0], data, out, settings, **run)
+    runs = {m.name: run_method(m, data, Path(out) / m.name, settings, **run) for m in methods}
     return write_summary(runs, Path(out))
 
 
-def train(store, out: Path, method: str = DEFAULT_METHOD,
-          settings: RunSettings | None = None, progress: bool = True,
-          verify: bool = True) -> Path:
-    """Train ``method`` on a store's (path or URL) train objects under the protocol; the
-    checkpoint ``out``. ``verify``: check the store's chunk checksums first."""
-    settings = settings or RunSettings()
-    settings.validate()
+def train(store, out: Path, method: str = DEFAULT_METHOD, seed: int = 0, quick: bool = False,
+          progress: bool = True, options: RunOptions = LOCAL) -> Path:
+    """Train ``method`` on a store's (path or URL) train objects under the protocol (``seed``,
+    the ``quick`` profile, ``options``' threads and device); the checkpoint ``out``."""
+    options.validate()
+    settings = run_settings(seed, quick, options)
     found = get_method(method)
-    data = load_episodes(store, verify)
+    data = load_episodes(store, options.verify)
     protocol = ProtocolConfig(seed=settings.seed)
     splits = protocol_splits(data, protocol, found.description.label_free)
     with torch_settings(settings.threads, settings.device):
@@ -151,31 +153,29 @@ def train(store, out: Path, method: str = DEFAULT_METHOD,
 
 def evaluate(store, checkpoint: Path, quick: bool = False, progress: bool = True, *,
              method: str | None = None, novel_set: str | None = None,
-             novel_data=None, workers: int | None = None, seed: int = 0,
-             threads: int = RunSettings.threads, verify: bool = True,
-             device: str = "auto") -> dict[str, Any]:
+             novel_data=None, seed: int = 0, options: RunOptions = LOCAL) -> dict[str, Any]:
     """Tables 1 and 3 of a checkpoint (or run folder) under the protocol it was trained with:
     Table 1 on the store's test poses, Table 3 on its novel objects or the novel pool's.
 
     The store must hold the checkpoint's object set; ``method``, when given, must be its method.
     ``seed`` seeds a ``novel_set`` store generated when missing; the networks run on
-    ``device``.
+    ``options.device`` with ``options.threads`` torch threads.
     """
-    data = load_episodes(store, verify)
+    options.validate()
+    data = load_episodes(store, options.verify)
     model = load_model(checkpoint, method=method, object_set_hash=data.object_set_hash,
                        hand_hash=data.hand_hash, sensor_names=list(data.sensor_names)
-                       ).to(device)
+                       ).to(options.device)
     saved = model.checkpoint.get("protocol")
     protocol = config_from_dict(ProtocolConfig, saved) if saved else ProtocolConfig()
     protocol = protocol.quick() if quick else protocol
-    pool, pool_name = novel_pool(novel_set, novel_data, quick, seed, workers, progress,
-                                 verify=verify)
+    pool, pool_name = novel_pool(novel_set, novel_data, quick, seed, progress, options=options)
     pool = check_pool(data, pool)
     splits = checkpoint_splits(model.checkpoint, data, protocol,
                                model.method.description.label_free)
     check_unseen(model.checkpoint, pool, novel_episodes(pool, protocol.n_templates)[0],
                  "Table 3's novel pool")
-    with torch_settings(threads):
+    with torch_settings(options.threads):
         results = tables(model, data, splits, pool, protocol, progress)
     return {"method": model.method.name, **results,
             "checkpoint": model.checkpoint["directory"],

@@ -11,6 +11,7 @@ from darkdrawer.cli.common import (
     _executor_arguments,
     _json_argument,
     _print_json,
+    _run_options,
     _set_name,
     _steps_argument,
     _workers_argument,
@@ -21,9 +22,9 @@ def cmd_bench(args) -> int:
     """`darkdrawer bench`: generation and env speed against MuJoCo's limits; exit status."""
     from darkdrawer.bench import bench
 
-    result = bench(_set_name(args), episodes=args.episodes, steps=args.steps, workers=args.workers,
-                   decompose=args.decompose, env_steps=args.env_steps, executor=args.executor,
-                   address=args.address, backend=args.backend, device=args.device)
+    result = bench(_set_name(args), episodes=args.episodes, steps=args.steps,
+                   decompose=args.decompose, env_steps=args.env_steps, backend=args.backend,
+                   options=_run_options(args))
     if args.json:
         _print_json(result)
     else:

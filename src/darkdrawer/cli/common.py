@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from darkdrawer.cluster import EXECUTORS
 from darkdrawer.devices import DEVICES
+from darkdrawer.options import RunOptions
 
 WIDTH = 100  # columns that a table whose last column wraps fits in
 
@@ -48,6 +49,18 @@ def _add_set(p, default: str | None = "default") -> None:
     p.add_argument("--decompose", choices=("auto", "coacd", "none"), default="auto",
                    help="a folder set's meshes into convex parts: coacd where concave (auto, "
                         "the default), always, or never (convex hulls)")
+
+
+def _run_options(args) -> RunOptions:
+    """The run-time options a command was given (--workers, --executor, --address, --device,
+    --threads, --skip-verify; the defaults for those it does not take), validated."""
+    given = {name: getattr(args, name) for name in ("workers", "executor", "address", "device",
+                                                    "threads") if hasattr(args, name)}
+    if hasattr(args, "skip_verify"):
+        given["verify"] = not args.skip_verify
+    options = RunOptions(**given)
+    options.validate()
+    return options
 
 
 def _print_json(obj) -> None:

@@ -12,6 +12,7 @@ from darkdrawer.cli.common import (
     _executor_arguments,
     _json_argument,
     _print_json,
+    _run_options,
     _seed_argument,
     _set_name,
     _steps_argument,
@@ -140,9 +141,8 @@ def cmd_generate(args) -> int:
                          steps=args.steps, seed=args.seed, rotation=args.rotation,
                          unit_size=args.unit_size, decompose=args.decompose, scene=args.scene,
                          backend=args.backend)
-    out = generate(cfg, args.out, workers=args.workers, overwrite=args.overwrite,
-                   executor=args.executor, address=args.address, repair=args.repair,
-                   device=args.device)
+    out = generate(cfg, args.out, _run_options(args), overwrite=args.overwrite,
+                   repair=args.repair)
     print(f"wrote {out}")
     return 0
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -14,18 +15,24 @@ from darkdrawer.cli.common import (
     _executor_arguments,
     _json_argument,
     _print_json,
+    _run_options,
     _seed_argument,
     _set_name,
     _table,
     _workers_argument,
 )
+from darkdrawer.options import RunOptions
 
 
-def _pool_workers(args) -> int | None:
-    """--workers, defaulting to all cores here (all the cluster's CPUs with Ray)."""
+def _pool_options(args) -> RunOptions:
+    """The run-time options, --workers defaulting to all cores here (all the cluster's CPUs
+    with Ray)."""
     from darkdrawer.sim.simulate import default_threads
 
-    return args.workers or (None if args.executor == "ray" else default_threads())
+    options = _run_options(args)
+    if options.workers is None and options.executor == "local":
+        options = dataclasses.replace(options, workers=default_threads())
+    return options
 
 
 def _mode_argument(p: argparse.ArgumentParser) -> None:
@@ -61,9 +68,8 @@ def cmd_retrieve(args) -> int:
         query = np.asarray(Image.open(args.query).convert("L"))
     result = retrieve(objects, identifier, p=args.p, split=args.split, target=args.target,
                       query=query, trials=args.trials, seed=args.seed, video=args.video,
-                      progress=not args.json, cfg=DrawerConfig(mode=args.mode),
-                      workers=_pool_workers(args), grasps=grasps, executor=args.executor,
-                      address=args.address, device=args.device)
+                      progress=not args.json, cfg=DrawerConfig(mode=args.mode), grasps=grasps,
+                      options=_pool_options(args))
     if args.json:
         _print_json(result)
         return 0
@@ -119,8 +125,8 @@ def cmd_tune_grasp(args) -> int:
 
     objects = load_object_set(_set_name(args), decompose=args.decompose)
     result = tune_grasp(objects, args.kind, args.candidates, args.trials, args.confirm,
-                        args.seed, _pool_workers(args), args.rounds, progress=not args.json,
-                        executor=args.executor, address=args.address)
+                        args.seed, args.rounds, progress=not args.json,
+                        options=_pool_options(args))
     if args.out:
         Path(args.out).write_text(dumps_json(result))
     if args.json:
@@ -166,9 +172,8 @@ def cmd_grasp_score(args) -> int:
 
     kind, grasp = load_grasp(args.grasp) if args.grasp else (args.kind, DEFAULTS[args.kind])
     objects = load_object_set(_set_name(args), decompose=args.decompose)
-    result = score_grasp(objects, grasp, kind, args.trials, args.seed, _pool_workers(args),
-                         progress=not args.json, executor=args.executor, address=args.address,
-                         attempts=args.attempts)
+    result = score_grasp(objects, grasp, kind, args.trials, args.seed, progress=not args.json,
+                         attempts=args.attempts, options=_pool_options(args))
     if args.json:
         _print_json(result)
         return 0

@@ -12,20 +12,15 @@ from darkdrawer.cli.common import (
     _executor_arguments,
     _json_argument,
     _print_json,
+    _run_options,
     _seed_argument,
     _set_name,
     _table,
     _workers_argument,
 )
+from darkdrawer.options import TORCH_THREADS
 
 METHOD_HELP = "a registered method (`darkdrawer methods` lists them; default: the paper's)"
-
-
-def _settings(args):
-    from darkdrawer.methods.protocol import RunSettings
-
-    return RunSettings(seed=args.seed, threads=args.threads, quick=args.quick,
-                       device=args.device)
 
 
 def _novel_arguments(p: argparse.ArgumentParser) -> None:
@@ -39,10 +34,8 @@ def _novel_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _threads_argument(p: argparse.ArgumentParser) -> None:
-    from darkdrawer.methods.protocol import RunSettings
-
-    p.add_argument("--threads", type=int, default=RunSettings.threads,
-                   help=f"torch threads (default {RunSettings.threads}; 1 is faster on a busy "
+    p.add_argument("--threads", type=int, default=TORCH_THREADS,
+                   help=f"torch threads (default {TORCH_THREADS}; 1 is faster on a busy "
                         "machine; weights are deterministic for a given seed and thread count)")
 
 
@@ -83,12 +76,11 @@ def cmd_reproduce(args) -> int:
     from darkdrawer.methods.report import format_tables
     from darkdrawer.pipeline import reproduce
 
-    results = reproduce(Path(args.out), object_set=_set_name(args), settings=_settings(args),
+    results = reproduce(Path(args.out), object_set=_set_name(args),
                         method=args.method or DEFAULT_METHOD, data_path=args.data,
-                        workers=args.workers, novel_set=args.novel_set,
+                        seed=args.seed, quick=args.quick, novel_set=args.novel_set,
                         novel_data=args.novel_data, select_on=args.select_on,
-                        decompose=args.decompose, verify=not args.skip_verify,
-                        executor=args.executor, address=args.address, grid=args.grid)
+                        decompose=args.decompose, grid=args.grid, options=_run_options(args))
     print(format_tables(results))
     print(f"\nreport: {Path(args.out) / 'report.md'}")
     return 0
@@ -126,7 +118,7 @@ def cmd_train(args) -> int:
     from darkdrawer.pipeline import train
 
     path = train(args.data, Path(args.out), method=args.method or DEFAULT_METHOD,
-                 settings=_settings(args), verify=not args.skip_verify)
+                 seed=args.seed, quick=args.quick, options=_run_options(args))
     print(f"checkpoint: {path}")
     return 0
 
@@ -149,8 +141,7 @@ def cmd_evaluate(args) -> int:
 
     results = evaluate(args.data, Path(args.checkpoint), quick=args.quick,
                        method=args.method, novel_set=args.novel_set, novel_data=args.novel_data,
-                       seed=args.seed, threads=args.threads, verify=not args.skip_verify,
-                       device=args.device)
+                       seed=args.seed, options=_run_options(args))
     text = dumps_json(results)
     if args.out:
         Path(args.out).write_text(text + "\n")

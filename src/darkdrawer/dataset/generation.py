@@ -29,6 +29,7 @@ from darkdrawer.dataset.location import StoreError
 from darkdrawer.dataset.store import ARRAYS, SCHEMA, SCHEMA_VERSION
 from darkdrawer.drawer.episodes import draw_placement, free_episode
 from darkdrawer.objects import ObjectSet, check_folder_options, load_object_set
+from darkdrawer.options import LOCAL, RunOptions
 from darkdrawer.progress import progress
 from darkdrawer.sim import hand, routine, scene, simulate, warp_backend
 from darkdrawer.sim.render import IMAGE_SIZE, ObjectImager
@@ -477,17 +478,18 @@ def _run_ray(root: zarr.Group, where, cfg: GenerateConfig, objects: ObjectSet,
         bar.update(count)
 
 
-def generate(cfg: GenerateConfig, out, workers: int | None = None, overwrite: bool = False,
-             show_progress: bool = True, executor: str = "local",
-             address: str | None = None, repair: bool = False, device: str = "auto"):
+def generate(cfg: GenerateConfig, out, options: RunOptions = LOCAL, overwrite: bool = False,
+             show_progress: bool = True, repair: bool = False):
     """Generate (or resume) the dataset ``cfg`` into the Zarr store ``out`` (a path or an
-    fsspec URL) on ``executor`` ("local": ``workers`` threads here; "ray": one task per unit
-    on the Ray cluster at ``address``, or on a local Ray of ``workers`` CPUs when None); return
-    ``out``. ``repair``:
-    regenerate the units of a complete store whose chunks fail their checksums. ``device``:
-    where the warp backend runs ("auto": a GPU when Warp sees one), recorded in the store."""
+    fsspec URL) on ``options.executor`` ("local": ``options.workers`` threads here; "ray": one
+    task per unit on the Ray cluster at ``options.address``, or on a local Ray of that many
+    CPUs when None); return ``out``. ``repair``: regenerate the units of a complete store whose
+    chunks fail their checksums. ``options.device``: where the warp backend runs ("auto": a GPU
+    when Warp sees one), recorded in the store."""
     cfg.validate()
-    cluster.check_executor(executor)
+    options.validate()
+    executor, address, workers, device = (options.executor, options.address, options.workers,
+                                          options.device)
     if executor == "ray":
         cluster.require_ray()
         if cfg.backend == "warp":

@@ -32,6 +32,7 @@ from darkdrawer.drawer.scene import (
     path_order,
 )
 from darkdrawer.objects import ObjectModel
+from darkdrawer.options import IN_PROCESS, RunOptions
 from darkdrawer.progress import progress as progress_bar
 from darkdrawer.sim import render, routine, scene, simulate
 from darkdrawer.sim.render import inset_image
@@ -230,18 +231,18 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
              target: str | None = None, query: np.ndarray | None = None, trials: int = 1,
              seed: int = 0, video: str | None = None, progress: bool = True,
              steps: int = routine.DEFAULT_STEPS, cfg: DrawerConfig | None = None,
-             workers: int | None = 1, grasps: dict[str, Grasp] | None = None,
-             executor: str = "local", address: str | None = None,
-             device: str = "cpu") -> dict:
+             grasps: dict[str, Grasp] | None = None,
+             options: RunOptions = IN_PROCESS) -> dict:
     """Retrieve by touch from drawers of ``p`` objects, ``trials`` times: decisions and rates.
 
     ``identifier`` defaults to an OracleIdentifier over the split. ``target`` (a name) is put
     in every drawer; ``query`` (64, 64) uint8 replaces the rendered image of the target (with
     no target, the trials are scored by grasp alone). ``video``: MP4 of the first trial.
     ``cfg`` defaults to DrawerConfig() (the clamped mode), ``grasps`` to the mode's defaults;
-    ``workers`` processes run the trials, or Ray actors on the cluster at ``address`` (all its
-    CPUs when None) with ``executor="ray"``: the same decisions for any number and either one.
-    A learned identifier's networks run on ``device`` ("auto", "cpu", "cuda").
+    ``options.workers`` processes run the trials, or Ray actors on the cluster at
+    ``options.address`` (all its CPUs when None) with ``options.executor="ray"``: the same
+    decisions for any number and either one. A learned identifier's networks run on
+    ``options.device`` ("auto", "cpu", "cuda"); by default, all of it in this process, on the CPU.
     """
     cfg = cfg or DrawerConfig()
     cfg.validate()
@@ -251,9 +252,9 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
         query = check_images(np.asarray(query)[None])[0]
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
-    if workers is not None and workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    cluster.check_executor(executor)
+    options.validate()
+    workers, executor, address, device = (options.workers, options.executor, options.address,
+                                          options.device)
     identifier = identifier if identifier is not None else OracleIdentifier(pool, seed=seed,
                                                                             mode=cfg.mode)
     start = time.perf_counter()

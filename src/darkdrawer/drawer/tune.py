@@ -25,6 +25,7 @@ from darkdrawer.drawer.grasping import check_kind, make, sample, space
 from darkdrawer.drawer.retrieval import Trial, sample_trial, trial_drawer
 from darkdrawer.drawer.scene import DrawerConfig
 from darkdrawer.lru import LruCache
+from darkdrawer.options import IN_PROCESS, RunOptions
 from darkdrawer.progress import progress as progress_bar
 
 TUNE_P = 2  # objects per tuning drawer: the target and one neighbour that must stay in
@@ -95,14 +96,14 @@ def perturb(grasp, rng: np.random.Generator, kind: str):
 
 
 def tune_grasp(objects, kind: str = "clamped", candidates: int = 48, trials: int = 16,
-               confirm: int = 48, seed: int = 0, workers: int | None = 1, rounds: int = 0,
-               progress: bool = True, executor: str = "local",
-               address: str | None = None) -> dict:
+               confirm: int = 48, seed: int = 0, rounds: int = 0, progress: bool = True,
+               options: RunOptions = IN_PROCESS) -> dict:
     """Random search for the ``kind`` grasp (a drawer mode's) on the training split of
     ObjectSet ``objects``: the chosen grasp, its confirmation score and every candidate's
-    score. Placements run on ``workers`` processes (Ray actors with ``executor="ray"``), with
-    the same result."""
+    score. Placements run on ``options.workers`` processes (Ray actors with
+    ``options.executor="ray"``), with the same result."""
     cfg = DrawerConfig(mode=check_kind(kind))
+    options.validate()
     if min(candidates, trials, confirm) < 1:
         raise ValueError("candidates, trials and confirm must be >= 1")
     pool = objects.split("train")
@@ -112,7 +113,8 @@ def tune_grasp(objects, kind: str = "clamped", candidates: int = 48, trials: int
     fresh = _placements(pool.names, confirm, seed, 1)
     total = (candidates + rounds * (candidates // 2)) * trials + min(TOP, candidates) * confirm
     with progress_bar(total, f"tune-grasp ({kind})", "grasp", enabled=progress) as bar, \
-            processes.pool(workers, _init, (pool, cfg), executor, address) as ex:
+            processes.pool(options.workers, _init, (pool, cfg), options.executor,
+                           options.address) as ex:
         first = _scores(ex, bar, grasps, search)
         for _ in range(rounds):
             parents = [grasps[i] for i in np.argsort(first)[::-1][:PARENTS]]
@@ -135,18 +137,21 @@ def tune_grasp(objects, kind: str = "clamped", candidates: int = 48, trials: int
 
 
 def score_grasp(objects, grasp, kind: str, trials: int = 96, seed: int = 0,
-                workers: int | None = 1, progress: bool = True, executor: str = "local",
-                address: str | None = None, attempts: int | None = None) -> dict:
+                progress: bool = True, attempts: int | None = None,
+                options: RunOptions = IN_PROCESS) -> dict:
     """How often ``grasp`` (the ``kind`` grasp) retrieves the target from tuning drawers of
     every object of ObjectSet ``objects`` (e.g. a validation pool), at the first attempt
-    and within ``attempts`` (default: the agent's GRASP_ATTEMPTS)."""
+    and within ``attempts`` (default: the agent's GRASP_ATTEMPTS), on ``options.workers``
+    processes (Ray actors with ``options.executor="ray"``)."""
     cfg = DrawerConfig(mode=check_kind(kind))
+    options.validate()
     if trials < 1 or (attempts is not None and attempts < 1):
         raise ValueError("trials and attempts must be >= 1")
     placements = _placements(objects.names, trials, seed, 2)
     attempts = {"first": 1, "within": attempts or GRASP_ATTEMPTS[kind]}
     with progress_bar(2 * trials, f"grasp-score ({kind})", "drawer", enabled=progress) as bar, \
-            processes.pool(workers, _init, (objects, cfg), executor, address) as ex:
+            processes.pool(options.workers, _init, (objects, cfg), options.executor,
+                           options.address) as ex:
         out = {name: _scores(ex, bar, [grasp], placements, n)[0]
                for name, n in attempts.items()}
     return {"kind": kind, "object_set": objects.name, "objects": list(objects.names),

@@ -15,6 +15,7 @@ import numpy as np
 
 from darkdrawer.dataset.store import EpisodeData
 from darkdrawer.devices import check_device
+from darkdrawer.options import TORCH_THREADS
 
 PAPER_LENGTHS = (1, 10, 100, 500)  # steps of exploration in Table 2
 PAPER_P = (2, 3, 5)  # objects in the drawer in Table 3
@@ -47,7 +48,7 @@ class RunSettings:
     device."""
 
     seed: int = 0
-    threads: int = 2  # torch intra-op threads; weights are deterministic for seed and threads
+    threads: int = TORCH_THREADS  # torch intra-op threads; weights deterministic per seed, threads
     quick: bool = False  # the small profile (a few epochs), for smoke runs and demos
     device: str = "auto"  # where networks train: auto (CUDA when there is one), cpu or cuda
 
