@@ -1,6 +1,8 @@
 """The command line, as a user runs it: JSON schemas, files written, clear errors."""
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -112,3 +114,105 @@ def test_objects_out_draws_each_objects_collision_parts(tmp_path, capsys, monkey
         again = draw_parts(objects[row["name"]], tmp_path / "again.png")
         np.testing.assert_array_equal(picture, np.asarray(Image.open(again)))
         assert picture.shape[:2] == (360, 720) and (picture[..., :3] < 250).any()  # drawn
+
+
+COMMANDS = ["hand", "objects", "show", "probe", "generate", "inspect", "bench", "methods",
+            "reproduce", "train", "evaluate", "retrieve", "tune-grasp", "grasp-score"]
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_commands_help_parses(command, capsys):
+    with pytest.raises(SystemExit) as done:
+        main([command, "--help"])
+    assert done.value.code == 0
+    assert capsys.readouterr().out.startswith(f"usage: darkdrawer {command} ")
+
+
+def test_the_full_parser_knows_every_command():
+    from darkdrawer.cli import build_parser
+
+    actions = [a for a in build_parser()._actions if a.dest == "command"]
+    assert list(actions[0].choices) == COMMANDS
+
+
+HEAVY = ("mujoco", "torch", "zarr", "trimesh", "scipy")
+
+
+def _loaded_after(argv: list[str]) -> list[str]:
+    """The heavy modules loaded by a fresh interpreter that ran ``darkdrawer ARGV``."""
+    code = ("import sys\nfrom darkdrawer.cli import main\ntry:\n    main(sys.argv[1:])\n"
+            "except SystemExit:\n    pass\n"
+            f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))")
+    run = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True,
+                         check=True)
+    return run.stdout.splitlines()[-1].split()
+
+
+def test_help_and_hand_import_only_what_they_need():
+    assert _loaded_after(["--help"]) == []
+    assert _loaded_after(["hand", "--json"]) == ["mujoco"]
+
+
+def test_methods_fits_100_columns_with_every_summary_whole(capsys):
+    from darkdrawer.methods.registry import METHODS
+
+    assert main(["methods"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert max(len(line) for line in lines) <= 100
+    start = lines[0].index("summary")
+    text = " ".join(line[start:].strip() for line in lines[2:])
+    assert text == " ".join(m.description.summary for m in METHODS.values())
+
+
+def _options(argv: list[str]):
+    from darkdrawer.cli import build_parser
+    from darkdrawer.cli.common import _run_options
+
+    return _run_options(build_parser(only=argv[:1]).parse_args(argv))
+
+
+def test_the_run_options_are_one_value_built_from_the_arguments():
+    from darkdrawer.options import RunOptions
+
+    given = ["--workers", "3", "--executor", "ray", "--address", "auto", "--device", "cpu",
+             "--threads", "4", "--skip-verify"]
+    assert _options(["reproduce", "--out", "x", *given]) == RunOptions(
+        workers=3, executor="ray", address="auto", device="cpu", threads=4, verify=False)
+    assert _options(["train", "--data", "d", "--out", "x"]) == RunOptions()
+    assert _options(["generate", "--out", "x", "--workers", "2", "--device", "cuda"]) == \
+        RunOptions(workers=2, device="cuda")
+
+
+def test_the_drawer_commands_default_to_every_core_here_and_every_cpu_on_ray():
+    from darkdrawer.cli import build_parser
+    from darkdrawer.cli.drawer import _pool_options
+    from darkdrawer.sim.simulate import default_threads
+
+    def workers(argv):
+        return _pool_options(build_parser(only=argv[:1]).parse_args(argv)).workers
+
+    assert workers(["retrieve"]) == default_threads()
+    assert workers(["tune-grasp", "--workers", "2"]) == 2
+    assert workers(["grasp-score", "--executor", "ray"]) is None
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("workers", 0, "workers must be >= 1, got 0"),
+    ("executor", "slurm", "executor must be one of local, ray, got 'slurm'"),
+    ("device", "tpu", "device must be one of auto, cpu, cuda, got 'tpu'"),
+    ("threads", 0, "threads must be >= 1, got 0"),
+])
+def test_a_bad_run_option_is_refused_by_name(field, value, message):
+    from darkdrawer.options import RunOptions
+
+    with pytest.raises(ValueError, match=message):
+        RunOptions(**{field: value}).validate()
+
+
+def test_a_bad_workers_count_is_refused_before_anything_is_written(tmp_path, capsys):
+    out = tmp_path / "x.zarr"
+    argv = ["generate", "--episodes-per-object", "1", "--steps", "60", "--out", str(out)]
+    assert main([*argv, "--workers", "0"]) == 2
+    assert capsys.readouterr().err.strip() == \
+        "darkdrawer generate: error: workers must be >= 1, got 0"
+    assert not out.exists()

@@ -6,6 +6,7 @@ import pytest
 
 from darkdrawer import drawer
 from darkdrawer.objects import ObjectSet, load_object_set
+from darkdrawer.options import RunOptions
 from darkdrawer.sim import hand, render, routine, scene, simulate
 
 OBJECTS = load_object_set("default")
@@ -247,8 +248,9 @@ def test_ten_retrievals_by_touch_beat_chance_by_far():
 
 def test_trials_in_parallel_decide_as_one_process():
     ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
-    runs = [drawer.retrieve(PAIR, ident, p=2, trials=3, seed=4, progress=False, workers=w,
-                            cfg=drawer.DrawerConfig(mode="free")) for w in (1, 2)]
+    runs = [drawer.retrieve(PAIR, ident, p=2, trials=3, seed=4, progress=False,
+                            cfg=drawer.DrawerConfig(mode="free"), options=RunOptions(workers=w))
+            for w in (1, 2)]
     strip = [[{k: v for k, v in d.items() if k != "sim_steps"} for d in r["decisions"]]
              for r in runs]
     assert strip[0] == strip[1] and runs[0]["mode"] == "free"
@@ -265,7 +267,7 @@ def test_grasps_are_tuned_on_training_objects_by_a_command(tmp_path):
 
     result = json.loads(out.read_text())
     assert result == json.loads(json.dumps(tune.tune_grasp(
-        OBJECTS, "free", candidates=2, trials=2, confirm=1, workers=1, progress=False)))
+        OBJECTS, "free", candidates=2, trials=2, confirm=1, progress=False)))
     assert result["objects"] == list(OBJECTS.split("train").names)
     assert len(result["candidates"]) == 2
     confirmed = [c for c in result["candidates"] if c["confirm_success"] is not None]
@@ -297,7 +299,7 @@ def test_a_grasp_is_scored_on_any_objects_by_a_command(capsys):
     assert result["grasp"] == drawer.MODES["free"].grasp.to_json()
     assert result == json.loads(json.dumps(tune.score_grasp(
         load_object_set("procedural-val:4"), drawer.MODES["free"].grasp, "free", 3,
-        workers=1, progress=False)))
+        progress=False)))
     # measured: none of the 3 at the first attempt, 1 within the 5 attempts
     assert (result["success_first_attempt"], result["success_within_attempts"]) == (0.0, 1 / 3)
 

@@ -23,9 +23,11 @@ from darkdrawer.methods.protocol import (
 )
 from darkdrawer.methods.registry import METHODS
 from darkdrawer.objects import load_object_set
+from darkdrawer.options import RunOptions
 from darkdrawer.pipeline import evaluate, reproduce
 
 QUICK = RunSettings(threads=1, quick=True)
+ONE_THREAD = RunOptions(threads=1)
 TRAINED = "object(s) the checkpoint was trained on"
 TRAINED_RE = re.escape(TRAINED)
 
@@ -49,8 +51,8 @@ def trained(tmp_path_factory, same_objects, write_store):
     """A joint run on a 16-episode store; the store and the run folder."""
     root = tmp_path_factory.mktemp("leak")
     store = write_store(root / "full.zarr", same_objects(episodes=16))
-    results = reproduce(root / "run", settings=QUICK, method="joint", data_path=store,
-                        progress=False)
+    results = reproduce(root / "run", quick=True, options=ONE_THREAD, method="joint",
+                        data_path=store, progress=False)
     return store, root / "run", results
 
 
@@ -119,8 +121,8 @@ def test_a_novel_pool_of_training_objects_in_new_poses_is_refused_everywhere(
     with pytest.raises(LeakageError, match=match):
         evaluate(store, run_dir, novel_data=pool, quick=True, progress=False)
     with pytest.raises(LeakageError, match=match):  # before any training
-        reproduce(tmp_path / "again", settings=QUICK, method="joint", data_path=store,
-                  novel_data=pool, progress=False)
+        reproduce(tmp_path / "again", quick=True, options=ONE_THREAD, method="joint",
+                  data_path=store, novel_data=pool, progress=False)
     assert not (tmp_path / "again" / "checkpoint").exists()
 
 
@@ -145,8 +147,8 @@ def test_a_validation_pool_of_training_objects_or_episodes_is_refused(
                         "episodes of the validation pool are episodes the checkpoint was")):
         path = write_store(tmp_path / "val.zarr", val)
         with pytest.raises(LeakageError, match=match):  # before any training
-            reproduce(tmp_path / "again", settings=QUICK, method="joint", data_path=store,
-                      select_on=path, progress=False)
+            reproduce(tmp_path / "again", quick=True, options=ONE_THREAD, method="joint",
+                      data_path=store, select_on=path, progress=False)
         assert not (tmp_path / "again" / "checkpoint").exists()
 
 

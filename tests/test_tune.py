@@ -17,6 +17,7 @@ from darkdrawer.drawer.mode import MODES
 from darkdrawer.drawer.tune import TOP, score_grasp, tune_grasp
 from darkdrawer.jsonio import dumps_json
 from darkdrawer.objects import load_object_set
+from darkdrawer.options import RunOptions
 
 OBJECTS = load_object_set("default")
 TUNE = {"mode": "clamped", "candidates": 4, "trials": 3, "confirm": 2, "rounds": 1, "seed": 1,
@@ -27,13 +28,14 @@ SCORE = {"mode": "free", "trials": 4, "seed": 2, "progress": False}
 @pytest.fixture(scope="module")
 def tuned():
     """The search on this process (the reference) and on two worker processes."""
-    return [tune_grasp(OBJECTS, workers=w, **TUNE) for w in (1, 2)]
+    return [tune_grasp(OBJECTS, options=RunOptions(workers=w), **TUNE) for w in (1, 2)]
 
 
 @pytest.fixture(scope="module")
 def scored():
     """The free mode's grasp scored on this process and on two worker processes."""
-    return [score_grasp(OBJECTS, MODES["free"].grasp, workers=w, **SCORE) for w in (1, 2)]
+    return [score_grasp(OBJECTS, MODES["free"].grasp, options=RunOptions(workers=w),
+                        **SCORE) for w in (1, 2)]
 
 
 def test_the_search_is_the_same_on_two_workers(tuned):

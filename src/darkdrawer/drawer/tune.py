@@ -25,6 +25,7 @@ from darkdrawer.drawer.mode import Mode, get_mode
 from darkdrawer.drawer.retrieval import Trial, sample_trial, trial_drawer
 from darkdrawer.drawer.scene import DrawerConfig
 from darkdrawer.lru import LruCache
+from darkdrawer.options import IN_PROCESS, RunOptions
 from darkdrawer.progress import progress as progress_bar
 
 TUNE_P = 2  # objects per tuning drawer: the target and one neighbour that must stay in
@@ -95,15 +96,15 @@ def perturb(grasp, rng: np.random.Generator, mode: Mode):
 
 
 def tune_grasp(objects, mode: Mode | str = "clamped", candidates: int = 48, trials: int = 16,
-               confirm: int = 48, seed: int = 0, workers: int | None = 1, rounds: int = 0,
-               progress: bool = True, executor: str = "local",
-               address: str | None = None) -> dict:
+               confirm: int = 48, seed: int = 0, rounds: int = 0, progress: bool = True,
+               options: RunOptions = IN_PROCESS) -> dict:
     """Random search for drawer mode ``mode``'s grasp (a Mode or its name) on the training split of
     ObjectSet ``objects``: the chosen grasp, its confirmation score and every candidate's
-    score. Placements run on ``workers`` processes (Ray actors with ``executor="ray"``), with
-    the same result."""
+    score. Placements run on ``options.workers`` processes (Ray actors with
+    ``options.executor="ray"``), with the same result."""
     mode = get_mode(mode)
     cfg = DrawerConfig(mode=mode)
+    options.validate()
     if min(candidates, trials, confirm) < 1:
         raise ValueError("candidates, trials and confirm must be >= 1")
     pool = objects.split("train")
@@ -113,7 +114,8 @@ def tune_grasp(objects, mode: Mode | str = "clamped", candidates: int = 48, tria
     fresh = _placements(pool.names, confirm, seed, 1)
     total = (candidates + rounds * (candidates // 2)) * trials + min(TOP, candidates) * confirm
     with progress_bar(total, f"tune-grasp ({mode})", "grasp", enabled=progress) as bar, \
-            processes.pool(workers, _init, (pool, cfg), executor, address) as ex:
+            processes.pool(options.workers, _init, (pool, cfg), options.executor,
+                           options.address) as ex:
         first = _scores(ex, bar, grasps, search)
         for _ in range(rounds):
             parents = [grasps[i] for i in np.argsort(first)[::-1][:PARENTS]]
@@ -137,19 +139,22 @@ def tune_grasp(objects, mode: Mode | str = "clamped", candidates: int = 48, tria
 
 
 def score_grasp(objects, grasp, mode: Mode | str, trials: int = 96, seed: int = 0,
-                workers: int | None = 1, progress: bool = True, executor: str = "local",
-                address: str | None = None, attempts: int | None = None) -> dict:
+                progress: bool = True, attempts: int | None = None,
+                options: RunOptions = IN_PROCESS) -> dict:
     """How often ``grasp`` (of drawer mode ``mode``) retrieves the target from tuning drawers of
     every object of ObjectSet ``objects`` (e.g. a validation pool), at the first attempt
-    and within ``attempts`` (default: the mode's)."""
+    and within ``attempts`` (default: the mode's), on ``options.workers`` processes (Ray
+    actors with ``options.executor="ray"``)."""
     mode = get_mode(mode)
     cfg = DrawerConfig(mode=mode)
+    options.validate()
     if trials < 1 or (attempts is not None and attempts < 1):
         raise ValueError("trials and attempts must be >= 1")
     placements = _placements(objects.names, trials, seed, 2)
     attempts = {"first": 1, "within": attempts or mode.attempts}
     with progress_bar(2 * trials, f"grasp-score ({mode})", "drawer", enabled=progress) as bar, \
-            processes.pool(workers, _init, (objects, cfg), executor, address) as ex:
+            processes.pool(options.workers, _init, (objects, cfg), options.executor,
+                           options.address) as ex:
         out = {name: _scores(ex, bar, [grasp], placements, n)[0]
                for name, n in attempts.items()}
     return {"kind": mode.name, "object_set": objects.name, "objects": list(objects.names),

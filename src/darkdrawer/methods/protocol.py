@@ -17,6 +17,7 @@ import numpy as np
 
 from darkdrawer.dataset.store import EpisodeData
 from darkdrawer.devices import check_device
+from darkdrawer.options import TORCH_THREADS
 
 if TYPE_CHECKING:
     from darkdrawer.objects.types import ObjectSet
@@ -52,7 +53,7 @@ class RunSettings:
     device."""
 
     seed: int = 0
-    threads: int = 2  # torch intra-op threads; weights are deterministic for seed and threads
+    threads: int = TORCH_THREADS  # torch intra-op threads; weights deterministic per seed, threads
     quick: bool = False  # the small profile (a few epochs), for smoke runs and demos
     device: str = "auto"  # where networks train: auto (CUDA when there is one), cpu or cuda
 
