@@ -396,3 +396,20 @@ def test_an_unfinished_store_is_still_resumed_by_reproduce(reference, tmp_path):
     data = pipeline.ensure_dataset(SMALL, path, progress=False)
     np.testing.assert_array_equal(data.touch, load_episodes(reference).touch)
     assert inspect_store(path)["problems"] == []
+
+
+def test_inspect_grid_shows_each_objects_first_images_in_its_row(reference, tmp_path, capsys):
+    from PIL import Image
+
+    from darkdrawer.cli import main
+
+    out = tmp_path / "grid.png"
+    assert main(["inspect", str(reference), "--grid", str(out), "--json"]) == 0
+    assert capsys.readouterr().out.count(str(out)) == 1
+    grid = np.asarray(Image.open(out))
+    images = zarr.open_group(str(reference), mode="r")["image"][:]
+    e = SMALL.episodes_per_object  # 4 columns: fewer episodes than the grid's 6 examples
+    assert grid.shape == (64 * 25, 64 * e)
+    for i in (0, 12, 24):
+        np.testing.assert_array_equal(grid[64 * i:64 * (i + 1)],
+                                      np.concatenate(list(images[i * e:(i + 1) * e]), axis=1))

@@ -187,8 +187,7 @@ def cmd_inspect(args) -> int:
         _print_json(report)
     else:
         print(f"{report['path']}: {'OK' if report['ok'] else 'PROBLEMS FOUND'}")
-        for key in ("complete", "episodes", "objects", "resimulated_episodes", "image_grid",
-                    "checksum_note"):
+        for key in ("complete", "episodes", "objects", "resimulated_episodes", "image_grid"):
             if key in report:
                 print(f"  {key}: {report[key]}")
         for name, profile in report.get("mean_touch_profile", {}).items():
