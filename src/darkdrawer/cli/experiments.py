@@ -72,8 +72,8 @@ def _methods_arguments(p: argparse.ArgumentParser) -> None:
 
 def cmd_reproduce(args) -> int:
     """`darkdrawer reproduce`: dataset, training, tables and report; exit status."""
+    from darkdrawer.evaluation.report import format_tables
     from darkdrawer.methods.registry import DEFAULT_METHOD
-    from darkdrawer.methods.report import format_tables
     from darkdrawer.pipeline import reproduce
 
     results = reproduce(Path(args.out), object_set=_set_name(args),
