@@ -1,6 +1,8 @@
 """Object sets: the default set's contract, folder loading, caching and bad meshes."""
 
 import dataclasses
+import hashlib
+import importlib.util
 import itertools
 
 import numpy as np
@@ -157,6 +159,11 @@ def test_load_folder(mesh_folder, tmp_path):
     _compile(s.objects)
     assert len(list(cache.glob("*.npz"))) == 4  # one per mesh file
     assert not list(cache.glob("*.tmp"))
+    # the entry's name, as every release since v3 has written it: caches made before stay valid
+    key = hashlib.sha256((mesh_folder / "post_01.stl").read_bytes() + (
+        f"|auto-coacd{importlib.util.find_spec('coacd') is not None}|{objects.MAX_PART_VERTS}"
+        f"|v{meshes.CACHE_VERSION}").encode())
+    assert (cache / f"{key.hexdigest()}.npz").is_file()
 
     small = load_object_set(f"folder:{mesh_folder}", cache_dir=cache, target_size=0.05,
                             split="train")
@@ -172,7 +179,7 @@ def test_folder_cache_hit(mesh_folder, tmp_path, monkeypatch):
     def fail(*args, **kwargs):
         raise AssertionError("mesh was processed again instead of read from the cache")
 
-    monkeypatch.setattr(meshes, "_file_hulls", fail)
+    monkeypatch.setattr(meshes, "load_mesh_file", fail)
     second = load_object_set(f"folder:{mesh_folder}", cache_dir=cache)
     assert second.content_hash() == first.content_hash()
     assert {p: p.stat().st_mtime_ns for p in cache.glob("*.npz")} == stamps
@@ -184,6 +191,78 @@ def test_folder_cache_hit(mesh_folder, tmp_path, monkeypatch):
 def test_obj_keeps_its_parts(tmp_path):
     _two_part_obj(tmp_path / "m.obj")
     assert len(load_mesh_file(tmp_path / "m.obj")) == 2
+
+
+def _concave_meshes(root, names=("frame", "triangle", "donut")):
+    """Small concave meshes in root: coacd splits each into 3-4 parts in 0.4-0.5 s of CPU."""
+    shapes = {"frame": trimesh.creation.annulus(r_min=0.75, r_max=1.0, height=0.3, sections=4),
+              "triangle": trimesh.creation.annulus(r_min=0.8, r_max=1.0, height=0.3, sections=3),
+              "donut": trimesh.creation.torus(1.0, 0.3, major_sections=4, minor_sections=3)}
+    root.mkdir(exist_ok=True)
+    for name in names:
+        shapes[name].export(root / f"{name}.stl")
+    return root
+
+
+def _same_parts(a: objects.ObjectModel, b: objects.ObjectModel) -> None:
+    assert len(a.parts) == len(b.parts), a.name
+    for p, q in zip(a.parts, b.parts, strict=True):
+        np.testing.assert_array_equal(p.vertices, q.vertices)
+        np.testing.assert_array_equal(p.faces, q.faces)
+
+
+def test_parallel_decomposition_equals_serial(tmp_path, capsys):
+    pytest.importorskip("coacd")
+    root = _concave_meshes(tmp_path / "m")
+    trimesh.creation.box((1, 2, 3)).export(root / "box.stl")  # convex: no coacd
+    serial = load_object_set(f"folder:{root}", cache_dir=tmp_path / "c1", workers=1)
+    capsys.readouterr()
+    parallel = load_object_set(f"folder:{root}", cache_dir=tmp_path / "c2", workers=2)
+    log = capsys.readouterr().err
+    assert parallel.names == serial.names == ["box", "donut", "frame", "triangle"]
+    assert [len(o.parts) for o in serial.objects] == [1, 4, 4, 3]
+    for a, b in zip(serial.objects, parallel.objects, strict=True):
+        _same_parts(a, b)
+    assert parallel.content_hash() == serial.content_hash()
+    assert sorted(p.name for p in (tmp_path / "c1").iterdir()) == sorted(
+        p.name for p in (tmp_path / "c2").iterdir())
+    # a progress line per mesh split, naming it and coacd's parts (none dropped for these)
+    for name in ("donut", "frame", "triangle"):
+        assert f"{name}: {len(parallel[name].parts)} parts" in log
+    assert "box" not in log and "3/3" in log
+
+
+def test_decomposed_meshes_are_cached(tmp_path, monkeypatch):
+    pytest.importorskip("coacd")
+    root, cache = _concave_meshes(tmp_path / "m", ("frame", "triangle")), tmp_path / "c"
+    first = load_object_set(f"folder:{root}", cache_dir=cache, workers=1)
+    stamps = {p: p.stat().st_mtime_ns for p in cache.glob("*.npz")}
+    sent = []  # the meshes handed to coacd's workers, counted in this process
+    decompose = meshes.decompose_meshes
+
+    def counted(named, workers=None):
+        sent.extend(name for name, _ in named)
+        return decompose(named, workers)
+
+    monkeypatch.setattr(meshes, "decompose_meshes", counted)
+    _concave_meshes(root, ("donut",))
+    (root / "donut_2.stl").write_bytes((root / "donut.stl").read_bytes())  # the same bytes
+    second = load_object_set(f"folder:{root}", cache_dir=cache, workers=2)
+    assert sent == ["donut"]  # cached meshes are read back, a copy is split once
+    assert {p: p.stat().st_mtime_ns for p in cache.glob("*.npz") if p in stamps} == stamps
+    for name in ("frame", "triangle"):
+        _same_parts(first[name], second[name])
+    _same_parts(second["donut"], second["donut_2"])
+    sent.clear()
+    load_object_set(f"folder:{root}", cache_dir=cache, workers=2)
+    assert sent == []
+
+
+def test_workers_must_be_positive(tmp_path):
+    trimesh.creation.box((1, 2, 3)).export(tmp_path / "b.stl")
+    for bad in (0, -2, 1.5):
+        with pytest.raises(ValueError, match="workers must be"):
+            load_object_set(f"folder:{tmp_path}", cache_dir=tmp_path / "c", workers=bad)
 
 
 def test_concave_single_part_is_decomposed(tmp_path):

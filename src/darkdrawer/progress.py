@@ -28,17 +28,21 @@ class _LineStream:
 
 
 def progress_bar(iterable: Iterable | None = None, *, desc: str, total: int | None = None,
-                 enabled: bool = True, unit: str = "it", initial: int = 0) -> tqdm:
-    """A tqdm bar on stderr; on a non-terminal, one plain line every 10 s instead of redraws."""
+                 enabled: bool = True, unit: str = "it", initial: int = 0,
+                 min_interval: float | None = None) -> tqdm:
+    """A tqdm bar on stderr; on a non-terminal, one plain line every 10 s instead of redraws
+    (every ``min_interval`` s when given: 0 for a line per step)."""
     stream = sys.stderr
     tty = bool(getattr(stream, "isatty", lambda: False)())
+    if min_interval is None:
+        min_interval = 0.2 if tty else LOG_INTERVAL
     return tqdm(iterable, desc=desc, total=total, disable=not enabled, unit=unit,
                 initial=initial, file=stream if tty else _LineStream(stream),
-                mininterval=0.2 if tty else LOG_INTERVAL, ncols=None if tty else 100,
-                dynamic_ncols=tty)
+                mininterval=min_interval, ncols=None if tty else 100, dynamic_ncols=tty)
 
 
 def progress(total: int, desc: str, unit: str = "it", initial: int = 0,
-             enabled: bool = True) -> tqdm:
+             enabled: bool = True, min_interval: float | None = None) -> tqdm:
     """A counter to ``update(n)`` (a context manager): the same bar without an iterable."""
-    return progress_bar(desc=desc, total=total, enabled=enabled, unit=unit, initial=initial)
+    return progress_bar(desc=desc, total=total, enabled=enabled, unit=unit, initial=initial,
+                        min_interval=min_interval)

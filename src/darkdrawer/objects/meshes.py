@@ -14,6 +14,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
+from darkdrawer import processes
 from darkdrawer.objects.types import (
     MAX_PART_VERTS,
     MAX_PARTS,
@@ -24,6 +25,7 @@ from darkdrawer.objects.types import (
     convex_hull,
     make_object,
 )
+from darkdrawer.progress import progress
 
 TARGET_SIZE = 0.08  # m, largest extent of a user mesh after normalising
 # A single-part mesh is decomposed when its convex hull's surface lies this far (a fraction of
@@ -111,19 +113,60 @@ def close_holes(mesh: trimesh.Trimesh) -> trimesh.Trimesh | None:
     return closed if closed.is_watertight else None
 
 
-def _coacd_parts(mesh: trimesh.Trimesh) -> list[np.ndarray]:
-    """Convex decomposition of one mesh with coacd: a list of (N, 3) point sets. Holes are
-    closed first when they can be (close_holes): coacd's own repair of a leaky mesh remeshes it
-    on a voxel grid, 20 to 40 times slower for a small torus."""
+def _coacd():
+    """The coacd module, or ImportError saying how to install it."""
     try:
         import coacd
     except ImportError as e:
         raise ImportError('decompose="coacd" needs coacd: pip install darkdrawer[coacd]') from e
+    return coacd
+
+
+def _coacd_parts(mesh: trimesh.Trimesh) -> list[np.ndarray]:
+    """Convex decomposition of one mesh with coacd: a list of (N, 3) point sets. Holes are
+    closed first when they can be (close_holes): coacd's own repair of a leaky mesh remeshes it
+    on a voxel grid, 20 to 40 times slower for a small torus."""
+    coacd = _coacd()
     coacd.set_log_level("error")
     mesh = close_holes(mesh) or mesh
     parts = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), max_convex_hull=MAX_PARTS,
-                            seed=0)
+                            seed=0)  # a fixed seed: the same parts in any process, every time
     return [np.asarray(v, float) for v, _ in parts]
+
+
+def _coacd_job(mesh: tuple[np.ndarray, np.ndarray]) -> list[np.ndarray] | str:
+    """A worker's task: _coacd_parts of a mesh given as (V, 3) vertices and (F, 3) faces, or
+    the line saying why coacd failed on it."""
+    try:
+        return _coacd_parts(trimesh.Trimesh(*mesh, process=False))
+    except ImportError:
+        raise
+    except Exception as e:  # coacd's own failure on an odd mesh
+        return f"{type(e).__name__}: {e}"
+
+
+def _cores() -> int:
+    """Every core this process may use."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+
+
+def decompose_meshes(named: list[tuple[str, trimesh.Trimesh]],
+                     workers: int | None = None) -> list[list[np.ndarray] | str]:
+    """coacd's parts ((N, 3) point sets) of each (name, mesh), or why it failed, in order; in
+    ``workers`` spawned processes (None: all cores; 1: this one), a progress step per mesh."""
+    if not named:
+        return []
+    _coacd()  # the install hint now, not from a worker
+    jobs = [(np.asarray(m.vertices), np.asarray(m.faces)) for _, m in named]
+    results = []
+    with (processes.pool(min(workers or _cores(), len(jobs))) as pool,
+          progress(len(jobs), "coacd", unit="mesh", min_interval=0) as bar):
+        for (name, _), parts in zip(named, pool.map(_coacd_job, jobs), strict=True):
+            found = f"{len(parts)} parts" if isinstance(parts, list) else "failed"
+            bar.set_postfix_str(f"{name}: {found}", refresh=False)
+            bar.update()  # a line per mesh in a log, as each may take minutes
+            results.append(parts)
+    return results
 
 
 def concavity(mesh: trimesh.Trimesh) -> float:
@@ -135,23 +178,21 @@ def concavity(mesh: trimesh.Trimesh) -> float:
     return float(np.quantile(dist, 0.95) / np.ptp(mesh.vertices, axis=0).max())
 
 
-def _file_hulls(path: Path, decompose: str) -> list[trimesh.Trimesh]:
-    """Convex hulls (file units) of one file's parts; flat parts thickened, lines dropped."""
+def _plan(path: Path, decompose: str) -> tuple[list[np.ndarray], trimesh.Trimesh | None]:
+    """A file's parts as (N, 3) point sets (file units), and the mesh coacd is to split in
+    their place (None: keep them)."""
     meshes = load_mesh_file(path)
     point_sets = [m.vertices[np.unique(m.faces)] for m in meshes]
     concave = decompose == "auto" and len(meshes) == 1 and concavity(meshes[0]) > CONCAVE_DEPTH
     if concave and not find_spec("coacd"):
         warnings.warn(f"{path}: concave, but coacd is not installed: its convex hull stands in "
                       "(pip install darkdrawer[coacd] keeps its shape)", stacklevel=5)
-    if decompose == "coacd" or (concave and find_spec("coacd")):
-        try:
-            point_sets = _coacd_parts(trimesh.util.concatenate(meshes))
-        except ImportError:
-            raise
-        except Exception as e:  # coacd's own failure on an odd mesh
-            if decompose == "coacd":
-                raise MeshError(f"{path}: coacd failed ({type(e).__name__}: {e})") from e
-            warnings.warn(f"{path}: coacd failed ({e}); using the convex hull", stacklevel=5)
+    split = decompose == "coacd" or (concave and find_spec("coacd"))
+    return point_sets, trimesh.util.concatenate(meshes) if split else None
+
+
+def _part_hulls(path: Path, point_sets: list[np.ndarray]) -> list[trimesh.Trimesh]:
+    """Convex hulls of a file's (N, 3) point sets; flat parts thickened, lines dropped."""
     tol = 1e-3 * float(np.ptp(np.vstack(point_sets), axis=0).max())
     hulls = []
     for i, pts in enumerate(point_sets):
@@ -172,37 +213,87 @@ def _file_hulls(path: Path, decompose: str) -> list[trimesh.Trimesh]:
     return hulls
 
 
-def _cached_hulls(path: Path, decompose: str, cache_dir: Path) -> list[trimesh.Trimesh]:
-    """_file_hulls, cached in cache_dir as .npz keyed by sha256 of the file bytes and options."""
+def _cache_entry(path: Path, decompose: str, cache_dir: Path) -> Path:
+    """A file's cache entry: .npz named by sha256 of its bytes and the options."""
     try:
         data = path.read_bytes()
     except OSError as e:
         raise MeshError(f"{path}: cannot read ({e})") from e
     method = decompose if decompose != "auto" else f"auto-coacd{bool(find_spec('coacd'))}"
     key = hashlib.sha256(data + f"|{method}|{MAX_PART_VERTS}|v{CACHE_VERSION}".encode())
-    file = cache_dir / f"{key.hexdigest()}.npz"
-    if file.is_file():
-        try:
-            with np.load(file, allow_pickle=False) as z:
-                v = np.split(z["v"], np.cumsum(z["nv"])[:-1])
-                f = np.split(z["f"], np.cumsum(z["nf"])[:-1])
-            return [trimesh.Trimesh(vi, fi, process=False) for vi, fi in zip(v, f, strict=True)]
-        except Exception:
-            pass  # a damaged cache entry: rebuild it
-    hulls = _file_hulls(path, decompose)
+    return cache_dir / f"{key.hexdigest()}.npz"
+
+
+def _read_cache(entry: Path) -> list[trimesh.Trimesh] | None:
+    """The hulls stored in a cache entry; None when it is missing or damaged."""
+    if not entry.is_file():
+        return None
+    try:
+        with np.load(entry, allow_pickle=False) as z:
+            v = np.split(z["v"], np.cumsum(z["nv"])[:-1])
+            f = np.split(z["f"], np.cumsum(z["nf"])[:-1])
+        return [trimesh.Trimesh(vi, fi, process=False) for vi, fi in zip(v, f, strict=True)]
+    except Exception:
+        return None  # a damaged cache entry: rebuild it
+
+
+def _write_cache(entry: Path, hulls: list[trimesh.Trimesh]) -> None:
+    """Store hulls in a cache entry, atomically: a temporary file beside it, then renamed."""
     tmp = None
-    try:  # atomic: write a temporary file beside the entry, then rename it
-        cache_dir.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=cache_dir, suffix=".tmp", delete=False) as tmp:
+    try:
+        entry.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=entry.parent, suffix=".tmp", delete=False) as tmp:
             np.savez(tmp, v=np.vstack([h.vertices for h in hulls]),
                      f=np.vstack([h.faces for h in hulls]),
                      nv=[len(h.vertices) for h in hulls], nf=[len(h.faces) for h in hulls])
-        os.replace(tmp.name, file)
+        os.replace(tmp.name, entry)
     except OSError as e:
         if tmp is not None:
             Path(tmp.name).unlink(missing_ok=True)
-        warnings.warn(f"mesh cache not written in {cache_dir}: {e}", stacklevel=4)
-    return hulls
+        warnings.warn(f"mesh cache not written in {entry.parent}: {e}", stacklevel=5)
+
+
+def file_hulls(files: list[tuple[str, Path]], *, decompose: str, cache_dir: Path,
+               workers: int | None = None,
+               stop_at_error: bool = False) -> list[list[trimesh.Trimesh] | MeshError]:
+    """Convex hulls (file units) of each (name, file)'s parts, or why it has none: read from
+    cache_dir, else made (coacd in ``workers`` processes: decompose_meshes) and cached."""
+    out: list = [None] * len(files)
+    todo, first, twins = [], {}, []  # todo: (index, entry, point sets, mesh for coacd or None)
+    for i, (_, path) in enumerate(files):
+        try:
+            entry = _cache_entry(path, decompose, cache_dir)
+            if entry in first:  # the same bytes again: made once, as a cache hit would be
+                twins.append((i, first[entry]))
+            elif (hulls := _read_cache(entry)) is not None:
+                out[i] = hulls
+            else:
+                todo.append((i, entry, *_plan(path, decompose)))
+                first[entry] = i
+        except MeshError as e:
+            out[i] = e
+            if stop_at_error:
+                break
+    parts = iter(decompose_meshes([(files[i][0], m) for i, _, _, m in todo if m is not None],
+                                  workers))
+    for i, entry, point_sets, mesh in todo:
+        path = files[i][1]
+        if mesh is not None and isinstance(split := next(parts), str):
+            if decompose == "coacd":
+                out[i] = MeshError(f"{path}: coacd failed ({split})")
+                continue
+            warnings.warn(f"{path}: coacd failed ({split}); using the convex hull", stacklevel=4)
+        elif mesh is not None:
+            point_sets = split
+        try:
+            out[i] = _part_hulls(path, point_sets)
+        except MeshError as e:
+            out[i] = e
+            continue
+        _write_cache(entry, out[i])
+    for i, j in twins:
+        out[i] = out[j]
+    return out
 
 
 def _merge_hulls(hulls: list[trimesh.Trimesh]) -> list[trimesh.Trimesh]:
@@ -221,16 +312,19 @@ def _merge_hulls(hulls: list[trimesh.Trimesh]) -> list[trimesh.Trimesh]:
 _Y_UP_TO_Z_UP = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # +90 deg about x
 
 
-def _folder_object(name: str, files: list[Path], *, split: str, decompose: str, cache_dir: Path,
+def _folder_object(name: str, files: list[Path], file_hulls: list, *, split: str,
                    target_size: float, up: str) -> ObjectModel:
-    """One object from its mesh files: rotated +z up, scaled to target_size (m), centred."""
+    """One object from its files' hulls (file_hulls): rotated +z up, scaled to target_size
+    (m), centred; the first file's MeshError when one has no hulls."""
     hulls = []
-    for f in files:
+    for f, fh in zip(files, file_hulls, strict=True):
+        if isinstance(fh, MeshError):
+            raise fh
         # up="auto": glTF and ShapeNet's model_normalized.* are y-up by convention, others z-up
         y_up = up == "y" or (up == "auto" and (f.suffix.lower() in (".glb", ".gltf")
                                                or f.stem == "model_normalized"))
         hulls += [trimesh.Trimesh(h.vertices @ _Y_UP_TO_Z_UP.T, h.faces, process=False)
-                  if y_up else h for h in _cached_hulls(f, decompose, cache_dir)]
+                  if y_up else h for h in fh]
     hulls = _merge_hulls(hulls)
     scale = target_size / float(np.ptp(np.vstack([h.vertices for h in hulls]), axis=0).max())
     hulls = [trimesh.Trimesh(h.vertices * scale, h.faces, process=False) for h in hulls]
@@ -273,9 +367,13 @@ def default_cache_dir() -> Path:
 def load_folder_set(root: Path, *, name: str | None = None, on_error: str = "raise",
                     decompose: str = "auto", cache_dir: Path | None = None,
                     target_size: float = TARGET_SIZE, split: str = "novel",
-                    up: str = "auto") -> ObjectSet:
-    """One object per mesh file or subfolder of root, scaled to target_size (m); set name name."""
+                    up: str = "auto", workers: int | None = None) -> ObjectSet:
+    """One object per mesh file or subfolder of root, scaled to target_size (m); set name name;
+    meshes coacd splits are split in ``workers`` processes (None: all cores; 1: this one)."""
     check_folder_options(on_error=on_error, decompose=decompose, split=split, up=up)
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"workers must be a whole number >= 1 (or None: all cores), "
+                         f"not {workers!r}")
     root = Path(root).expanduser()
     if not root.is_dir():
         raise MeshError(f"{root}: folder not found")
@@ -284,10 +382,13 @@ def load_folder_set(root: Path, *, name: str | None = None, on_error: str = "rai
     entries, objects = _folder_entries(root), []
     if not entries:
         raise MeshError(f"{root}: no mesh files ({', '.join(MESH_SUFFIXES)})")
-    for obj_name, files in entries:
+    files = [(n if len(fs) == 1 else f"{n}/{f.name}", f) for n, fs in entries for f in fs]
+    hulls = iter(file_hulls(files, decompose=decompose, cache_dir=Path(cache_dir).expanduser(),
+                            workers=workers, stop_at_error=on_error == "raise"))
+    for obj_name, obj_files in entries:
         try:
-            objects.append(_folder_object(obj_name, files, split=split, decompose=decompose,
-                                          cache_dir=Path(cache_dir).expanduser(),
+            objects.append(_folder_object(obj_name, obj_files,
+                                          [next(hulls) for _ in obj_files], split=split,
                                           target_size=target_size, up=up))
         except MeshError as e:
             if on_error == "raise":

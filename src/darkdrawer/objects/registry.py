@@ -41,8 +41,10 @@ FOLDER_PREFIX = "folder:"
 
 def load_object_set(name: str = "default", *, on_error: str = "raise", decompose: str = "auto",
                     cache_dir: Path | None = None, target_size: float = TARGET_SIZE,
-                    split: str = "novel", up: str = "auto") -> ObjectSet:
-    """Object set by name: "default", "procedural[:N][:all]" or "folder:PATH" (target_size m)."""
+                    split: str = "novel", up: str = "auto",
+                    workers: int | None = None) -> ObjectSet:
+    """Object set by name: "default", "procedural[:N][:all]" or "folder:PATH" (target_size m;
+    coacd in ``workers`` processes, None: all cores)."""
     check_folder_options(on_error=on_error, decompose=decompose, split=split, up=up)
     if name in OBJECT_SETS:
         return OBJECT_SETS[name]()
@@ -56,4 +58,4 @@ def load_object_set(name: str = "default", *, on_error: str = "raise", decompose
                          "'procedural-val:V', 'folder:PATH'")
     return load_folder_set(Path(name[len(FOLDER_PREFIX):]), name=name, on_error=on_error,
                            decompose=decompose, cache_dir=cache_dir, target_size=target_size,
-                           split=split, up=up)
+                           split=split, up=up, workers=workers)
