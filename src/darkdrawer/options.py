@@ -29,6 +29,12 @@ class RunOptions:
     verify: bool = True
     """Check each store's chunk checksums before reading it (a warning says when not)."""
 
+    @property
+    def local_workers(self) -> int | None:
+        """The worker processes of work that always runs on this machine (a folder's convex
+        decomposition): ``workers`` here, every core when the workers are a Ray cluster's."""
+        return self.workers if self.executor == "local" else None
+
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
         if self.workers is not None and self.workers < 1:

@@ -51,6 +51,14 @@ def _add_set(p, default: str | None = "default") -> None:
                         "the default), always, or never (convex hulls)")
 
 
+def _object_set(args, options: RunOptions):
+    """The ObjectSet a command names, a folder's meshes decomposed on this machine's workers."""
+    from darkdrawer.objects import load_object_set
+
+    return load_object_set(_set_name(args), decompose=args.decompose,
+                           workers=options.local_workers)
+
+
 def _run_options(args) -> RunOptions:
     """The run-time options a command was given (--workers, --executor, --address, --device,
     --threads, --skip-verify; the defaults for those it does not take), validated."""

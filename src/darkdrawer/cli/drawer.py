@@ -14,10 +14,10 @@ from darkdrawer.cli.common import (
     _device_argument,
     _executor_arguments,
     _json_argument,
+    _object_set,
     _print_json,
     _run_options,
     _seed_argument,
-    _set_name,
     _table,
     _workers_argument,
 )
@@ -51,9 +51,8 @@ def cmd_retrieve(args) -> int:
     from darkdrawer.drawer import DrawerConfig, load_grasp, retrieve
     from darkdrawer.methods.protocol import check_drawer_objects
     from darkdrawer.methods.registry import load_model
-    from darkdrawer.objects import load_object_set
-
-    objects = load_object_set(_set_name(args), decompose=args.decompose)
+    options = _pool_options(args)
+    objects = _object_set(args, options)
     identifier = load_model(args.checkpoint) if args.checkpoint else None
     if identifier is not None:
         check_drawer_objects(identifier.checkpoint, objects, args.split)
@@ -69,8 +68,7 @@ def cmd_retrieve(args) -> int:
         query = np.asarray(Image.open(args.query).convert("L"))
     result = retrieve(objects, identifier, p=args.p, split=args.split, target=args.target,
                       query=query, trials=args.trials, seed=args.seed, video=args.video,
-                      progress=not args.json, cfg=cfg, grasps=grasps,
-                      options=_pool_options(args))
+                      progress=not args.json, cfg=cfg, grasps=grasps, options=options)
     if args.json:
         _print_json(result)
         return 0
@@ -122,12 +120,11 @@ def cmd_tune_grasp(args) -> int:
     """`darkdrawer tune-grasp`: choose a grasp on training objects; exit status."""
     from darkdrawer.drawer.tune import tune_grasp
     from darkdrawer.jsonio import dumps_json
-    from darkdrawer.objects import load_object_set
 
-    objects = load_object_set(_set_name(args), decompose=args.decompose)
+    options = _pool_options(args)
+    objects = _object_set(args, options)
     result = tune_grasp(objects, args.mode, args.candidates, args.trials, args.confirm,
-                        args.seed, args.rounds, progress=not args.json,
-                        options=_pool_options(args))
+                        args.seed, args.rounds, progress=not args.json, options=options)
     if args.out:
         Path(args.out).write_text(dumps_json(result))
     if args.json:
@@ -166,13 +163,13 @@ def cmd_grasp_score(args) -> int:
     """`darkdrawer grasp-score`: a grasp's success on drawers of a set's objects; exit status."""
     from darkdrawer.drawer.mode import get_mode, load_grasp
     from darkdrawer.drawer.tune import score_grasp
-    from darkdrawer.objects import load_object_set
 
     mode = get_mode(args.mode)
     mode, grasp = load_grasp(args.grasp) if args.grasp else (mode, mode.grasp)
-    objects = load_object_set(_set_name(args), decompose=args.decompose)
+    options = _pool_options(args)
+    objects = _object_set(args, options)
     result = score_grasp(objects, grasp, mode, args.trials, args.seed, progress=not args.json,
-                         attempts=args.attempts, options=_pool_options(args))
+                         attempts=args.attempts, options=options)
     if args.json:
         _print_json(result)
         return 0

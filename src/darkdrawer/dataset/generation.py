@@ -84,7 +84,8 @@ def generate(cfg: GenerateConfig, out, options: RunOptions = LOCAL, overwrite: b
             raise ValueError("the warp backend runs on this machine's executor (local) only")
     if cfg.backend == "warp":
         device = warp_backend.warp_device(device)
-    objects = load_object_set(cfg.object_set, decompose=cfg.decompose)
+    objects = load_object_set(cfg.object_set, decompose=cfg.decompose,
+                              workers=options.local_workers)
     out = location.normalize(out)
     guard = location.lock(out)
     try:
