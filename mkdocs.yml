@@ -40,6 +40,9 @@ markdown_extensions:
       permalink: true
   - pymdownx.highlight
   - pymdownx.superfences
+  - pymdownx.snippets:  # --8<-- "path": a file of the repository read into a page
+      base_path: [.]
+      check_paths: true
 
 plugins:
   - search
