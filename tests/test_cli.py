@@ -153,6 +153,23 @@ def test_help_and_hand_import_only_what_they_need():
     assert _loaded_after(["hand", "--json"]) == ["mujoco"]
 
 
+def test_version_is_the_package_version_written_once(capsys):
+    """`--version` prints darkdrawer.__version__, the version pyproject.toml builds with."""
+    import tomllib
+    from pathlib import Path
+
+    import darkdrawer
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0 and capsys.readouterr().out == f"{darkdrawer.__version__}\n"
+    project = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
+    assert "version" not in project["project"] and "version" in project["project"]["dynamic"]
+    assert project["tool"]["setuptools"]["dynamic"]["version"] == {
+        "attr": "darkdrawer.__version__"}
+    assert _loaded_after(["--version"]) == []
+
+
 def test_methods_fits_100_columns_with_every_summary_whole(capsys):
     from darkdrawer.methods.registry import METHODS
 
