@@ -1,8 +1,9 @@
 """The contract every registered method keeps, from training to the drawer.
 
-A method registered in darkdrawer.methods.registry gets this test by registering: train a few
-steps on a tiny store -> save -> load -> Tables 1 and 3 -> one drawer trial with the loaded
-checkpoint -> a mismatched checkpoint refused.
+A method registered in darkdrawer.methods.registry, built in or an installed plug-in (run with
+``-k NAME`` for one), gets this test by registering: train a few steps on a tiny store -> save
+-> load -> Tables 1 and 3 -> one drawer trial with the loaded checkpoint -> a mismatched
+checkpoint refused.
 """
 
 import json
