@@ -1,6 +1,7 @@
 """The paper's protocol: splits, k-NN, Table 3 draws, the paper's whole run, its report."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -123,6 +124,25 @@ def test_run_paper_results_schema(run_dir):
             row["embedded"][0], abs=0.05)
         assert set(results["table3_draws"]) == {"query", "trial"}
         assert results["table3_draws"]["query"][p]["embedded"] == row["embedded"]
+    # retrieval over the whole novel gallery, both ways: 14 objects x 12 episodes; chance is
+    # exact for R = 12 relevant among N = 168 (expected AP, and 1 - C(N-R, K) / C(N, K))
+    retrieval = results["retrieval"]
+    assert retrieval["gallery"] == {"items": 168, "objects": 14}
+    assert retrieval["space"] == "embedded" and retrieval["metric"] == "euclidean"
+    n, r = 168, 12
+    harmonic = sum(1 / i for i in range(1, n + 1))
+    for d in ("image_to_touch", "touch_to_image"):
+        row = retrieval[d]
+        assert row["chance"]["map"] == pytest.approx(
+            (r - 1) / (n - 1) + harmonic * (n - r) / (n * (n - 1)), abs=1e-12)
+        for k in (1, 5):
+            assert row["chance"][f"recall@{k}"] == pytest.approx(
+                1 - math.comb(n - r, k) / math.comb(n, k), abs=1e-12)
+        assert row["interval"]["draws"] == 1000
+        for metric in ("map", "recall@1", "recall@5"):
+            low, high = row["interval"][metric]
+            assert low <= row[metric] <= high
+    assert results["methods"]["paper"]["retrieval"] == retrieval
     assert json.loads((out / "results.json").read_text()) == results
 
 
@@ -136,8 +156,10 @@ def test_run_paper_writes_checkpoint_report_and_plots(run_dir, data):
         assert f"({name})" in report
     assert "58.5 ± 0.7%" in report and "1/11 = 9.1%" in report
     assert "Image only: nearest training image" in report and "## Per object" in report
+    assert "## Retrieval over the whole novel gallery" in report
     text = format_tables(results)
     assert "Table 1" in text and "Table 3" in text and "0.54" in text
+    assert "touch -> image" in text
 
 
 def test_table3_per_trial_draws(run_dir, data):

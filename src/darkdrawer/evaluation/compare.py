@@ -8,7 +8,13 @@ from pathlib import Path
 from typing import Any
 
 from darkdrawer.evaluation.published import PAPER
-from darkdrawer.evaluation.report import METHODS_NOTE, markdown_table, methods_rows
+from darkdrawer.evaluation.report import (
+    METHODS_NOTE,
+    RETRIEVAL_NOTE,
+    markdown_table,
+    methods_rows,
+    retrieval_methods_rows,
+)
 from darkdrawer.jsonio import dumps_json
 
 
@@ -37,6 +43,7 @@ def write_summary(runs: dict[str, dict[str, Any]], out_dir: str | os.PathLike) -
     (out_dir / "results.json").write_text(text + "\n")
     protocol = summary["config"]["protocol"] or {}
     pool = summary["novel_pool"] or {}
+    retrieval = retrieval_methods_rows(rows)
     lines = [
         "# darkdrawer: methods compared",
         "",
@@ -51,6 +58,7 @@ def write_summary(runs: dict[str, dict[str, Any]], out_dir: str | os.PathLike) -
         "",
         METHODS_NOTE,
         "",
+        *([markdown_table(retrieval), "", RETRIEVAL_NOTE, ""] if retrieval else []),
         "Each run's own report: " + ", ".join(
             f"[{label}]({Path(rel) / 'report.md'})" for label, rel in summary["runs"].items())
         + ".",

@@ -9,6 +9,7 @@ from typing import Any
 
 from darkdrawer.evaluation.figures import FIGURES, Embedding, QueryExamples, write_figures
 from darkdrawer.evaluation.published import PAPER
+from darkdrawer.evaluation.retrieval import DIRECTIONS, KS
 
 
 def _pct(x: float) -> str:
@@ -59,6 +60,50 @@ def _rows(results: dict[str, Any]) -> dict[str, list[list[str]]]:
     return tables
 
 
+RETRIEVAL_METRICS = ("map", *(f"recall@{k}" for k in KS))
+RETRIEVAL_HEADS = ("mAP", *(f"R@{k}" for k in KS))
+ARROWS = {"image_to_touch": "image -> touch", "touch_to_image": "touch -> image"}
+
+
+def retrieval_rows(retrieval: dict[str, Any]) -> list[list[str]]:
+    """The retrieval table of a run: each direction's mAP and Recall@K with their intervals
+    over object sets, and chance; header first."""
+    rows = [["direction", *(f"{h} [95% over objects]" for h in RETRIEVAL_HEADS),
+             *(f"{h} chance" for h in RETRIEVAL_HEADS)]]
+    for d in DIRECTIONS:
+        r = retrieval[d]
+        rows.append([ARROWS[d],
+                     *(f"{_pct(r[m])} [{100 * r['interval'][m][0]:.1f}, "
+                       f"{100 * r['interval'][m][1]:.1f}]" for m in RETRIEVAL_METRICS),
+                     *(_pct(r["chance"][m]) for m in RETRIEVAL_METRICS)])
+    return rows
+
+
+def retrieval_methods_rows(methods: dict[str, dict[str, Any]]) -> list[list[str]]:
+    """Retrieval of each method (both directions), the paper and chance; header first."""
+    header = ["method", *(f"{ARROWS[d]} {h}" for d in DIRECTIONS for h in RETRIEVAL_HEADS)]
+    rows, chance = [header], None
+    for name, row in methods.items():
+        r = row.get("retrieval")
+        if r:
+            chance = chance or r
+            rows.append([name, *(_pct(r[d][m]) for d in DIRECTIONS for m in RETRIEVAL_METRICS)])
+    if chance is None:
+        return []
+    return rows + [["paper (published)", *("not reported",) * (len(header) - 1)],
+                   ["chance", *(_pct(chance[d]["chance"][m]) for d in DIRECTIONS
+                                for m in RETRIEVAL_METRICS)]]
+
+
+RETRIEVAL_NOTE = (
+    "Retrieval over the whole novel gallery, ObjectFolder's cross-sensory retrieval: every "
+    "novel episode's image (or touch) a query, every novel episode's touch (or image) the "
+    "gallery, a hit an item of the query's object (its own episode included), ranked by "
+    "Table 3's distance in the embedded space; mAP the mean over queries of average precision, "
+    "R@K the share of queries with a hit in the first K; chance exact for a random ranking; "
+    "the interval a bootstrap over which objects are novel (docs/protocol.md).")
+
+
 def _cell(x: float | None) -> str:
     return "-" if x is None else f"{x:.2f}"
 
@@ -98,6 +143,7 @@ TITLES = {
     "table1": "Table 1: identification of train objects in novel poses (test accuracy)",
     "table2": "Table 2: accuracy against exploration length (one f2 per length)",
     "table3": "Table 3: identifying novel objects from an image (k-NN, k=3, 3 templates each)",
+    "retrieval": "Retrieval over the whole novel gallery: image -> touch and touch -> image",
 }
 
 
@@ -145,8 +191,13 @@ def format_tables(results: dict[str, Any]) -> str:
     parts = []
     if "table1" in results:
         parts += [f"{TITLES[name]}\n{_plain(rows)}" for name, rows in _rows(results).items()]
+    if "retrieval" in results:
+        parts.append(f"{TITLES['retrieval']}\n{_plain(retrieval_rows(results['retrieval']))}")
     if len(results.get("methods", {})) > 1 or "table1" not in results:
         parts.append(f"Methods\n{_plain(methods_rows(results.get('methods', {})))}")
+        retrieval = retrieval_methods_rows(results.get("methods", {}))
+        if retrieval:
+            parts.append(f"Methods: retrieval\n{_plain(retrieval)}")
     return "\n\n".join(parts)
 
 
@@ -235,6 +286,14 @@ def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
         lines += ["Touch queries instead of images (the same draws; what a perfect image "
                   "encoder would reach): " + ", ".join(f"p={p}: {_pm(v)}"
                                                        for p, v in ceiling.items()) + ".", ""]
+    retrieval = results.get("retrieval")
+    if retrieval:
+        gallery, boot = retrieval["gallery"], retrieval[DIRECTIONS[0]]["interval"]
+        lines += [f"## {TITLES['retrieval']}", "", markdown_table(retrieval_rows(retrieval)), "",
+                  f"{gallery['items']} episodes of {gallery['objects']} novel objects, "
+                  f"{retrieval['space']} space, {retrieval['metric']} distance; intervals: "
+                  f"{boot['draws']} draws of the objects (seed {boot['seed']}). "
+                  + RETRIEVAL_NOTE, ""]
     per_object = per_object_rows(results)
     if per_object:
         lines += ["## Per object", ""]

@@ -16,6 +16,7 @@ from darkdrawer import __version__
 from darkdrawer.dataset.store import EpisodeData
 from darkdrawer.evaluation.figures import Embedding, QueryExamples
 from darkdrawer.evaluation.report import write_report
+from darkdrawer.evaluation.retrieval import cross_modal
 from darkdrawer.evaluation.select import check_validation, select
 from darkdrawer.evaluation.tables import nearest_image_classes, per_class_accuracy, table3
 from darkdrawer.jsonio import dumps_json
@@ -51,7 +52,9 @@ def tables(model: Model, data: EpisodeData, splits: dict[str, np.ndarray], pool:
     "table1" (accuracy from true and predicted touch), "table1_baselines" (the nearest
     training image by pixels), "table1_per_object"; "table3" on the pool's novel objects
     (each row with "per_object" accuracies) and "table3_draws": mean and spread over new
-    objects and templates per query ("query") and over one object set per trial ("trial").
+    objects and templates per query ("query") and over one object set per trial ("trial");
+    "retrieval": image -> touch and touch -> image over the whole novel gallery in Table 3's
+    embedded space (evaluation.retrieval).
     """
     classes = [data.object_names[i] for i in train_object_ids(data)]
     labels = class_labels(data, splits["test"])
@@ -63,6 +66,7 @@ def tables(model: Model, data: EpisodeData, splits: dict[str, np.ndarray], pool:
     flat, counts = novel_episodes(pool, protocol.n_templates)
     names = pool_summary(pool, protocol.n_templates, None, False)["objects"]
     spaces = model.table3_spaces(pool, flat)
+    touch_emb, image_emb = spaces["embedded"]
     draws = {}
     for draw in dict.fromkeys((protocol.draw, "query", "trial")):
         draws[draw] = table3(spaces, counts, ps=pool_ps(pool, protocol),
@@ -81,6 +85,9 @@ def tables(model: Model, data: EpisodeData, splits: dict[str, np.ndarray], pool:
         "table3": t3,
         "table3_draws": {draw: {p: {s: row[s] for s in spaces} for p, row in rows.items()}
                          for draw, rows in draws.items()},
+        "retrieval": {"space": "embedded",
+                      **cross_modal(image_emb, touch_emb, np.repeat(np.arange(len(counts)), counts),
+                                    seed=protocol.seed)},
     }
 
 
@@ -184,6 +191,7 @@ def method_row(results: dict[str, Any]) -> dict[str, Any]:
         "n_train_objects": len(ds.get("train_objects", [])),
         "n_train_episodes": ds.get("split_sizes", {}).get("train"),
         "novel_pool": results.get("novel_pool", {}).get("name"),
+        "retrieval": results.get("retrieval"),
         "seconds": results.get("timing_seconds", {}).get("total"),
     }
 
