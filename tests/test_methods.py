@@ -294,6 +294,7 @@ def test_summary_compares_methods_beside_the_paper(method_runs, tmp_path):
     for text in ("| paper |", "| contrastive |", "paper (published)", "65.9 ± 0.8%", "chance"):
         assert text in report
     assert "paper (published)" in format_tables(summary)
+    assert "| image -> touch mAP |" in report  # and the retrieval of each method
 
 
 def test_pool_with_other_sensors_is_refused(data):

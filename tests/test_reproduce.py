@@ -40,6 +40,10 @@ def test_reproduce_quick_writes_results_report_and_plots(tiny_store, tmp_path, c
             assert row[space] == pytest.approx([np.mean(row["trials"][space]),
                                                 np.std(row["trials"][space])])
         assert row["chance"] == pytest.approx(1 / int(p))
+    # retrieval over the 14 novel objects x 6 episodes, both ways, beside Table 3
+    assert results["retrieval"]["gallery"] == {"items": 84, "objects": 14}
+    assert set(results["retrieval"]) >= {"image_to_touch", "touch_to_image"}
+    assert results["retrieval"]["touch_to_image"]["chance"]["recall@1"] == pytest.approx(6 / 84)
     default = load_object_set("default")
     assert results["dataset"]["novel_objects"] == default.split("novel").names
     assert results["novel_pool"]["objects"] == default.split("novel").names
@@ -63,6 +67,7 @@ def test_train_then_evaluate_and_a_mismatched_checkpoint_is_refused(tiny_store, 
     written = json.loads((tmp_path / "eval.json").read_text())
     again = evaluate(tiny_store, ckpt, quick=True, progress=False)  # the same, deterministic
     assert written["table1"] == again["table1"] and written["table3"] == again["table3"]
+    assert written["retrieval"] == again["retrieval"]  # evaluate prints retrieval too
     # a store of another object set: the checkpoint is refused with a clear error
     folder = tmp_path / "meshes"
     folder.mkdir()

@@ -157,6 +157,10 @@ def test_bad_input_is_refused():
         rt.per_query(x, np.zeros((4, 3)), labels, labels)
     with pytest.raises(ValueError, match="metric"):
         rt.per_query(x, x, labels, labels, metric="manhattan")
+    with pytest.raises(ValueError, match="non-zero"):
+        rt.per_query(x, x, labels, labels, metric="cosine")
+    with pytest.raises(ValueError, match="at least one query"):
+        rt.per_query(x[:0], x, labels[:0], labels)
     with pytest.raises(ValueError, match="n_boot"):
         rt.retrieval(x, x, labels, labels, n_boot=0)
     with pytest.raises(ValueError, match="pair"):

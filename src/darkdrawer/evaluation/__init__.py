@@ -4,6 +4,7 @@ Rule: evaluation imports methods (the contract, the protocol's splits, checkpoin
 never import evaluation. A new metric goes here: computed in tables, run by run.tables, shown
 by report (and figures); a new method goes to darkdrawer.methods.
 
-tables (Table 3's k-NN, baselines) -> select (settings chosen on validation objects) ->
-published (the paper's numbers) -> figures -> report -> run (one run of a method) -> compare.
+tables (Table 3's k-NN, baselines), retrieval (mAP over the novel gallery) -> select (settings
+chosen on validation objects) -> published (the paper's numbers) -> figures -> report -> run
+(one run of a method) -> compare.
 """

@@ -19,9 +19,9 @@ paired item is exactly what a cross-modal method should find first. Distances ar
 ``metric="cosine"`` gives.
 
 Chance: the expectation for a uniformly random ranking, exact. For R relevant among N,
-E[AP] = (R - 1) / (N - 1) + H_N (N - R) / (N (N - 1)) with H_N the N-th harmonic number (the sum
-over ranks of E[rel_k (1 + relevant before k)] / k), and Recall@K = 1 - C(N - R, K) / C(N, K);
-both averaged over the queries.
+E[AP] = (R - 1) / (N - 1) + H_N (N - R) / (N (N - 1)) with H_N the N-th harmonic number (from
+E[AP] = (1 / R) sum_k E[rel_k * relevant among the first k] / k), and Recall@K =
+1 - C(N - R, K) / C(N, K); both averaged over the queries.
 
 Interval over object sets: the spread that matters is which objects are novel, not which queries
 are asked (Table 3's spread over object sets is 0.15-0.27 against 0.5-0.8 points over queries),
@@ -53,7 +53,10 @@ def distances(queries: np.ndarray, gallery: np.ndarray, metric: str = "euclidean
     with ``metric="cosine"`` those of the unit-normalised rows (the cosine distance's order)."""
     q, g = queries.astype(np.float64), gallery.astype(np.float64)
     if metric == "cosine":
-        q, g = (x / np.linalg.norm(x, axis=1, keepdims=True) for x in (q, g))
+        norms = [np.linalg.norm(x, axis=1, keepdims=True) for x in (q, g)]
+        if any((n == 0).any() for n in norms):
+            raise ValueError("cosine distance needs non-zero embeddings")
+        q, g = q / norms[0], g / norms[1]
     d = (q ** 2).sum(1)[:, None] + (g ** 2).sum(1)[None, :] - 2.0 * q @ g.T
     return np.maximum(d, 0.0)
 
@@ -79,26 +82,21 @@ def recall_chance(r: np.ndarray, n: int, k: int) -> np.ndarray:
 def chance(query_labels: np.ndarray, gallery_labels: np.ndarray, ks: tuple[int, ...] = KS
            ) -> dict[str, float]:
     """mAP and Recall@K of a random ranking for these labels (Q,) and (N,), mean over queries."""
-    names, g_counts = np.unique(gallery_labels, return_counts=True)
-    r = g_counts[np.searchsorted(names, query_labels)]
-    n = len(gallery_labels)
+    q_codes, _, sizes = _codes(query_labels, gallery_labels)
+    r, n = sizes[q_codes], len(gallery_labels)
     return {"map": float(expected_ap(r, n).mean()),
             **{f"recall@{k}": float(recall_chance(r, n, k).mean()) for k in ks}}
 
 
-def _codes(query_labels: np.ndarray, gallery_labels: np.ndarray,
-           shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, int]:
-    """Labels as codes 0..L-1 (queries (Q,), gallery (N,)), L; ValueError on bad input."""
+def _codes(query_labels: np.ndarray, gallery_labels: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Labels as codes 0..L-1: queries' (Q,), gallery's (N,), gallery items per code (L,)."""
     q_lab, g_lab = np.asarray(query_labels), np.asarray(gallery_labels)
-    if q_lab.shape != (shape[0],) or g_lab.shape != (shape[1],):
-        raise ValueError(f"labels {q_lab.shape} and {g_lab.shape} do not match {shape[0]} "
-                         f"queries and {shape[1]} gallery items")
-    names = np.unique(g_lab)
-    q_codes = np.searchsorted(names, q_lab)
+    names, sizes = np.unique(g_lab, return_counts=True)
     if not np.isin(q_lab, names).all():
         raise ValueError("every query's object needs an item in the gallery: "
                          f"{sorted(set(q_lab.tolist()) - set(names.tolist()))} have none")
-    return q_codes, np.searchsorted(names, g_lab), len(names)
+    return np.searchsorted(names, q_lab), np.searchsorted(names, g_lab), sizes
 
 
 def per_query(queries: np.ndarray, gallery: np.ndarray, query_labels: np.ndarray,
@@ -111,9 +109,14 @@ def per_query(queries: np.ndarray, gallery: np.ndarray, query_labels: np.ndarray
     if queries.ndim != 2 or gallery.ndim != 2 or queries.shape[1] != gallery.shape[1]:
         raise ValueError(f"queries {queries.shape} and gallery {gallery.shape} must be (Q, D) "
                          "and (N, D)")
+    if not (len(queries) and len(gallery)):
+        raise ValueError("retrieval needs at least one query and one gallery item")
     if not (np.isfinite(queries).all() and np.isfinite(gallery).all()):
         raise ValueError("embeddings must be finite")
-    q_codes, g_codes, _ = _codes(query_labels, gallery_labels, (len(queries), len(gallery)))
+    if np.shape(query_labels) != (len(queries),) or np.shape(gallery_labels) != (len(gallery),):
+        raise ValueError(f"labels {np.shape(query_labels)} and {np.shape(gallery_labels)} do not "
+                         f"match {len(queries)} queries and {len(gallery)} gallery items")
+    q_codes, g_codes, _ = _codes(query_labels, gallery_labels)
     ap = np.zeros(len(queries))
     hits = {k: np.zeros(len(queries)) for k in ks}
     step = max(1, BLOCK // max(len(gallery), 1))  # queries per block
