@@ -172,3 +172,149 @@ def test_explore_env_length_reward_hook_and_errors():
         envs.DrawerRetrievalEnv(p=9)
     with pytest.raises(ValueError, match="available"):
         envs.DrawerRetrievalEnv(p=2).reset(seed=0, options={"target": "no_such_thing"})
+
+
+# -- the step against a plain reference ----------------------------------------------------
+# The reference is the envs' step as first written (commit 46ddd40), in plain terms: the
+# physics by mujoco and the Drawer directly, observations by joint name, the success test on
+# every object every step, fresh dicts and copies. The envs' own step is the fast path.
+
+
+class ReferenceStep:
+    """Steps a second env's physics with plain code, in lockstep with the env under test."""
+
+    def __init__(self, env):
+        self.env, self.steps = env, 0
+        self.obs_space, self.space = env.observation_space, env.action_space
+
+    def _hand(self, data, model):
+        joints = [*hand.JOINT_NAMES, *(s for s, _ in hand.SLIDES)]
+        qpos = np.float32([data.qpos[model.joint(j).qposadr[0]] for j in joints])
+        q = self.obs_space["qpos"]
+        return {"touch": np.float32(data.sensordata), "qpos": np.clip(qpos, q.low, q.high)}
+
+    def reset(self, seed, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.steps, self.searched = 0, np.zeros(drawer.MAX_OBJECTS, bool)
+        self.query, self.info0 = obs.get("query"), info
+        if isinstance(self.env, envs.DrawerRetrievalEnv):
+            self.phi = self._potential()
+        return obs, info
+
+    def step(self, action):
+        env, self.steps = self.env, self.steps + 1
+        ctrl = np.clip(np.asarray(action, np.float64), self.space.low.astype(np.float64),
+                       self.space.high.astype(np.float64))
+        unstable = lambda: bool(env.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)  # noqa: E731
+        if isinstance(env, envs.ExploreEnv):
+            env.data.ctrl[:] = ctrl
+            mujoco.mj_step(env.model, env.data)
+            obs = self._hand(env.data, env.model)
+            info = {k: np.copy(v) if isinstance(v, np.ndarray) else v
+                    for k, v in self.info0.items() if k != "steps" and k != "unstable"}
+            info.update(steps=self.steps, unstable=unstable())
+            reward = float(env.reward_fn(obs, info)) if env.reward_fn is not None else 0.0
+            return obs, reward, False, self.steps >= env.steps or info["unstable"], info
+        d, data = env.drawer, env.data
+        d.step(data, ctrl)
+        target, others = env.trial.target, [j for j in range(env.p) if j != env.trial.target]
+        success = not unstable() and bool(d.retrieved(data, target))
+        failed = not unstable() and not success and any(
+            data.xpos[d.bodies[j], 2] > drawer.RIM_HEIGHT
+            and (d.lifted(data, j) or not (d.in_drawer(data, j) or d.touches_hand(data, j)))
+            for j in others)
+        reward = float(success)
+        if env.shaping:
+            phi = self._potential()
+            reward += env.shaping * (phi - self.phi)
+            self.phi = phi
+        terminated = success or failed
+        truncated = unstable() or (not terminated and self.steps >= env.max_steps)
+        obs = {"query": self.query.copy(), **self._hand(data, d.model)}
+        info = {**{k: self.info0[k] for k in ("objects", "compartments", "target", "docks")},
+                "clamps": d.state.copy(), "steps": self.steps,
+                "searched": int(self.searched.sum()), "success": success,
+                "unstable": unstable()}
+        return obs, reward, terminated, truncated, info
+
+    def _potential(self):
+        d = self.env.drawer
+        docks = np.stack([drawer.dock_slides(c, self.env.cfg) for c in range(drawer.MAX_OBJECTS)])
+        off = self.env.data.qpos[d.slide_qpos] - docks
+        self.searched |= ((np.hypot(off[:, 0], off[:, 1]) < envs.SEARCH_RADIUS)
+                          & (off[:, 2] < envs.SEARCH_HEIGHT))
+        return float(self.searched.sum())
+
+
+def _identical(a, b) -> bool:
+    """Equal values of equal types (arrays: equal dtype, shape and bytes) all the way down."""
+    if isinstance(a, dict):
+        return type(b) is dict and list(a) == list(b) and all(_identical(a[k], b[k]) for k in a)
+    if isinstance(a, list | tuple):
+        return type(a) is type(b) and len(a) == len(b) and all(map(_identical, a, b))
+    if isinstance(a, np.ndarray):
+        return (isinstance(b, np.ndarray) and a.dtype == b.dtype and a.shape == b.shape
+                and a.tobytes() == b.tobytes())
+    return type(a) is type(b) and a == b
+
+
+class Lockstep:
+    """The env under test and the reference, stepped with the same actions; every output
+    compared, then the env's returned."""
+
+    def __init__(self, make):
+        self.env, self.ref = make(), ReferenceStep(make())
+        self.action_space = self.env.action_space
+        self.outcomes = []
+
+    def reset(self, seed, options=None):
+        out, ref = self.env.reset(seed=seed, options=options), self.ref.reset(seed, options)
+        assert _identical(out, ref)
+        self.drawer, self.data, self.cfg = (getattr(self.env, "drawer", None), self.env.data,
+                                            getattr(self.env, "cfg", None))
+        return out
+
+    def step(self, action):
+        out, ref = self.env.step(action), self.ref.step(action)
+        assert _identical(out, ref), f"step {self.ref.steps}: {out} != {ref}"
+        if out[2] or out[3]:
+            self.outcomes.append((out[1], out[2], out[3]))
+        return out
+
+
+MAKERS = {
+    "explore": lambda: envs.ExploreEnv(steps=150, image=True,
+                                       reward_fn=lambda obs, info: float(obs["touch"].sum())),
+    "clamped": lambda: envs.DrawerRetrievalEnv(p=3, shaping=0.5, max_steps=200),
+    "free": lambda: envs.DrawerRetrievalEnv(p=3, mode="free", shaping=0.5, max_steps=200),
+}
+
+
+@pytest.mark.parametrize("name", MAKERS)
+def test_step_equals_the_plain_reference_under_random_actions(name):
+    """400 seeded random actions, resets at each episode's end: observations, rewards, ends
+    and infos identical to the reference's, step for step."""
+    env = Lockstep(MAKERS[name])
+    env.reset(seed=3)
+    space = env.action_space
+    for action in np.random.default_rng(3).uniform(space.low, space.high, (400, 16)):
+        _, _, terminated, truncated, _ = env.step(action.astype(np.float32))
+        if terminated or truncated:
+            env.reset(seed=None)
+    assert len(env.outcomes) == 2  # both episodes truncated: at max_steps, or explore's end
+
+
+@pytest.mark.parametrize("mode", drawer.MODES)
+def test_scripted_retrievals_equal_the_plain_reference(mode):
+    """The scripted agent lifts out the target (success), then a wrong object (failure):
+    every step of both episodes identical to the reference's."""
+    for seed, target, wrong in ((0, "can", False), (1, None, True)):
+        env = Lockstep(lambda: envs.DrawerRetrievalEnv(p=2, mode=mode, shaping=1.0))
+        obs, info = env.reset(seed=seed, options={"target": target})
+        body = EnvHand(env)
+        body.obs = obs
+        t = info["objects"].index(info["target"])
+        agent = drawer.Agent(body, env.cfg)
+        agent.retrieve(drawer.Found(info["compartments"][1 - t if wrong else t], None))
+        reward, terminated, _ = env.outcomes[0]
+        assert terminated and body.info["success"] != wrong and reward == float(not wrong)
