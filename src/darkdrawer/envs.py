@@ -69,6 +69,41 @@ def _touch_space() -> spaces.Box:
     return spaces.Box(0.0, np.inf, (len(hand.TOUCH_SENSORS),), np.float32)
 
 
+def _clip_into(ctrl: np.ndarray, action, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """``ctrl`` (16,) float64 set to ``action`` (16,) clipped to [low, high], in place."""
+    ctrl[:] = action
+    return ctrl.clip(low, high, out=ctrl)
+
+
+class _Readout:
+    """An episode's observations of the hand, read through live views of its MjData."""
+
+    def __init__(self, data: mujoco.MjData, index: np.ndarray, low: np.ndarray,
+                 high: np.ndarray):
+        self.qpos, self.touch, self.index, self.low, self.high = (data.qpos, data.sensordata,
+                                                                  index, low, high)
+        self.bad = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]  # its .number: live too
+
+    def unstable(self) -> bool:
+        """scene.unstable(data): MuJoCo has reset the data for a bad acceleration."""
+        return self.bad.number > 0
+
+    def hand(self) -> tuple[np.ndarray, np.ndarray]:
+        """Touch (19,) N and qpos ``index`` (25,) clipped to [low, high], float32, in new
+        arrays: what a step returns is the caller's to keep."""
+        qpos = self.qpos.take(self.index).astype(np.float32)
+        return self.touch.astype(np.float32), qpos.clip(self.low, self.high, out=qpos)
+
+
+def _heights(data: mujoco.MjData, bodies: np.ndarray) -> np.ndarray:
+    """A live view (p,) m of ``data.xpos``'s heights of ``bodies``, evenly spaced ids (the
+    drawer adds each object, then its held twin if any)."""
+    picked = slice(bodies[0], bodies[-1] + 1, int(bodies[1] - bodies[0]) if len(bodies) > 1 else 1)
+    if not np.array_equal(np.arange(len(data.xpos))[picked], bodies):
+        raise ValueError(f"object bodies {bodies} are not evenly spaced")
+    return data.xpos[picked, 2]
+
+
 class DrawerRetrievalEnv(gym.Env):
     """Retrieve the object shown in the query image from a dark drawer of ``p`` objects."""
 
@@ -110,6 +145,9 @@ class DrawerRetrievalEnv(gym.Env):
         self._query = np.zeros((render.IMAGE_SIZE, render.IMAGE_SIZE, 1), np.uint8)
         self._steps, self._phi, self._seed = 0, 0.0, seed
         self._searched = np.zeros(drawer.MAX_OBJECTS, bool)
+        self._nsearched = 0
+        self._dock_top = float(self._docks[:, 2].max())  # m, the highest dock's slide_z
+        self._ctrl = np.zeros(len(self._low))  # the clipped action, rewritten each step
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Draw a drawer (options: ``target`` name), settle it, render the query image."""
@@ -127,11 +165,14 @@ class DrawerRetrievalEnv(gym.Env):
             self._renderer.close()
             self._renderer = None
         self._obs_qpos = np.concatenate([d.hand_qpos, d.slide_qpos])
+        self._slide_z = int(d.slide_qpos[2])
         self._others = [j for j in range(self.p) if j != self.trial.target]
+        self._read = _Readout(self.data, self._obs_qpos, self._qlow, self._qhigh)
+        self._object_z = _heights(self.data, d.bodies)
         self._static = {"objects": list(self.trial.objects),
                         "compartments": list(self.trial.compartments),
                         "target": self.trial.objects[self.trial.target], "docks": self._docks}
-        self._searched[:] = False
+        self._searched[:], self._nsearched = False, 0
         self._steps, self._phi = 0, self._potential()
         return self._obs(), self._info()
 
@@ -139,14 +180,15 @@ class DrawerRetrievalEnv(gym.Env):
         """Apply the 16 actuator targets for one control step (0.01 s)."""
         if self.drawer is None:
             raise RuntimeError("call reset() before step()")
-        self.drawer.step(self.data, np.clip(np.asarray(action, np.float64), self._low,
-                                            self._high))
+        d, data = self.drawer, self.data
+        d.step(data, _clip_into(self._ctrl, action, self._low, self._high))
         self._steps += 1
-        d, data, target = self.drawer, self.data, self.trial.target
-        unstable = scene.unstable(data)
-        above = data.xpos[d.bodies, 2] > drawer.RIM_HEIGHT  # the cheap test first
+        unstable = self._read.unstable()
         success = failed = False
-        if above.any() and not unstable:
+        # the cheap test first: success and failure both need an object's centre above the rim
+        if not unstable and any(map(drawer.RIM_HEIGHT.__lt__, self._object_z.tolist())):
+            target = self.trial.target
+            above = data.xpos[d.bodies, 2] > drawer.RIM_HEIGHT
             success = bool(above[target] and d.retrieved(data, target))
             failed = not success and any(
                 d.lifted(data, j) or not (d.in_drawer(data, j) or d.touches_hand(data, j))
@@ -159,29 +201,29 @@ class DrawerRetrievalEnv(gym.Env):
         terminated = bool(success or failed)
         truncated = bool(unstable or (not terminated and self._steps >= self.max_steps))
         info = self._info()
-        info.update(success=success, unstable=bool(unstable))
+        info["success"], info["unstable"] = success, unstable
         return self._obs(), reward, terminated, truncated, info
 
     def _potential(self) -> float:
         """Compartments searched so far, from the hand's own slides and the fixed docks."""
-        slides = self.data.qpos[self.drawer.slide_qpos]
-        off = slides - self._docks
-        near = (np.hypot(off[:, 0], off[:, 1]) < SEARCH_RADIUS) & (off[:, 2] < SEARCH_HEIGHT)
-        self._searched |= near
-        return float(self._searched.sum())
+        qpos = self.data.qpos
+        if qpos[self._slide_z] - self._dock_top < SEARCH_HEIGHT:  # else no dock is near
+            off = qpos[self.drawer.slide_qpos] - self._docks
+            self._searched |= ((np.hypot(off[:, 0], off[:, 1]) < SEARCH_RADIUS)
+                               & (off[:, 2] < SEARCH_HEIGHT))
+            self._nsearched = int(self._searched.sum())
+        return float(self._nsearched)
 
     def _obs(self) -> dict:
-        qpos = self.data.qpos[self._obs_qpos].astype(np.float32)
-        return {"query": self._query.copy(),
-                "touch": self.data.sensordata.astype(np.float32),
-                "qpos": np.clip(qpos, self._qlow, self._qhigh, out=qpos)}
+        touch, qpos = self._read.hand()
+        return {"query": self._query.copy(), "touch": touch, "qpos": qpos}
 
     def _info(self) -> dict:
         s = self._static  # copied: a user may keep and change what a call returns
         return {"objects": list(s["objects"]), "compartments": list(s["compartments"]),
                 "target": s["target"], "docks": s["docks"].copy(),
                 "clamps": self.drawer.state.copy(), "steps": self._steps,
-                "searched": int(self._searched.sum())}
+                "searched": self._nsearched}
 
     def render(self):
         """RGB frame (480, 640, 3) uint8 of the drawer with the query image inset."""
@@ -249,6 +291,7 @@ class ExploreEnv(gym.Env):
                                + tuple(s for s, _ in hand.SLIDES)])  # hand, then slides
         pose = scene.random_poses(self.np_random, 1, self.rotation)[0]
         self.data = scene.initial_state(self.model, pose)
+        self._read = _Readout(self.data, self._qpos, self._qlow, self._qhigh)
         self._t = 0
         self._info_now = {"object": obj.name, "label": label, "pose": pose}
         if self.image:
@@ -262,25 +305,24 @@ class ExploreEnv(gym.Env):
         """Apply the 16 actuator targets for one control step (0.01 s)."""
         if self.data is None:
             raise RuntimeError("call reset() before step()")
-        np.clip(np.asarray(action, np.float64), self._low, self._high, out=self.data.ctrl)
+        _clip_into(self.data.ctrl, action, self._low, self._high)
         mujoco.mj_step(self.model, self.data)
         self._t += 1
         obs = self._obs()
         info = self._info(self._t)
         reward = float(self.reward_fn(obs, info)) if self.reward_fn is not None else 0.0
-        return obs, reward, False, bool(self._t >= self.steps or info["unstable"]), info
+        return obs, reward, False, self._t >= self.steps or info["unstable"], info
 
     def _info(self, steps: int) -> dict:
-        now = self._info_now  # arrays copied: a user may keep and change what a call returns
-        info = {"object": now["object"], "label": now["label"], "pose": now["pose"].copy()}
-        if "image" in now:
-            info["image"] = now["image"].copy()
-        return {**info, "steps": steps, "unstable": scene.unstable(self.data)}
+        info = {**self._info_now, "steps": steps, "unstable": self._read.unstable()}
+        info["pose"] = info["pose"].copy()  # copied: a user may keep and change what a call
+        if "image" in info:                 # returns
+            info["image"] = info["image"].copy()
+        return info
 
     def _obs(self) -> dict:
-        qpos = self.data.qpos[self._qpos].astype(np.float32)
-        return {"touch": self.data.sensordata.astype(np.float32),
-                "qpos": np.clip(qpos, self._qlow, self._qhigh, out=qpos)}
+        touch, qpos = self._read.hand()
+        return {"touch": touch, "qpos": qpos}
 
     def render(self):
         """RGB frame (480, 640, 3) uint8 of the hand and the object."""

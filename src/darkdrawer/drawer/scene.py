@@ -213,6 +213,11 @@ class Drawer:
         self.home = hand_home()
         self.clamp_points = np.stack([clamp_point(c, cfg) for c in self.compartments])
         self._dock_mounts = self.clamp_points + HOME_OFFSET  # (p, 3) m, mount at each dock
+        # the same as Python floats, for the cheap tests of update_clamps (the same arithmetic)
+        self._home = [float(h) for h in self.home]
+        self._slides = [int(i) for i in self.slide_qpos]
+        self._dock_xy = [(float(x), float(y)) for x, y, _ in self._dock_mounts]
+        self._dock_z = float(self._dock_mounts[0, 2])  # every dock's: one clamp height
         self.rest_points = self.clamp_points.copy()
         self.state = np.zeros(n, int)
         self.progress = np.zeros(n)
@@ -306,9 +311,8 @@ class Drawer:
         """Engage, raise, hold, lower or release each clamp (rule in the module docstring)."""
         if not self.clamped:
             return
-        if not self._busy and abs(data.qpos[self._slide_z_qpos] + self.home[2]
-                                  - self._dock_mounts[0, 2]) >= DOCK_TOL[1]:
-            return  # every clamp off and the hand away from the docks' height: nothing to do
+        if not self._busy and not self._may_dock(data):
+            return  # every clamp off and the hand away from every dock: nothing to do
         offset = self.mount(data) - self._dock_mounts  # (p, 3) m
         dxy = np.hypot(offset[:, 0], offset[:, 1])
         gripping = data.ctrl[FINGER_MCP].mean() >= GRIP_CTRL
@@ -352,6 +356,14 @@ class Drawer:
             w = self.progress[i]
             self.model.eq_data[self.eqs[i], CONNECT_ANCHOR2] = ((1 - w) * self.rest_points[i]
                                                                 + w * self.clamp_points[i])
+
+    def _may_dock(self, data: mujoco.MjData) -> bool:
+        """Whether the mount is within DOCK_TOL of some dock on each axis (docking needs it)."""
+        qpos, (sx, sy, sz), (hx, hy, hz) = data.qpos, self._slides, self._home
+        if abs(float(qpos[sz]) + hz - self._dock_z) >= DOCK_TOL[1]:
+            return False
+        x, y, tol = float(qpos[sx]) + hx, float(qpos[sy]) + hy, DOCK_TOL[0]
+        return any(abs(x - dx) < tol and abs(y - dy) < tol for dx, dy in self._dock_xy)
 
     def touches_hand(self, data: mujoco.MjData, i: int) -> bool:
         """Whether object ``i`` (or its held twin) is in contact with the hand."""
