@@ -318,3 +318,41 @@ def test_scripted_retrievals_equal_the_plain_reference(mode):
         agent.retrieve(drawer.Found(info["compartments"][1 - t if wrong else t], None))
         reward, terminated, _ = env.outcomes[0]
         assert terminated and body.info["success"] != wrong and reward == float(not wrong)
+
+
+
+VECTOR_KWARGS = {"darkdrawer/DrawerRetrieval-v0": {"p": 2, "max_steps": 10},
+                 "darkdrawer/Explore-v0": {"steps": 10}}  # episodes of 10 steps
+
+
+def _vector_rollout(env_id, mode, actions):
+    """Seeded reset of 2 copies of ``env_id``, then ``actions`` (T, 2, 16): every output."""
+    kwargs = {"context": "forkserver"} if mode == "async" else None  # forked after EGL: hangs
+    venv = gymnasium.make_vec(env_id, num_envs=2, vectorization_mode=mode, vector_kwargs=kwargs,
+                              **VECTOR_KWARGS[env_id])
+    out = [venv.reset(seed=5), *(venv.step(a) for a in actions)]
+    venv.close()
+    return out
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_vector_envs_are_seeded_and_deterministic(env_id):
+    """make_vec, sync and async: copy i is the env reset with seed 5 + i, step for step, and
+    both modes give the same arrays, through an autoreset."""
+    space = gymnasium.make(env_id, **VECTOR_KWARGS[env_id]).action_space
+    actions = np.random.default_rng(5).uniform(space.low, space.high, (12, 2, 16))
+    sync = _vector_rollout(env_id, "sync", actions.astype(np.float32))
+    assert all(_same(a, b) for x, y in zip(sync, _vector_rollout(env_id, "async", actions
+                                                                 .astype(np.float32)), strict=True)
+               for a, b in zip(x, y, strict=True))
+    assert sync[10][3].all() and not sync[9][3].any()  # truncated at step 10, then autoreset
+    for i in range(2):
+        env = gymnasium.make(env_id, **VECTOR_KWARGS[env_id])
+        mine = [env.reset(seed=5 + i)[0], *(env.step(a[i].astype(np.float32))
+                                           for a in actions[:10])]
+        env.close()
+        assert _same(mine[0], {k: v[i] for k, v in sync[0][0].items()})
+        for t in range(1, 11):
+            obs, reward, terminated, truncated, _ = mine[t]
+            assert _same(obs, {k: v[i] for k, v in sync[t][0].items()})
+            assert (reward, terminated, truncated) == tuple(x[i] for x in sync[t][1:4])
