@@ -1,5 +1,6 @@
 """Gymnasium environments: registered, checked, deterministic, and solvable by the script."""
 
+import copy
 import subprocess
 import sys
 
@@ -319,6 +320,34 @@ def test_scripted_retrievals_equal_the_plain_reference(mode):
         reward, terminated, _ = env.outcomes[0]
         assert terminated and body.info["success"] != wrong and reward == float(not wrong)
 
+
+
+
+
+def _scribble(*dicts) -> None:
+    """Change every array and list in ``dicts`` in place."""
+    for v in (v for d in dicts for v in d.values()):
+        if isinstance(v, np.ndarray):
+            v.flat[0] += 1
+        elif isinstance(v, list):
+            v.append(None)
+
+
+@pytest.mark.parametrize("name", MAKERS)
+def test_what_a_step_returns_is_the_callers(name):
+    """What a step returns stays as it was through later steps, and changing it changes
+    nothing the env returns later (no buffer shared between calls): two envs in lockstep,
+    one whose outputs are kept, one whose outputs are scribbled on."""
+    kept, scribbled = MAKERS[name](), MAKERS[name]()
+    kept.reset(seed=0)
+    _scribble(*scribbled.reset(seed=0))
+    outs = []
+    for action in np.random.default_rng(0).uniform(-0.2, 0.2, (8, 16)):
+        out, other = kept.step(action), scribbled.step(action)
+        assert _identical(other, out)
+        outs.append((out, copy.deepcopy(out)))
+        _scribble(other[0], other[4])
+    assert all(_identical(out, then) for out, then in outs)
 
 
 VECTOR_KWARGS = {"darkdrawer/DrawerRetrieval-v0": {"p": 2, "max_steps": 10},

@@ -10,6 +10,10 @@ reset; ``reset(seed=...)`` as usual otherwise). Both act by the 16 actuator targ
 within their ctrlrange) at 0.01 s a step and observe the 19 touch forces (N) and ``qpos``:
 the hand's 22 joint angles then its 3 slides (m, relative to home), clipped to the joint
 ranges padded by QPOS_MARGIN. Both are deterministic: the same seed gives the same episode.
+Every step returns new arrays and dicts, the caller's to keep and change; ``darkdrawer bench``
+times the step against its physics alone. In ``gymnasium.make_vec(..., vectorization_mode=
+"async")``, pass ``vector_kwargs={"context": "forkserver"}`` (or "spawn") once this process has
+rendered (a DrawerRetrieval reset renders its query image): workers forked after EGL hang.
 
 Retrieval semantics (drawer/scene.py: the modes, the clamp rule of the clamped mode): the
 agent declares its choice by lifting an object out. The episode terminates with reward 1 as
