@@ -177,8 +177,9 @@ def test_explore_env_length_reward_hook_and_errors():
 
 # -- the step against a plain reference ----------------------------------------------------
 # The reference is the envs' step as first written (commit 46ddd40), in plain terms: the
-# physics by mujoco and the Drawer directly, observations by joint name, the success test on
-# every object every step, fresh dicts and copies. The envs' own step is the fast path.
+# physics by mujoco and the Drawer's whole clamp rule every step, observations by joint name,
+# the success test on every object every step, fresh dicts and copies. The envs' own step
+# (and the clamp rule's early return) is the fast path.
 
 
 class ReferenceStep:
@@ -217,7 +218,10 @@ class ReferenceStep:
             reward = float(env.reward_fn(obs, info)) if env.reward_fn is not None else 0.0
             return obs, reward, False, self.steps >= env.steps or info["unstable"], info
         d, data = env.drawer, env.data
-        d.step(data, ctrl)
+        data.ctrl[:] = ctrl
+        mujoco.mj_step(d.model, data)
+        d._busy = True  # noqa: SLF001 - the whole clamp rule every step, no early return
+        d.update_clamps(data)
         target, others = env.trial.target, [j for j in range(env.p) if j != env.trial.target]
         success = not unstable() and bool(d.retrieved(data, target))
         failed = not unstable() and not success and any(
