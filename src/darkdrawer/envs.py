@@ -211,7 +211,8 @@ class DrawerRetrievalEnv(gym.Env):
     def _potential(self) -> float:
         """Compartments searched so far, from the hand's own slides and the fixed docks."""
         qpos = self.data.qpos
-        if qpos[self._slide_z] - self._dock_top < SEARCH_HEIGHT:  # else no dock is near
+        # the cheap test first: a mount this high above the highest dock is near none
+        if qpos[self._slide_z] - self._dock_top < SEARCH_HEIGHT:
             off = qpos[self.drawer.slide_qpos] - self._docks
             self._searched |= ((np.hypot(off[:, 0], off[:, 1]) < SEARCH_RADIUS)
                                & (off[:, 2] < SEARCH_HEIGHT))
@@ -315,12 +316,12 @@ class ExploreEnv(gym.Env):
         obs = self._obs()
         info = self._info(self._t)
         reward = float(self.reward_fn(obs, info)) if self.reward_fn is not None else 0.0
-        return obs, reward, False, self._t >= self.steps or info["unstable"], info
+        return obs, reward, False, bool(self._t >= self.steps or info["unstable"]), info
 
     def _info(self, steps: int) -> dict:
         info = {**self._info_now, "steps": steps, "unstable": self._read.unstable()}
-        info["pose"] = info["pose"].copy()  # copied: a user may keep and change what a call
-        if "image" in info:                 # returns
+        info["pose"] = info["pose"].copy()  # arrays copied: the caller's to change
+        if self.image:
             info["image"] = info["image"].copy()
         return info
 
