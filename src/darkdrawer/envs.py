@@ -73,30 +73,28 @@ def _touch_space() -> spaces.Box:
     return spaces.Box(0.0, np.inf, (len(hand.TOUCH_SENSORS),), np.float32)
 
 
-def _clip_into(ctrl: np.ndarray, action, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """``ctrl`` (16,) float64 set to ``action`` (16,) clipped to [low, high], in place."""
-    ctrl[:] = action
-    return ctrl.clip(low, high, out=ctrl)
+class _HandIO:
+    """An episode's actions in and observations out, through live views of its MjData."""
 
-
-class _Readout:
-    """An episode's observations of the hand, read through live views of its MjData."""
-
-    def __init__(self, data: mujoco.MjData, index: np.ndarray, low: np.ndarray,
-                 high: np.ndarray):
-        self.qpos, self.touch, self.index, self.low, self.high = (data.qpos, data.sensordata,
-                                                                  index, low, high)
+    def __init__(self, data: mujoco.MjData, index: np.ndarray, bounds: tuple, qbounds: tuple):
+        self.ctrl, self.qpos, self.touch = data.ctrl, data.qpos, data.sensordata
         self.bad = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]  # its .number: live too
+        self.index, (self.low, self.high), (self.qlow, self.qhigh) = index, bounds, qbounds
+
+    def act(self, action) -> np.ndarray:
+        """``data.ctrl`` (16,) set to ``action`` (16,) clipped to the bounds, in place."""
+        self.ctrl[:] = action
+        return self.ctrl.clip(self.low, self.high, out=self.ctrl)
 
     def unstable(self) -> bool:
         """scene.unstable(data): MuJoCo has reset the data for a bad acceleration."""
         return self.bad.number > 0
 
     def hand(self) -> tuple[np.ndarray, np.ndarray]:
-        """Touch (19,) N and qpos ``index`` (25,) clipped to [low, high], float32, in new
+        """Touch (19,) N and qpos ``index`` (25,) clipped to the qpos bounds, float32, in new
         arrays: what a step returns is the caller's to keep."""
         qpos = self.qpos.take(self.index).astype(np.float32)
-        return self.touch.astype(np.float32), qpos.clip(self.low, self.high, out=qpos)
+        return self.touch.astype(np.float32), qpos.clip(self.qlow, self.qhigh, out=qpos)
 
 
 def _heights(data: mujoco.MjData, bodies: np.ndarray) -> np.ndarray:
@@ -151,7 +149,6 @@ class DrawerRetrievalEnv(gym.Env):
         self._searched = np.zeros(drawer.MAX_OBJECTS, bool)
         self._nsearched = 0
         self._dock_top = float(self._docks[:, 2].max())  # m, the highest dock's slide_z
-        self._ctrl = np.zeros(len(self._low))  # the clipped action, rewritten each step
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Draw a drawer (options: ``target`` name), settle it, render the query image."""
@@ -171,7 +168,8 @@ class DrawerRetrievalEnv(gym.Env):
         self._obs_qpos = np.concatenate([d.hand_qpos, d.slide_qpos])
         self._slide_z = int(d.slide_qpos[2])
         self._others = [j for j in range(self.p) if j != self.trial.target]
-        self._read = _Readout(self.data, self._obs_qpos, self._qlow, self._qhigh)
+        self._io = _HandIO(self.data, self._obs_qpos, (self._low, self._high),
+                           (self._qlow, self._qhigh))
         self._object_z = _heights(self.data, d.bodies)
         self._static = {"objects": list(self.trial.objects),
                         "compartments": list(self.trial.compartments),
@@ -185,9 +183,9 @@ class DrawerRetrievalEnv(gym.Env):
         if self.drawer is None:
             raise RuntimeError("call reset() before step()")
         d, data = self.drawer, self.data
-        d.step(data, _clip_into(self._ctrl, action, self._low, self._high))
+        d.step(data, self._io.act(action))
         self._steps += 1
-        unstable = self._read.unstable()
+        unstable = self._io.unstable()
         success = failed = False
         # the cheap test first: success and failure both need an object's centre above the rim
         if not unstable and any(map(drawer.RIM_HEIGHT.__lt__, self._object_z.tolist())):
@@ -220,7 +218,7 @@ class DrawerRetrievalEnv(gym.Env):
         return float(self._nsearched)
 
     def _obs(self) -> dict:
-        touch, qpos = self._read.hand()
+        touch, qpos = self._io.hand()
         return {"query": self._query.copy(), "touch": touch, "qpos": qpos}
 
     def _info(self) -> dict:
@@ -296,7 +294,8 @@ class ExploreEnv(gym.Env):
                                + tuple(s for s, _ in hand.SLIDES)])  # hand, then slides
         pose = scene.random_poses(self.np_random, 1, self.rotation)[0]
         self.data = scene.initial_state(self.model, pose)
-        self._read = _Readout(self.data, self._qpos, self._qlow, self._qhigh)
+        self._io = _HandIO(self.data, self._qpos, (self._low, self._high),
+                           (self._qlow, self._qhigh))
         self._t = 0
         self._info_now = {"object": obj.name, "label": label, "pose": pose}
         if self.image:
@@ -310,7 +309,7 @@ class ExploreEnv(gym.Env):
         """Apply the 16 actuator targets for one control step (0.01 s)."""
         if self.data is None:
             raise RuntimeError("call reset() before step()")
-        _clip_into(self.data.ctrl, action, self._low, self._high)
+        self._io.act(action)
         mujoco.mj_step(self.model, self.data)
         self._t += 1
         obs = self._obs()
@@ -319,14 +318,14 @@ class ExploreEnv(gym.Env):
         return obs, reward, False, bool(self._t >= self.steps or info["unstable"]), info
 
     def _info(self, steps: int) -> dict:
-        info = {**self._info_now, "steps": steps, "unstable": self._read.unstable()}
+        info = {**self._info_now, "steps": steps, "unstable": self._io.unstable()}
         info["pose"] = info["pose"].copy()  # arrays copied: the caller's to change
         if self.image:
             info["image"] = info["image"].copy()
         return info
 
     def _obs(self) -> dict:
-        touch, qpos = self._read.hand()
+        touch, qpos = self._io.hand()
         return {"touch": touch, "qpos": qpos}
 
     def render(self):
