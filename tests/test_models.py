@@ -75,6 +75,32 @@ def test_same_seed_gives_identical_f1_weights(data, split):
     assert not torch.equal(a.head[-2].weight, c.head[-2].weight)
 
 
+def test_f1_pools_before_relu_with_the_function_and_gradients_of_relu_first():
+    f1 = F1()
+    convs = [m for m in f1.features if isinstance(m, torch.nn.Conv2d)]
+    relu_first = torch.nn.Sequential(*[layer for conv in convs for layer in (
+        conv, torch.nn.ReLU(), torch.nn.MaxPool2d(2))])  # the paper's order, the same weights
+    x = torch.rand(4, 1, 64, 64) * 255
+    outs = []
+    for body in (f1.features, relu_first):
+        f1.zero_grad()
+        out = body((x - 100.0) / 50.0)
+        out.square().sum().backward()
+        outs.append((out.detach(), [c.weight.grad.clone() for c in convs]))
+    assert torch.equal(outs[0][0], outs[1][0])
+    assert all(torch.equal(a, b) for a, b in zip(outs[0][1], outs[1][1], strict=True))
+
+
+def test_same_seed_gives_identical_f1_weights_on_two_threads(data, split):
+    cfg = TrainConfig(**{**FAST.to_dict(), "threads": 2})
+    before = torch.utils.deterministic.fill_uninitialized_memory
+    a, _ = train_f1(data, split["train"], split["val"], cfg, progress=False)
+    b, _ = train_f1(data, split["train"], split["val"], cfg, progress=False)
+    for key, value in a.state_dict().items():
+        assert torch.equal(value, b.state_dict()[key]), key
+    assert torch.utils.deterministic.fill_uninitialized_memory == before  # restored
+
+
 def test_f2_training_loss_falls_and_best_weights_are_kept(data, split):
     f2, hist = train_f2(data, split["train"], split["val"], FAST, progress=False)
     # measured: the last epoch's training loss is 0.18 of the first's (1.42 -> 0.25)

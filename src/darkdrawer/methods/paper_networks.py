@@ -6,7 +6,10 @@ takes raw inputs (image pixels 0-255, touch in newtons) and needs nothing else t
 f1 (image -> touch), as the paper: three convolutions of 32 filters with 5x5 kernels, then
 fully connected layers to 1024, 512 and 19 units. The paper gives no strides or pooling; we
 pad each convolution by 2 (size kept), follow it by ReLU and a 2x2 max-pool of stride 2, so
-64x64 -> 32 -> 16 -> 8 and the first fully connected layer sees 32*8*8 = 2048 features.
+64x64 -> 32 -> 16 -> 8 and the first fully connected layer sees 32*8*8 = 2048 features. The
+layers run pool first, then ReLU: the same function and gradients, bit for bit (max and ReLU
+commute), with ReLU on a quarter of the values. The convolution weights are kept channels-last,
+so that oneDNN runs the convolutions without reordering activations (about 1.5x faster on CPU).
 Hidden layers use ReLU, the output tanh. Its targets are the episode-averaged touch,
 standardised per channel with the training set's mean and std and then multiplied by one
 scalar ``touch_scale`` (the paper's "scale term"), by default 0.9 / q, q the 99.5th percentile
@@ -66,10 +69,11 @@ class F1(nn.Module):
         channels, size = 1, config.image_size
         for out in config.conv_channels:
             pad = config.kernel_size // 2  # "same" size
-            layers += [nn.Conv2d(channels, out, config.kernel_size, padding=pad), nn.ReLU()]
-            if config.pool > 1:
+            layers.append(nn.Conv2d(channels, out, config.kernel_size, padding=pad))
+            if config.pool > 1:  # relu(pool(x)) == pool(relu(x)), on a quarter of the values
                 layers.append(nn.MaxPool2d(config.pool))
                 size //= config.pool
+            layers.append(nn.ReLU())
             channels = out
         self.features = nn.Sequential(*layers)
         widths = [channels * size * size, *config.hidden]
@@ -80,6 +84,7 @@ class F1(nn.Module):
         self.register_buffer("touch_mean", torch.zeros(config.n_touch))
         self.register_buffer("touch_std", torch.ones(config.n_touch))
         self.register_buffer("touch_scale", torch.ones(1))
+        self.to(memory_format=torch.channels_last)  # conv weights: oneDNN's layout, same values
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         """(B, 1, 64, 64) float pixels 0-255 -> (B, 19) normalised touch in (-1, 1)."""
@@ -112,7 +117,7 @@ class F1(nn.Module):
         return target / self.touch_scale * self.touch_std + self.touch_mean
 
     @torch.no_grad()
-    def predict_touch(self, images: np.ndarray, batch_size: int = 512) -> np.ndarray:
+    def predict_touch(self, images: np.ndarray, batch_size: int = 128) -> np.ndarray:
         """Episode-averaged touch predicted from images (N, 64, 64) uint8: (N, 19) float32 N."""
         self.eval()
         device = module_device(self)

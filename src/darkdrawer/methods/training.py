@@ -46,20 +46,27 @@ def current_device() -> torch.device:
 @contextlib.contextmanager
 def torch_settings(threads: int, device: str | None = None) -> Iterator[None]:
     """Use ``threads`` torch threads, deterministic algorithms and, when given, ``device``
-    (DEVICES; None keeps the enclosing block's) inside the block."""
+    (DEVICES; None keeps the enclosing block's) inside the block.
+
+    Deterministic mode would also fill every new tensor with NaN (a guard against reading
+    memory never written); no result depends on that, and on f1 it cost 15 % of a step, so off.
+    """
     old_threads = torch.get_num_threads()
     old_det = torch.are_deterministic_algorithms_enabled()
+    old_fill = torch.utils.deterministic.fill_uninitialized_memory
     token = _DEVICE.set(resolve_device(device).type) if device is not None else None
     if current_device().type == "cuda":  # deterministic cuBLAS needs this workspace setting
         os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
         torch.backends.cudnn.benchmark = False
     torch.set_num_threads(threads)
     torch.use_deterministic_algorithms(True)
+    torch.utils.deterministic.fill_uninitialized_memory = False
     try:
         yield
     finally:
         torch.set_num_threads(old_threads)
         torch.use_deterministic_algorithms(old_det)
+        torch.utils.deterministic.fill_uninitialized_memory = old_fill
         if token is not None:
             _DEVICE.reset(token)
 
