@@ -147,6 +147,15 @@ def test_same_seed_same_weights_other_seed_other_weights(data, splits):
     assert not all(torch.equal(x, y) for x, y in zip(a, c, strict=True))
 
 
+def test_same_seed_same_weights_on_two_threads(data, splits):
+    def weights():
+        model, _ = fast("joint-sequence", epochs=1).train(data, splits, RunSettings(threads=2),
+                                                          progress=False)
+        return _weights(model.f1, model.f2)
+
+    assert all(torch.equal(x, y) for x, y in zip(weights(), weights(), strict=True))
+
+
 def test_bin_touch_averages_equal_spans():
     touch = np.arange(2 * 10 * 19, dtype=np.float32).reshape(2, 10, 19)
     binned = encoders.bin_touch(touch, 5)
