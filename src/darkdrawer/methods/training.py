@@ -82,7 +82,7 @@ def fit(model: nn.Module, x_train: torch.Tensor, y_train: torch.Tensor, x_val: t
     device = current_device()
     model.to(device)
     gen = torch.Generator().manual_seed(seed)
-    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    opt = torch.optim.Adam(model.parameters(), lr=lr, foreach=True)  # same bits, fewer calls
     hist: dict[str, Any] = {"train_loss": [], "val_loss": [], "epoch_seconds": []}
     if accuracy:
         hist.update(train_acc=[], val_acc=[])
