@@ -43,14 +43,15 @@ class TrainConfig:
     seed: int = 0
     threads: int = 2  # torch intra-op threads
     lr: float = 1e-4  # Adam, as the paper
-    f1_epochs: int = 40  # at most; about 24 s per epoch on 4400 images, 2 quiet threads
+    f1_epochs: int = 40  # at most; ~24 s an epoch on 4400 images, 2 quiet threads, before
+    # channels-last (a step at 0.6-0.7 of that since: interleaved A/B on loaded cores)
     f2_epochs: int = 400  # at most; about 0.1 s per epoch on 4400 episodes
     f1_batch_size: int = 64
     f2_batch_size: int = 64
     f1_patience: int = 8  # epochs without a better validation loss before stopping; 0: never
     f2_patience: int = 40
     touch_scale: float | None = None  # f1 target scale; None: 0.9 / q99.5 |z| of targets
-    eval_batch_size: int = 512
+    eval_batch_size: int = 128  # images per validation pass: 128 beat 256-1024 by 15-55 % on CPU
 
     def quick(self) -> TrainConfig:
         """A few epochs only, for smoke runs and demos on small datasets."""
