@@ -6,8 +6,7 @@ encoder (its "f2"), both ending in an L2-normalised embedding. Touch enters them
 features, log(1 + F / 1 N) by default or the forces themselves (``touch_transform``),
 standardised per sensor with training statistics (buffers, so a saved encoder takes
 newtons); the image encoder also has a small head that predicts the standardised touch
-features of the episode from the image (the "raw" space of Table 3). Its convolution weights
-are kept channels-last, oneDNN's layout on CPU (same values, faster convolutions).
+features of the episode from the image (the "raw" space of Table 3).
 """
 
 from __future__ import annotations
@@ -104,7 +103,6 @@ class ImageEncoder(nn.Module):
         self.register_buffer("image_std", torch.ones(1))
         self.register_buffer("touch_mean", torch.zeros(config.n_touch))  # of the touch features
         self.register_buffer("touch_std", torch.ones(config.n_touch))
-        self.to(memory_format=torch.channels_last)  # conv weights: oneDNN's layout, same values
 
     def fit_normalisation(self, images: np.ndarray, mean_touch: np.ndarray) -> None:
         """Set statistics from training images (N, 64, 64) uint8 and averaged touch (N, 19) N."""

@@ -51,7 +51,7 @@ class TrainConfig:
     f1_patience: int = 8  # epochs without a better validation loss before stopping; 0: never
     f2_patience: int = 40
     touch_scale: float | None = None  # f1 target scale; None: 0.9 / q99.5 |z| of targets
-    eval_batch_size: int = 128  # images per validation pass: 128 beat 256-1024 by 15-55 % on CPU
+    eval_batch_size: int = 512
 
     def quick(self) -> TrainConfig:
         """A few epochs only, for smoke runs and demos on small datasets."""
