@@ -13,7 +13,7 @@ import numpy as np
 import zarr
 
 from darkdrawer import cluster, processes
-from darkdrawer.dataset import location
+from darkdrawer.dataset import location, stages
 from darkdrawer.dataset.location import StoreError
 from darkdrawer.dataset.simulators import (
     PerObject,
@@ -46,8 +46,11 @@ def run_local(root: zarr.Group, cfg: GenerateConfig, objects: ObjectSet, units: 
             blocks = simulate_unit(int(unit), cfg, n, by_index, simulator)
             writer.put((int(unit), unit_span(int(unit), cfg, n), blocks))
     finally:
-        writer.queue.put(None)
-        writer.join()
+        with stages.stage("drain"):
+            writer.queue.put(None)
+            writer.join()
+        if isinstance(simulator, PerObject):
+            simulator.close()
         if pool is not None:
             pool.shutdown()
     if writer.error is not None:
@@ -60,12 +63,13 @@ def _ray_unit(task: tuple) -> tuple[int, int, np.ndarray]:
     cfg, store, unit, n, objects = task
     root = zarr.open_group(store, mode="r+")
     imagers = Imagers()
+    simulator = PerObject(cfg, objects, 1, processes.InProcess())
     try:
-        blocks = simulate_unit(unit, cfg, n, objects,
-                               PerObject(cfg, objects, 1, processes.InProcess()))
+        blocks = simulate_unit(unit, cfg, n, objects, simulator)
         span = unit_span(unit, cfg, n)
         return unit, span[1] - span[0], write_unit(root, unit, span, blocks, imagers)
     finally:
+        simulator.close()
         imagers.close()
 
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from darkdrawer import cluster
-from darkdrawer.dataset import location
+from darkdrawer.dataset import location, stages
 from darkdrawer.dataset.executors import run_local, run_ray
 from darkdrawer.dataset.lifecycle import finalize, open_for_writing, record_device
 from darkdrawer.dataset.simulators import FORCE_LIMIT, episode_problems, episode_seed, unit_span
@@ -86,10 +86,11 @@ def generate(cfg: GenerateConfig, out, workers: int | None = None, overwrite: bo
     out = location.normalize(out)
     guard = location.lock(out)
     try:
-        root = open_for_writing(out, cfg, objects, overwrite, repair)
-        if cfg.backend == "warp":
-            record_device(out, root, device)
-        done = root["done"][:]
+        with stages.stage("bookkeeping"):
+            root = open_for_writing(out, cfg, objects, overwrite, repair)
+            if cfg.backend == "warp":
+                record_device(out, root, device)
+            done = root["done"][:]
         n = len(objects.objects) * cfg.episodes_per_object
         todo = np.flatnonzero(~done)
         left = sum(stop - start for start, stop in (unit_span(int(u), cfg, n) for u in todo))
@@ -99,7 +100,8 @@ def generate(cfg: GenerateConfig, out, workers: int | None = None, overwrite: bo
             else:
                 run_local(root, cfg, objects, todo, workers or simulate.default_threads(), bar,
                           device)
-        finalize(root)
+        with stages.stage("bookkeeping"):
+            finalize(root)
     finally:
         guard.close()
     return out

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from darkdrawer.dataset import stages
 from darkdrawer.dataset.location import StoreError
 from darkdrawer.drawer.episodes import draw_placement, free_episode
 from darkdrawer.drawer.mode import scene_mode
@@ -33,17 +34,14 @@ def episode_seed(seed: int, obj: int, episode: int, attempt: int = 0) -> int:
 def episode_problems(touch: np.ndarray, state: np.ndarray, timestep: float,
                      max_force: float = FORCE_LIMIT) -> list[str]:
     """Why each episode is unusable ('' if fine): touch (B, T, 19), states (B, T, nstate)."""
-    problems = []
-    for b in range(len(touch)):
-        if not (np.isfinite(touch[b]).all() and np.isfinite(state[b]).all()):
-            problems.append("non-finite values")
-        elif touch[b].max(initial=0.0) > max_force:
-            problems.append(f"touch force {touch[b].max():.0f} N beyond {max_force:.0f} N")
-        elif not np.allclose(np.diff(state[b, :, 0]), timestep, rtol=1e-6, atol=1e-9):
-            problems.append("MuJoCo reset the simulation (instability warning)")
-        else:
-            problems.append("")
-    return problems
+    finite = np.isfinite(touch).all(axis=(1, 2)) & np.isfinite(state).all(axis=(1, 2))
+    peak = np.where(finite, touch.max(axis=(1, 2), initial=0.0), 0.0)
+    steady = np.isclose(np.diff(state[:, :, 0], axis=1), timestep, rtol=1e-6,
+                        atol=1e-9).all(axis=1)
+    return ["non-finite values" if not f
+            else f"touch force {m:.0f} N beyond {max_force:.0f} N" if m > max_force
+            else "MuJoCo reset the simulation (instability warning)" if not s
+            else "" for f, m, s in zip(finite, peak, steady, strict=True)]
 
 
 def _simulate_episodes(keys: list[tuple[int, int]], cfg: GenerateConfig,
@@ -68,7 +66,8 @@ def _simulate_episodes(keys: list[tuple[int, int]], cfg: GenerateConfig,
         for i in todo:
             seeds[i] = episode_seed(cfg.seed, *keys[i], int(attempts[i]))
         sensor, pose, ok = batch(owner[todo], seeds[todo])
-        touch[todo[ok]], poses[todo] = sensor[ok], pose
+        with stages.stage("checks"):
+            touch[todo[ok]], poses[todo] = sensor[ok], pose
         attempts[todo] += 1
         todo = todo[~ok]
     return touch, poses, seeds, attempts
@@ -76,18 +75,24 @@ def _simulate_episodes(keys: list[tuple[int, int]], cfg: GenerateConfig,
 
 class PerObject:
     """A simulator on MuJoCo's C engine, one object at a time: the paper scene in ``nthread``
-    rollout threads, the free drawer's scene in ``pool``'s processes."""
+    rollout threads (kept until close()), the free drawer's scene in ``pool``'s processes."""
 
     def __init__(self, cfg: GenerateConfig, objects: dict, nthread: int, pool):
-        self.cfg, self.objects, self.nthread, self.pool = cfg, objects, nthread, pool
+        self.cfg, self.objects, self.pool = cfg, objects, pool
+        self.controls = routine.controls(cfg.steps)
+        self.rollouts = simulate.Rollouts(nthread) if scene_mode(cfg.scene).clamped else None
 
     def __call__(self, obj_index: int, episodes: range):
         cfg, obj = self.cfg, self.objects[obj_index]
-        batch = (_fixed_batch(scene.build_model(obj), routine.controls(cfg.steps), cfg,
-                              self.nthread) if scene_mode(cfg.scene).clamped
-                 else _free_batch(obj, cfg, self.pool))
+        batch = (_fixed_batch(scene.build_model(obj), self.controls, cfg, self.rollouts)
+                 if self.rollouts is not None else _free_batch(obj, cfg, self.pool))
         return _simulate_episodes([(obj_index, e) for e in episodes], cfg,
                                   lambda _, seeds: batch(seeds))
+
+    def close(self) -> None:
+        """Stop the rollout threads."""
+        if self.rollouts is not None:
+            self.rollouts.close()
 
 
 def _poses(seeds: np.ndarray, rotation: str) -> np.ndarray:
@@ -96,12 +101,15 @@ def _poses(seeds: np.ndarray, rotation: str) -> np.ndarray:
                      for s in seeds])
 
 
-def _fixed_batch(model, controls, cfg: GenerateConfig, nthread: int):
+def _fixed_batch(model, controls, cfg: GenerateConfig, rollouts: simulate.Rollouts):
     """The paper scene's episodes of ``model`` for given seeds, in mujoco.rollout's threads."""
     def batch(seeds: np.ndarray):
-        poses = _poses(seeds, cfg.rotation)
-        state, sensor = simulate.rollout_episodes(model, poses, controls, nthread)
-        problems = episode_problems(sensor, state, model.opt.timestep, cfg.max_force)
+        with stages.stage("checks"):
+            poses = _poses(seeds, cfg.rotation)
+        with stages.stage("simulate"):
+            state, sensor = rollouts.run(model, poses, controls)
+        with stages.stage("checks"):
+            problems = episode_problems(sensor, state, model.opt.timestep, cfg.max_force)
         return sensor, poses, np.array([p == "" for p in problems], bool)
     return batch
 
@@ -112,7 +120,8 @@ def _free_batch(obj, cfg: GenerateConfig, pool):
     def batch(seeds: np.ndarray):
         tasks = [(obj, *draw_placement(np.random.default_rng(s), cfg.rotation), cfg.steps)
                  for s in seeds]
-        touch, poses, stable = zip(*pool.map(_free_task, tasks), strict=True)
+        with stages.stage("simulate"):
+            touch, poses, stable = zip(*pool.map(_free_task, tasks), strict=True)
         touch = np.stack(touch)
         ok = np.array(stable) & (touch.max(axis=(1, 2), initial=0.0) <= cfg.max_force)
         return touch, np.stack(poses), ok
@@ -173,8 +182,9 @@ class WarpGroups:
             def batch(owners: np.ndarray, seeds: np.ndarray):
                 poses = _poses(seeds, cfg.rotation)
                 kinds = np.searchsorted(group, owners)
-                sensor, ok = warp_backend.rollout_touch_objects(
-                    [self.objects[k] for k in group], kinds, poses, controls, self.device)
+                with stages.stage("simulate"):
+                    sensor, ok = warp_backend.rollout_touch_objects(
+                        [self.objects[k] for k in group], kinds, poses, controls, self.device)
                 return sensor, poses, ok & (sensor.max(axis=(1, 2), initial=0.0)
                                             <= cfg.max_force)
 

@@ -12,48 +12,59 @@ import threading
 import numpy as np
 import zarr
 
-from darkdrawer.dataset import integrity
+from darkdrawer.dataset import integrity, stages
 from darkdrawer.dataset.store import ARRAYS
 from darkdrawer.sim.render import ObjectImager
 
 
 class Imagers:
-    """One ObjectImager at a time, rebuilt when the model changes (EGL contexts are per thread)."""
+    """One ObjectImager, moved to each new model (its GL context lives in the thread using it)."""
 
     def __init__(self):
-        self.imager, self.model = None, None
+        self.imager = None
 
     def images(self, model, poses: np.ndarray) -> np.ndarray:
         """Object images of ``model`` in ``poses`` (k, 4): (k, 64, 64) uint8."""
-        if model is not self.model:
-            self.close()
-            self.imager, self.model = ObjectImager(model), model
-        return np.stack([self.imager.image(p) for p in poses])
+        if self.imager is None:
+            self.imager = ObjectImager(model)
+        elif model is not self.imager.model:
+            self.imager.use(model)
+        return self.imager.images(poses)
 
     def close(self) -> None:
-        """Release the current imager's EGL context."""
+        """Release the imager's GL context."""
         if self.imager is not None:
             self.imager.close()
-        self.imager, self.model = None, None
+        self.imager = None
 
 
 def write_unit(root: zarr.Group, unit: int, span: tuple[int, int], blocks: list[dict],
                imagers: Imagers) -> np.ndarray:
     """Render ``unit``'s images, write its chunks (whole chunks it owns, nothing else) and
     return their checksums (len(ARRAYS),) uint64."""
-    arrays = {k: np.concatenate([b[k] for b in blocks]) for k in ARRAYS if k != "image"}
-    arrays["image"] = np.concatenate([imagers.images(b["model"], b["pose"]) for b in blocks])
+    with stages.stage("render"):
+        images = [imagers.images(b["model"], b["pose"]) for b in blocks]
+    with stages.stage("bookkeeping"):
+        arrays = {k: _joined([b[k] for b in blocks]) for k in ARRAYS if k != "image"}
+        arrays["image"] = _joined(images)
     start, stop = span
-    with zarr.config.set({"array.write_empty_chunks": True}):  # every chunk a key, zeros too
-        for name, values in arrays.items():
+    with stages.stage("encode_write"), zarr.config.set({"array.write_empty_chunks": True}):
+        for name, values in arrays.items():  # every chunk a key, zeros too
             root[name][start:stop] = values
-    return integrity.unit_checksums(root, unit, ARRAYS)
+    with stages.stage("bookkeeping"):
+        return integrity.unit_checksums(root, unit, ARRAYS)
+
+
+def _joined(parts: list[np.ndarray]) -> np.ndarray:
+    """The parts concatenated along axis 0; a single part as it is (no copy)."""
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
 def mark_done(root: zarr.Group, unit: int, sums: np.ndarray) -> None:
     """Record a unit's checksums, then mark it done (the driver's write, after the unit's)."""
-    root[integrity.CHECKSUM][unit] = sums
-    root["done"][unit] = True
+    with stages.stage("bookkeeping"):
+        root[integrity.CHECKSUM][unit] = sums
+        root["done"][unit] = True
 
 
 class Writer(threading.Thread):
@@ -86,4 +97,5 @@ class Writer(threading.Thread):
         """Queue one simulated unit (or None to finish); re-raise a writer failure."""
         if self.error is not None:
             raise self.error
-        self.queue.put(item)
+        with stages.stage("wait"):
+            self.queue.put(item)

@@ -69,23 +69,80 @@ class _Renderer:
         self.close()
 
 
-class ObjectImager(_Renderer):
-    """Renders the 64x64 grayscale image of the object alone from the fixed image camera."""
+class ObjectImager:
+    """Renders the 64x64 grayscale image of the object alone from the fixed image camera, as
+    mujoco.Renderer would; ``use`` moves it to another model in the same GL context (a GL
+    context and its compiled state cost more than a unit's images); close() or a ``with``
+    block frees it. Use it in the thread that made it."""
 
     def __init__(self, model: mujoco.MjModel, size: int = IMAGE_SIZE):
-        super().__init__(model, size, size)
+        _check_gl()
+        self._gl = mujoco.GLContext(size, size)
+        self._rect = mujoco.MjrRect(0, 0, size, size)
         self._option = object_only_option()
-        self._data = mujoco.MjData(model)
-        self._model = model
+        self._context = None
+        self.use(model)
+
+    def use(self, model: mujoco.MjModel) -> None:
+        """Render ``model`` from now on (its meshes and textures uploaded to this context)."""
+        size = self._rect.width
+        if size > min(model.vis.global_.offwidth, model.vis.global_.offheight):
+            raise ValueError(f"image size {size} px exceeds the model's offscreen buffer")
+        self._gl.make_current()
+        if self._context is not None:
+            self._context.free()
+        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._context)
+        # room for every geom the object-only option can show (mujoco.Renderer's 10,000
+        # cost ~17 ms of allocation per model, more than rendering a unit's images)
+        self._scene = mujoco.MjvScene(model, maxgeom=model.ngeom + 1)
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._camera.fixedcamid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA,
+                                                    scene.IMAGE_CAMERA)
+        self._model, self._data = model, mujoco.MjData(model)
         self._pose = self._data.joint(scene.OBJECT_JOINT).qpos  # a view into data.qpos
+        self._rgb = np.empty((size, size, 3), np.uint8)
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        """The model it renders now."""
+        return self._model
 
     def image(self, pose: np.ndarray) -> np.ndarray:
         """Image of the object in ``pose`` (w, x, y, z): (size, size) uint8."""
         self._pose[:] = pose
         mujoco.mj_kinematics(self._model, self._data)
         mujoco.mj_camlight(self._model, self._data)
-        self._renderer.update_scene(self._data, scene.IMAGE_CAMERA, scene_option=self._option)
-        return to_gray(self._renderer.render())
+        mujoco.mjv_updateScene(self._model, self._data, self._option, None, self._camera,
+                               mujoco.mjtCatBit.mjCAT_ALL.value, self._scene)
+        if self._scene.ngeom > self._model.ngeom:
+            raise RuntimeError("the object image's scene overflowed its geoms")
+        self._gl.make_current()
+        mujoco.mjr_render(self._rect, self._scene, self._context)
+        mujoco.mjr_readPixels(self._rgb, None, self._rect, self._context)
+        return to_gray(self._rgb[::-1])  # GL's rows run bottom-up
+
+    def images(self, poses: np.ndarray) -> np.ndarray:
+        """Images of the object in each pose (k, 4): (k, size, size) uint8, one new array."""
+        out = np.empty((len(poses), self._rect.height, self._rect.width), np.uint8)
+        for image, pose in zip(out, poses, strict=True):
+            image[:] = self.image(pose)
+        return out
+
+    def close(self) -> None:
+        """Release the GL context."""
+        if self._context is not None:
+            self._gl.make_current()
+            self._context.free()
+            self._gl.free()
+        self._context = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 class FigureRenderer(_Renderer):

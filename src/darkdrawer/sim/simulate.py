@@ -11,7 +11,7 @@ from mujoco import rollout
 
 from darkdrawer.objects import ObjectModel
 from darkdrawer.sim import routine, scene
-from darkdrawer.sim.render import IMAGE_SIZE, ObjectImager
+from darkdrawer.sim.render import ObjectImager
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
@@ -41,17 +41,56 @@ def initial_states(model: mujoco.MjModel, poses: np.ndarray) -> np.ndarray:
     return states
 
 
+class Rollouts:
+    """mujoco.rollout's thread pool, its MjData and the tiled controls kept across batches, so
+    that a run of batches pays for them once; ``with`` or close() stops the threads."""
+
+    def __init__(self, nthread: int | None = None):
+        self.nthread = max(1, nthread or default_threads())
+        self._pool = rollout.Rollout(nthread=self.nthread)
+        self._model, self._datas = None, []
+        self._controls, self._tiled = None, np.zeros((0, 0, 0))
+
+    def run(self, model: mujoco.MjModel, poses: np.ndarray,
+            controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Open-loop episodes: poses (B, 4), controls (T, nu) -> states (B, T, nstate), touch
+        (B, T, 19) float64, both new arrays (``controls`` must not change between calls)."""
+        count, steps = len(poses), len(controls)
+        if model is not self._model:
+            self._model = model
+            self._datas = [mujoco.MjData(model) for _ in range(self.nthread)]
+        if controls is not self._controls or len(self._tiled) < count:
+            self._controls = controls
+            self._tiled = np.ascontiguousarray(np.broadcast_to(
+                controls, (max(count, len(self._tiled)), *controls.shape)), np.float64)
+        states = initial_states(model, poses)
+        state = np.empty((count, steps, states.shape[1]))
+        sensordata = np.empty((count, steps, model.nsensordata))
+        if count == 0:
+            return state, sensordata
+        # shapes and types are checked here, once: skip_checks spares the per-call copies
+        self._pool.rollout([model] * count, self._datas,
+                           states, self._tiled[:count], nstep=steps, skip_checks=True,
+                           state=state, sensordata=sensordata)
+        return state, sensordata
+
+    def close(self) -> None:
+        """Stop the threads."""
+        self._pool.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 def rollout_episodes(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray,
                      nthread: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Open-loop episodes in C++ threads: poses (B, 4) -> states (B, T, nstate), touch (B, T, 19).
     """
-    nthread = max(1, min(nthread or default_threads(), len(poses)))
-    states = initial_states(model, poses)
-    datas = [mujoco.MjData(model) for _ in range(nthread)]
-    ctrl = np.broadcast_to(controls, (len(poses), *controls.shape))
-    with rollout.Rollout(nthread=nthread) as pool:
-        state, sensordata = pool.rollout(model, datas, states, ctrl)
-    return state, sensordata
+    with Rollouts(min(nthread or default_threads(), max(1, len(poses)))) as pool:
+        return pool.run(model, poses, controls)
 
 
 def touch_rollout(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray,
@@ -75,8 +114,7 @@ def touch_loop(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray) -
 def object_images(model: mujoco.MjModel, poses: np.ndarray) -> np.ndarray:
     """Grayscale images of the object alone in each pose (B, 4): (B, 64, 64) uint8."""
     with ObjectImager(model) as imager:
-        return np.stack([imager.image(p) for p in poses]) if len(poses) else \
-            np.zeros((0, IMAGE_SIZE, IMAGE_SIZE), np.uint8)
+        return imager.images(poses)
 
 
 def run_episodes(obj: ObjectModel, poses: np.ndarray, steps: int = routine.DEFAULT_STEPS,
