@@ -124,10 +124,11 @@ def test_drawer_trials_on_ray_decide_as_local_ones(cluster):
 def test_bench_compares_the_executors_in_one_run(cluster):
     from darkdrawer.bench import bench_executor
 
-    result = bench_executor(GenerateConfig(episodes_per_object=2, steps=40, unit_size=2), 2)
+    result = bench_executor(GenerateConfig(episodes_per_object=2, steps=40, unit_size=2), 2,
+                            rounds=1)
     assert result["ray_store_equals_local"] and result["executor_units"] == 25
     assert result["ray_cpus"] == 2 and result["executor_unit_size"] == 2
-    # the ratio is of the same two runs as the rates (each rounded to 0.1 episode/s)
+    # one round: the ratio is of the same two runs as the rates (each rounded to 0.1 episode/s)
     assert result["ray_over_local"] == pytest.approx(
         result["ray_episodes_per_s"] / result["local_episodes_per_s"], rel=0.02)
 

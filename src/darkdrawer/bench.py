@@ -13,55 +13,86 @@ import mujoco
 import numpy as np
 import zarr
 
+from darkdrawer.dataset import stages
 from darkdrawer.dataset.generation import GenerateConfig, generate
 from darkdrawer.dataset.store import ARRAYS
 from darkdrawer.objects import load_object_set
 from darkdrawer.sim import hand, probe, routine, scene, simulate
 
 
-def _rollout_rate(objects, episodes: int, steps: int, workers: int, seed: int) -> float:
-    """Steps/s of ``mujoco.rollout`` alone over every object's episodes."""
+def _rollout_run(objects, episodes: int, steps: int, workers: int, seed: int):
+    """A run of ``mujoco.rollout`` alone over every object's episodes; calling it gives its
+    steps/s."""
     controls = routine.controls(steps)
     rng = np.random.default_rng(seed)
     models = [scene.build_model(o) for o in objects.objects]
     poses = [scene.random_poses(rng, episodes) for _ in models]
-    start = time.perf_counter()
-    for model, p in zip(models, poses, strict=True):
-        simulate.rollout_episodes(model, p, controls, workers)
-    return len(models) * episodes * steps / (time.perf_counter() - start)
+
+    def run() -> float:
+        start = time.perf_counter()
+        with simulate.Rollouts(min(workers, episodes)) as pool:
+            for model, p in zip(models, poses, strict=True):
+                pool.run(model, p, controls)
+        return len(models) * episodes * steps / (time.perf_counter() - start)
+    return run
 
 
-def _python_loop_rate(objects, episodes: int, steps: int) -> float:
-    """Steps/s of a Gymnasium-style loop: set the action, step, read the sensors, each step."""
+def _python_loop_run(objects, episodes: int, steps: int):
+    """A Gymnasium-style loop (set the action, step, read the sensors, each step); calling it
+    gives its steps/s."""
     controls = routine.controls(steps)
     models = [scene.build_model(o) for o in objects.objects]
     datas = [scene.initial_state(m, scene.z_rotation(0.0)) for m in models]
-    start = time.perf_counter()
-    for model, data in zip(models, datas, strict=True):
-        for _ in range(episodes):
-            mujoco.mj_resetData(model, data)
-            for ctrl in controls:
-                data.ctrl[:] = ctrl
-                mujoco.mj_step(model, data)
-                _ = data.sensordata.copy()
-    return len(models) * episodes * steps / (time.perf_counter() - start)
+
+    def run() -> float:
+        start = time.perf_counter()
+        for model, data in zip(models, datas, strict=True):
+            for _ in range(episodes):
+                mujoco.mj_resetData(model, data)
+                for ctrl in controls:
+                    data.ctrl[:] = ctrl
+                    mujoco.mj_step(model, data)
+                    _ = data.sensordata.copy()
+        return len(models) * episodes * steps / (time.perf_counter() - start)
+    return run
 
 
-def _env_rates(env, steps: int, seed: int, blocks: int = 10) -> tuple[float, float]:
+def interleaved(runs: dict, rounds: int) -> dict[str, np.ndarray]:
+    """Each run's rate in each round, the runs taking turns (A B C, A B C, ...) so that the
+    machine's drift falls on all alike: ``runs`` maps name -> a call giving a rate, the result
+    name -> (rounds,) rates."""
+    if rounds < 1:
+        raise ValueError(f"rounds must be >= 1, got {rounds}")
+    rates: dict[str, list[float]] = {name: [] for name in runs}
+    for _ in range(rounds):
+        for name, run in runs.items():
+            rates[name].append(run())
+    return {name: np.array(r) for name, r in rates.items()}
+
+
+def spread(name: str, ratios: np.ndarray) -> dict:
+    """``name``: the median of per-round ratios (R,), with ``name_min`` and ``name_max``."""
+    return {name: round(float(np.median(ratios)), 3),
+            f"{name}_min": round(float(ratios.min()), 3),
+            f"{name}_max": round(float(ratios.max()), 3)}
+
+
+def _env_rates(env, steps: int, seed: int, blocks: int = 10) -> tuple[np.ndarray, np.ndarray]:
     """Steps/s of ``env.step`` under random actions (resets, which build a new scene, not
     timed), and of the same physics alone: mj_step with the same actions from the same
     state on the env's model, both on this one thread, in alternating blocks so that drift
-    cancels."""
+    cancels: (blocks,) each."""
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     space = env.action_space
     actions = rng.uniform(space.low, space.high, (steps, *space.shape)).astype(np.float32)
     u = env.unwrapped
-    env_time = physics_time = 0.0
+    env_rate, physics_rate = [], []
     for block in np.array_split(actions, blocks):
         model = u.drawer.model if hasattr(u, "drawer") else u.model
         data = mujoco.MjData(model)
         mujoco.mj_copyData(data, model, u.data)  # the env's state before its block
+        env_time = 0.0
         for action in block:
             start = time.perf_counter()
             _, _, terminated, truncated, _ = env.step(action)
@@ -72,12 +103,14 @@ def _env_rates(env, steps: int, seed: int, blocks: int = 10) -> tuple[float, flo
         for action in block:
             data.ctrl[:] = action
             mujoco.mj_step(model, data)
-        physics_time += time.perf_counter() - start
-    return steps / env_time, steps / physics_time
+        physics_rate.append(len(block) / (time.perf_counter() - start))
+        env_rate.append(len(block) / env_time)
+    return np.array(env_rate), np.array(physics_rate)
 
 
 def bench_envs(steps: int = 5000, seed: int = 0) -> dict:
-    """Each Gymnasium env's steps/s with random actions against its physics alone, one core."""
+    """Each Gymnasium env's steps/s with random actions against its physics alone, one core:
+    medians of alternating blocks, and the ratio's median, min and max over the blocks."""
     from darkdrawer.envs import DrawerRetrievalEnv, ExploreEnv  # noqa: PLC0415 - gymnasium
 
     out = {}
@@ -86,25 +119,27 @@ def bench_envs(steps: int = 5000, seed: int = 0) -> dict:
                       ("drawer_free", DrawerRetrievalEnv(p=3, mode="free"))):
         rate, physics = _env_rates(env, steps, seed)
         env.close()
-        out.update({f"env_{name}_steps_per_s": round(rate),
-                    f"env_{name}_physics_steps_per_s": round(physics),
-                    f"env_{name}_over_physics": round(rate / physics, 3)})
+        out.update({f"env_{name}_steps_per_s": round(float(np.median(rate))),
+                    f"env_{name}_physics_steps_per_s": round(float(np.median(physics))),
+                    **spread(f"env_{name}_over_physics", rate / physics)})
     return out
 
 
 def _timed_generate(cfg: GenerateConfig, out: Path, **kwargs) -> float:
-    """Seconds ``generate`` takes to write ``cfg`` into ``out``."""
+    """Seconds ``generate`` takes to write ``cfg`` into ``out`` (replacing what is there)."""
     start = time.perf_counter()
-    generate(cfg, out, show_progress=False, **kwargs)
+    generate(cfg, out, show_progress=False, overwrite=True, **kwargs)
     return time.perf_counter() - start
 
 
 SCALE_EPISODES = 1_000_000  # the next experiment: 10,000 shapes x 100 episodes
 
 
-def bench_executor(cfg: GenerateConfig, workers: int, address: str | None = None) -> dict:
-    """End-to-end generation of ``cfg`` on Ray tasks against the local executor, in one run:
-    episodes/s of each, their ratio, whether the stores are equal, and the per-unit cost."""
+def bench_executor(cfg: GenerateConfig, workers: int, address: str | None = None,
+                   rounds: int = 3) -> dict:
+    """End-to-end generation of ``cfg`` on Ray tasks against the local executor, interleaved
+    over ``rounds``: episodes/s of each (medians), their ratio (median, min, max), whether the
+    stores are equal, and the per-unit cost."""
     from darkdrawer import cluster  # noqa: PLC0415 - Ray is optional
 
     cluster.connect(address, num_cpus=workers)
@@ -115,16 +150,22 @@ def bench_executor(cfg: GenerateConfig, workers: int, address: str | None = None
     warm = dataclasses.replace(cfg, episodes_per_object=cfg.unit_size, steps=len(routine.ROUTINE))
     with tempfile.TemporaryDirectory() as tmp:
         _timed_generate(warm, Path(tmp) / "warm.zarr", executor="ray", address=address)
-        local = _timed_generate(cfg, Path(tmp) / "local.zarr", workers=workers)
-        ray = _timed_generate(cfg, Path(tmp) / "ray.zarr", executor="ray", address=address)
+        rates = interleaved({
+            "local": lambda: episodes / _timed_generate(cfg, Path(tmp) / "local.zarr",
+                                                        workers=workers),
+            "ray": lambda: episodes / _timed_generate(cfg, Path(tmp) / "ray.zarr",
+                                                      executor="ray", address=address),
+        }, rounds)
         a, b = (zarr.open_group(str(Path(tmp) / f"{k}.zarr"), mode="r") for k in ("local", "ray"))
         same = all(np.array_equal(a[k][:], b[k][:]) for k in ARRAYS)
-    episode_cost = ray * cpus / episodes  # core-seconds per episode, all included
+    ray = float(np.median(rates["ray"]))
+    episode_cost = cpus / ray  # core-seconds per episode, all included
     return {
         "executor_units": units, "executor_unit_size": cfg.unit_size, "ray_cpus": cpus,
-        "local_episodes_per_s": round(episodes / local, 1),
-        "ray_episodes_per_s": round(episodes / ray, 1),
-        "ray_over_local": round(local / ray, 3),
+        "rounds": rounds,
+        "local_episodes_per_s": round(float(np.median(rates["local"])), 1),
+        "ray_episodes_per_s": round(ray, 1),
+        **spread("ray_over_local", rates["ray"] / rates["local"]),
         "ray_store_equals_local": same,
         "ray_unit_core_seconds": round(episode_cost * cfg.unit_size, 3),
         "scale_estimate": (f"{SCALE_EPISODES:,} episodes of {cfg.steps} steps on N machines "
@@ -212,8 +253,11 @@ def bench_backend(objects, episodes: int, steps: int, workers: int, device: str 
 def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.DEFAULT_STEPS,
           workers: int | None = None, loop_episodes: int = 1, seed: int = 0,
           decompose: str = "auto", env_steps: int = 5000, executor: str = "local",
-          address: str | None = None, backend: str = "c", device: str = "auto") -> dict:
-    """Steps/s of rollout alone, of end-to-end generation and of a Python loop, and ratios;
+          address: str | None = None, backend: str = "c", device: str = "auto",
+          rounds: int = 3) -> dict:
+    """Steps/s of rollout alone, of end-to-end generation and of a Python loop, taking turns
+    over ``rounds`` (medians), their ratios (median, min, max over the rounds) and where the
+    last generation's time went (stages.py; ``generate_stage_wall_s`` its wall time);
     with ``env_steps`` > 0 also each env against its physics alone (bench_envs); with
     ``executor="ray"`` also generation on Ray against the local executor (bench_executor);
     with ``backend="warp"`` only the warp backend against the C rollout (bench_backend)."""
@@ -225,24 +269,34 @@ def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.
                 **bench_backend(objects, episodes, steps, workers, device, seed)}
     for obj in objects.objects:  # compile (and cache) the models outside the timings
         scene.build_model(obj)
-    rollout_rate = _rollout_rate(objects, episodes, steps, workers, seed)
     cfg = GenerateConfig(object_set=object_set, episodes_per_object=episodes, steps=steps,
                          seed=seed, unit_size=episodes, decompose=decompose)
+    total = len(objects.objects) * episodes * steps
     with tempfile.TemporaryDirectory() as tmp:
-        seconds = _timed_generate(cfg, Path(tmp) / "bench.zarr", workers=workers)
-        generate_rate = len(objects.objects) * episodes * steps / seconds
-    loop_rate = _python_loop_rate(objects, loop_episodes, steps)
+        breakdown = {}
+
+        def generation() -> float:
+            with stages.recording() as seconds:
+                wall = _timed_generate(cfg, Path(tmp) / "bench.zarr", workers=workers)
+            breakdown.update(seconds, wall=wall)  # the last round's
+            return total / wall
+
+        rates = interleaved({"rollout": _rollout_run(objects, episodes, steps, workers, seed),
+                             "generate": generation,
+                             "loop": _python_loop_run(objects, loop_episodes, steps)}, rounds)
     return {
         "object_set": object_set,
         "objects": len(objects.objects),
         "episodes_per_object": episodes,
         "steps": steps,
         "workers": workers,
-        "rollout_steps_per_s": round(rollout_rate),
-        "generate_steps_per_s": round(generate_rate),
-        "python_loop_steps_per_s": round(loop_rate),
-        "generate_over_rollout": round(generate_rate / rollout_rate, 3),
-        "python_loop_over_rollout": round(loop_rate / rollout_rate, 3),
+        "rounds": rounds,
+        **{f"{name}_steps_per_s": round(float(np.median(rates[key])))
+           for name, key in (("rollout", "rollout"), ("generate", "generate"),
+                             ("python_loop", "loop"))},
+        **spread("generate_over_rollout", rates["generate"] / rates["rollout"]),
+        **spread("python_loop_over_rollout", rates["loop"] / rates["rollout"]),
+        **{f"generate_stage_{name}_s": round(value, 3) for name, value in breakdown.items()},
         **(bench_envs(env_steps, seed) if env_steps > 0 else {}),
-        **(bench_executor(cfg, workers, address) if executor == "ray" else {}),
+        **(bench_executor(cfg, workers, address, rounds) if executor == "ray" else {}),
     }

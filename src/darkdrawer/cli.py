@@ -176,7 +176,8 @@ def cmd_bench(args) -> int:
 
     result = bench(_set_name(args), episodes=args.episodes, steps=args.steps, workers=args.workers,
                    decompose=args.decompose, env_steps=args.env_steps, executor=args.executor,
-                   address=args.address, backend=args.backend, device=args.device)
+                   address=args.address, backend=args.backend, device=args.device,
+                   rounds=args.rounds)
     if args.json:
         _print_json(result)
     else:
@@ -498,6 +499,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=20, help="episodes per object")
     p.add_argument("--env-steps", type=int, default=5000,
                    help="random-action steps per Gymnasium env (0: skip the envs; default 5000)")
+    p.add_argument("--rounds", type=int, default=3,
+                   help="rounds in which the compared runs take turns (default 3)")
     _steps_argument(p)
     _workers_argument(p)
     _executor_arguments(p)

@@ -1,0 +1,63 @@
+"""`darkdrawer bench`: compared runs take turns, ratios carry their spread, and the stage timers
+see generation without changing a byte of its store."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from darkdrawer import bench as benchmod
+from darkdrawer.dataset import stages
+from darkdrawer.dataset.generation import GenerateConfig, generate
+from darkdrawer.sim import routine
+
+TINY = GenerateConfig(episodes_per_object=2, steps=40, seed=5, unit_size=2)
+
+
+def test_compared_runs_take_turns_round_after_round():
+    calls = []
+
+    def run(name, rate):
+        def call():
+            calls.append(name)
+            return rate + len(calls)
+        return call
+
+    rates = benchmod.interleaved({"a": run("a", 10.0), "b": run("b", 20.0)}, rounds=3)
+    assert calls == ["a", "b", "a", "b", "a", "b"]
+    assert rates["a"].tolist() == [11.0, 13.0, 15.0]
+    assert rates["b"].tolist() == [22.0, 24.0, 26.0]
+    with pytest.raises(ValueError, match="rounds must be >= 1"):
+        benchmod.interleaved({"a": run("a", 1.0)}, rounds=0)
+
+
+def test_a_ratio_is_the_median_of_its_rounds_with_min_and_max():
+    assert benchmod.spread("g_over_r", np.array([0.91, 0.87, 0.95, 0.9])) == {
+        "g_over_r": 0.905, "g_over_r_min": 0.87, "g_over_r_max": 0.95}
+
+
+def _files(path: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(path)): p.read_bytes() for p in sorted(path.rglob("*"))
+            if p.is_file()}
+
+
+def test_recorded_stages_cover_generation_and_change_no_byte(tmp_path):
+    generate(TINY, tmp_path / "plain.zarr", workers=2, show_progress=False)
+    with stages.recording() as seconds:
+        generate(TINY, tmp_path / "timed.zarr", workers=2, show_progress=False)
+    assert _files(tmp_path / "plain.zarr") == _files(tmp_path / "timed.zarr")
+    assert tuple(seconds) == stages.STAGES
+    assert all(seconds[s] > 0 for s in ("simulate", "render", "encode_write", "bookkeeping"))
+    with stages.stage("simulate"):  # off again: nothing is added anywhere
+        pass
+    assert stages._seconds is None
+
+
+def test_bench_reports_each_ratio_with_its_spread_and_the_stages():
+    result = benchmod.bench("procedural:2", episodes=2, steps=len(routine.ROUTINE),
+                            workers=2, env_steps=0, rounds=2)
+    assert result["rounds"] == 2
+    for ratio in ("generate_over_rollout", "python_loop_over_rollout"):
+        assert result[f"{ratio}_min"] <= result[ratio] <= result[f"{ratio}_max"]
+    assert [k for k in result if k.startswith("generate_stage_")] == \
+        [f"generate_stage_{s}_s" for s in (*stages.STAGES, "wall")]
