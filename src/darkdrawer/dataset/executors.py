@@ -22,7 +22,7 @@ from darkdrawer.dataset.simulators import (
     unit_objects,
     unit_span,
 )
-from darkdrawer.dataset.writer import Imagers, Writer, mark_done, write_unit
+from darkdrawer.dataset.writer import Imagers, Opened, Writer, mark_done, write_unit
 from darkdrawer.drawer.mode import scene_mode
 from darkdrawer.objects import ObjectSet
 
@@ -61,13 +61,13 @@ def _ray_unit(task: tuple) -> tuple[int, int, np.ndarray]:
     """One unit on a Ray worker: simulate (one thread), render, write its chunks; return
     (unit, episodes, checksums) for the driver to mark done."""
     cfg, store, unit, n, objects = task
-    root = zarr.open_group(store, mode="r+")
+    opened = Opened(zarr.open_group(store, mode="r+"))
     imagers = Imagers()
     simulator = PerObject(cfg, objects, 1, processes.InProcess())
     try:
         blocks = simulate_unit(unit, cfg, n, objects, simulator)
         span = unit_span(unit, cfg, n)
-        return unit, span[1] - span[0], write_unit(root, unit, span, blocks, imagers)
+        return unit, span[1] - span[0], write_unit(opened, unit, span, blocks, imagers)
     finally:
         simulator.close()
         imagers.close()
@@ -85,6 +85,7 @@ def run_ray(root: zarr.Group, where, cfg: GenerateConfig, objects: ObjectSet,
     tasks = ((cfg, store, int(u), n, {i: objects.objects[i] for i in unit_objects(int(u), cfg, n)})
              for u in units)
     window = 2 * cluster.cpus(address)
+    opened = Opened(root)
     for unit, count, sums in cluster.run_tasks(_ray_unit, tasks, window=window, address=address):
-        mark_done(root, unit, sums)
+        mark_done(opened, unit, sums)
         bar.update(count)

@@ -6,11 +6,13 @@ unit's checksums and marks it done (``mark_done``), so that a crash leaves no un
 
 from __future__ import annotations
 
+import asyncio
 import queue
 import threading
 
 import numpy as np
 import zarr
+from zarr.core.sync import sync
 
 from darkdrawer.dataset import integrity, stages
 from darkdrawer.dataset.store import ARRAYS
@@ -38,7 +40,21 @@ class Imagers:
         self.imager = None
 
 
-def write_unit(root: zarr.Group, unit: int, span: tuple[int, int], blocks: list[dict],
+EVERY_CHUNK = {"array.write_empty_chunks": True}  # every chunk a key, zeros too
+
+
+class Opened:
+    """A store's arrays, each opened once (an opening reads and parses its metadata, ~1 ms)."""
+
+    def __init__(self, root: zarr.Group):
+        with zarr.config.set(EVERY_CHUNK):
+            self.arrays = {name: root[name] for name in (*ARRAYS, integrity.CHECKSUM, "done")}
+
+    def __getitem__(self, name: str) -> zarr.Array:
+        return self.arrays[name]
+
+
+def write_unit(store: Opened, unit: int, span: tuple[int, int], blocks: list[dict],
                imagers: Imagers) -> np.ndarray:
     """Render ``unit``'s images, write its chunks (whole chunks it owns, nothing else) and
     return their checksums (len(ARRAYS),) uint64."""
@@ -47,12 +63,16 @@ def write_unit(root: zarr.Group, unit: int, span: tuple[int, int], blocks: list[
     with stages.stage("bookkeeping"):
         arrays = {k: _joined([b[k] for b in blocks]) for k in ARRAYS if k != "image"}
         arrays["image"] = _joined(images)
-    start, stop = span
-    with stages.stage("encode_write"), zarr.config.set({"array.write_empty_chunks": True}):
-        for name, values in arrays.items():  # every chunk a key, zeros too
-            root[name][start:stop] = values
+    rows = slice(*span)
+
+    async def write_all():  # the arrays' chunks encoded and written concurrently
+        await asyncio.gather(*(store[name].async_array.setitem(rows, values)
+                               for name, values in arrays.items()))
+
+    with stages.stage("encode_write"), zarr.config.set(EVERY_CHUNK):
+        sync(write_all())
     with stages.stage("bookkeeping"):
-        return integrity.unit_checksums(root, unit, ARRAYS)
+        return integrity.unit_checksums(store, unit, ARRAYS)
 
 
 def _joined(parts: list[np.ndarray]) -> np.ndarray:
@@ -60,11 +80,11 @@ def _joined(parts: list[np.ndarray]) -> np.ndarray:
     return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
-def mark_done(root: zarr.Group, unit: int, sums: np.ndarray) -> None:
+def mark_done(store: Opened, unit: int, sums: np.ndarray) -> None:
     """Record a unit's checksums, then mark it done (the driver's write, after the unit's)."""
     with stages.stage("bookkeeping"):
-        root[integrity.CHECKSUM][unit] = sums
-        root["done"][unit] = True
+        store[integrity.CHECKSUM][unit] = sums
+        store["done"][unit] = True
 
 
 class Writer(threading.Thread):
@@ -75,7 +95,7 @@ class Writer(threading.Thread):
 
     def __init__(self, root: zarr.Group, bar):
         super().__init__(daemon=True)
-        self.root, self.bar = root, bar
+        self.store, self.bar = Opened(root), bar
         self.queue: queue.Queue = queue.Queue(maxsize=2)
         self.error: BaseException | None = None
 
@@ -84,7 +104,7 @@ class Writer(threading.Thread):
         try:
             while (item := self.queue.get()) is not None:
                 unit, span, blocks = item
-                mark_done(self.root, unit, write_unit(self.root, unit, span, blocks, imagers))
+                mark_done(self.store, unit, write_unit(self.store, unit, span, blocks, imagers))
                 self.bar.update(span[1] - span[0])
         except BaseException as err:  # noqa: BLE001 - handed to the main thread
             self.error = err
