@@ -31,9 +31,10 @@ if TYPE_CHECKING:
 
 
 def run_local(root: zarr.Group, cfg: GenerateConfig, objects: ObjectSet, units: np.ndarray,
-              nthread: int, bar, device: str) -> None:
+              nthread: int, bar, device: str) -> dict[int, np.ndarray]:
     """Simulate ``units`` here (mujoco.rollout's threads, or processes for the free scene)
-    while a writer thread renders and writes them."""
+    while a writer thread renders and writes them; return each unit's episode-averaged touch
+    (k, 19) N."""
     n = len(objects.objects) * cfg.episodes_per_object
     by_index = dict(enumerate(objects.objects))
     pool = None if scene_mode(cfg.scene).clamped else processes.pool(nthread)
@@ -55,11 +56,12 @@ def run_local(root: zarr.Group, cfg: GenerateConfig, objects: ObjectSet, units: 
             pool.shutdown()
     if writer.error is not None:
         raise writer.error
+    return writer.means
 
 
-def _ray_unit(task: tuple) -> tuple[int, int, np.ndarray]:
+def _ray_unit(task: tuple) -> tuple[int, int, np.ndarray, np.ndarray]:
     """One unit on a Ray worker: simulate (one thread), render, write its chunks; return
-    (unit, episodes, checksums) for the driver to mark done."""
+    (unit, episodes, checksums, episode-averaged touch) for the driver to mark done."""
     cfg, store, unit, n, objects = task
     opened = Opened(zarr.open_group(store, mode="r+"))
     imagers = Imagers()
@@ -67,15 +69,17 @@ def _ray_unit(task: tuple) -> tuple[int, int, np.ndarray]:
     try:
         blocks = simulate_unit(unit, cfg, n, objects, simulator)
         span = unit_span(unit, cfg, n)
-        return unit, span[1] - span[0], write_unit(opened, unit, span, blocks, imagers)
+        return unit, span[1] - span[0], *write_unit(opened, unit, span, blocks, imagers)
     finally:
         simulator.close()
         imagers.close()
 
 
 def run_ray(root: zarr.Group, where, cfg: GenerateConfig, objects: ObjectSet,
-            units: np.ndarray, bar, address: str | None, workers: int | None) -> None:
-    """Run ``units`` as Ray tasks that write their own chunks; the driver marks them done."""
+            units: np.ndarray, bar, address: str | None,
+            workers: int | None) -> dict[int, np.ndarray]:
+    """Run ``units`` as Ray tasks that write their own chunks; the driver marks them done;
+    return each unit's episode-averaged touch (k, 19) N."""
     if str(where).startswith("memory://"):
         raise StoreError("a memory:// store lives in one process; the ray executor's workers "
                          "need a store they can reach (a shared folder or object storage)")
@@ -85,7 +89,10 @@ def run_ray(root: zarr.Group, where, cfg: GenerateConfig, objects: ObjectSet,
     tasks = ((cfg, store, int(u), n, {i: objects.objects[i] for i in unit_objects(int(u), cfg, n)})
              for u in units)
     window = 2 * cluster.cpus(address)
-    opened = Opened(root)
-    for unit, count, sums in cluster.run_tasks(_ray_unit, tasks, window=window, address=address):
+    opened, means = Opened(root), {}
+    for unit, count, sums, mean in cluster.run_tasks(_ray_unit, tasks, window=window,
+                                                     address=address):
         mark_done(opened, unit, sums)
+        means[unit] = mean
         bar.update(count)
+    return means

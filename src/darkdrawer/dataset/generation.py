@@ -96,12 +96,12 @@ def generate(cfg: GenerateConfig, out, workers: int | None = None, overwrite: bo
         left = sum(stop - start for start, stop in (unit_span(int(u), cfg, n) for u in todo))
         with progress(n, "generate", "episode", initial=n - left, enabled=show_progress) as bar:
             if executor == "ray":
-                run_ray(root, out, cfg, objects, todo, bar, address, workers)
+                means = run_ray(root, out, cfg, objects, todo, bar, address, workers)
             else:
-                run_local(root, cfg, objects, todo, workers or simulate.default_threads(), bar,
-                          device)
+                means = run_local(root, cfg, objects, todo, workers or simulate.default_threads(),
+                                  bar, device)
         with stages.stage("bookkeeping"):
-            finalize(root)
+            finalize(root, means)
     finally:
         guard.close()
     return out

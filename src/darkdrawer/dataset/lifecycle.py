@@ -139,9 +139,11 @@ def record_device(path, root: zarr.Group, device: str) -> None:
     root.attrs["backend_device"] = device
 
 
-def finalize(root: zarr.Group) -> None:
-    """Mark the store complete and record per-sensor statistics of episode-averaged touch."""
-    mean = _mean_touch(root)
+def finalize(root: zarr.Group, means: dict[int, np.ndarray] | None = None) -> None:
+    """Mark the store complete and record per-sensor statistics of episode-averaged touch;
+    ``means`` maps a unit to its episodes' averaged touch (k, 19) where already known (the
+    units generated in this run), the others are read back."""
+    mean = _mean_touch(root, means or {})
     attempts = root["attempts"][:]
     root.attrs.update({
         "complete": True,
@@ -155,10 +157,17 @@ def finalize(root: zarr.Group) -> None:
     })
 
 
-def _mean_touch(root: zarr.Group) -> np.ndarray:
-    """Episode-averaged touch of every episode, read chunk by chunk: (N, 19) N."""
+def mean_touch(touch: np.ndarray) -> np.ndarray:
+    """Episode-averaged touch: (k, T, 19) float32 N -> (k, 19) float64 N."""
+    return touch.mean(axis=1, dtype=np.float64)
+
+
+def _mean_touch(root: zarr.Group, known: dict[int, np.ndarray]) -> np.ndarray:
+    """Episode-averaged touch of every episode, unit by unit (chunks are units), from
+    ``known`` or read: (N, 19) N."""
     touch = root["touch"]
     step = touch.chunks[0]
     return np.concatenate([
-        touch[i:i + step].mean(axis=1, dtype=np.float64) for i in range(0, touch.shape[0], step)
+        known[i // step] if i // step in known else mean_touch(touch[i:i + step])
+        for i in range(0, touch.shape[0], step)
     ]) if touch.shape[0] else np.zeros((0, touch.shape[2]))

@@ -15,6 +15,7 @@ import zarr
 from zarr.core.sync import sync
 
 from darkdrawer.dataset import integrity, stages
+from darkdrawer.dataset.lifecycle import mean_touch
 from darkdrawer.dataset.store import ARRAYS
 from darkdrawer.sim.render import ObjectImager
 
@@ -55,9 +56,9 @@ class Opened:
 
 
 def write_unit(store: Opened, unit: int, span: tuple[int, int], blocks: list[dict],
-               imagers: Imagers) -> np.ndarray:
+               imagers: Imagers) -> tuple[np.ndarray, np.ndarray]:
     """Render ``unit``'s images, write its chunks (whole chunks it owns, nothing else) and
-    return their checksums (len(ARRAYS),) uint64."""
+    return their checksums (len(ARRAYS),) uint64 and its episode-averaged touch (k, 19) N."""
     with stages.stage("render"):
         images = [imagers.images(b["model"], b["pose"]) for b in blocks]
     with stages.stage("bookkeeping"):
@@ -72,7 +73,7 @@ def write_unit(store: Opened, unit: int, span: tuple[int, int], blocks: list[dic
     with stages.stage("encode_write"), zarr.config.set(EVERY_CHUNK):
         sync(write_all())
     with stages.stage("bookkeeping"):
-        return integrity.unit_checksums(store, unit, ARRAYS)
+        return integrity.unit_checksums(store, unit, ARRAYS), mean_touch(arrays["touch"])
 
 
 def _joined(parts: list[np.ndarray]) -> np.ndarray:
@@ -98,13 +99,15 @@ class Writer(threading.Thread):
         self.store, self.bar = Opened(root), bar
         self.queue: queue.Queue = queue.Queue(maxsize=2)
         self.error: BaseException | None = None
+        self.means: dict[int, np.ndarray] = {}  # unit -> its episode-averaged touch (k, 19)
 
     def run(self) -> None:
         imagers = Imagers()
         try:
             while (item := self.queue.get()) is not None:
                 unit, span, blocks = item
-                mark_done(self.store, unit, write_unit(self.store, unit, span, blocks, imagers))
+                sums, self.means[unit] = write_unit(self.store, unit, span, blocks, imagers)
+                mark_done(self.store, unit, sums)
                 self.bar.update(span[1] - span[0])
         except BaseException as err:  # noqa: BLE001 - handed to the main thread
             self.error = err
