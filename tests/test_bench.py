@@ -1,5 +1,6 @@
-"""`darkdrawer bench`: compared runs take turns, ratios carry their spread, and the stage timers
-see generation without changing a byte of its store."""
+"""`darkdrawer bench` and the speed it measures: compared runs take turns, ratios carry their
+spread, the stage timers change no byte of a store, and generation's one GL context renders what
+fresh ones do."""
 
 from pathlib import Path
 
@@ -61,3 +62,19 @@ def test_bench_reports_each_ratio_with_its_spread_and_the_stages():
         assert result[f"{ratio}_min"] <= result[ratio] <= result[f"{ratio}_max"]
     assert [k for k in result if k.startswith("generate_stage_")] == \
         [f"generate_stage_{s}_s" for s in (*stages.STAGES, "wall")]
+
+
+def test_an_imager_moved_between_models_renders_what_a_fresh_one_does():
+    from darkdrawer.objects import load_object_set
+    from darkdrawer.sim import render, scene
+
+    models = [scene.build_model(o) for o in load_object_set("default").objects[:3]]
+    poses = scene.random_poses(np.random.default_rng(2), 3, "full")
+    fresh = []
+    for model in models:
+        with render.ObjectImager(model) as imager:
+            fresh.append(imager.images(poses))
+    with render.ObjectImager(models[0]) as imager:
+        for model, expected in zip([*models, models[0]], [*fresh, fresh[0]], strict=True):
+            imager.use(model)
+            np.testing.assert_array_equal(imager.images(poses), expected)
