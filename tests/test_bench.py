@@ -58,7 +58,7 @@ def test_bench_reports_each_ratio_with_its_spread_and_the_stages():
     result = benchmod.bench("procedural:2", episodes=2, steps=len(routine.ROUTINE),
                             workers=2, env_steps=0, rounds=2)
     assert result["rounds"] == 2
-    for ratio in ("generate_over_rollout", "python_loop_over_rollout"):
+    for ratio in ("generate_over_rollout", "python_loop_over_rollout", "generate_cpu_over_rollout"):
         assert result[f"{ratio}_min"] <= result[ratio] <= result[f"{ratio}_max"]
     assert [k for k in result if k.startswith("generate_stage_")] == \
         [f"generate_stage_{s}_s" for s in (*stages.STAGES, "wall")]

@@ -5,6 +5,7 @@ A thin layer like ``pipeline`` and ``envs``: it times the dataset stage and the 
 from __future__ import annotations
 
 import dataclasses
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -55,6 +56,17 @@ def _python_loop_run(objects, episodes: int, steps: int):
                     _ = data.sensordata.copy()
         return len(models) * episodes * steps / (time.perf_counter() - start)
     return run
+
+
+def _cpu_timed(run, seconds: list[float]):
+    """``run``, appending the CPU seconds of this process (all its threads) each call takes."""
+    def call() -> float:
+        start = resource.getrusage(resource.RUSAGE_SELF)
+        rate = run()
+        end = resource.getrusage(resource.RUSAGE_SELF)
+        seconds.append(end.ru_utime + end.ru_stime - start.ru_utime - start.ru_stime)
+        return rate
+    return call
 
 
 def interleaved(runs: dict, rounds: int) -> dict[str, np.ndarray]:
@@ -256,7 +268,8 @@ def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.
           address: str | None = None, backend: str = "c", device: str = "auto",
           rounds: int = 3) -> dict:
     """Steps/s of rollout alone, of end-to-end generation and of a Python loop, taking turns
-    over ``rounds`` (medians), their ratios (median, min, max over the rounds) and where the
+    over ``rounds`` (medians), their ratios (median, min, max over the rounds; of wall time,
+    and of CPU time for generation over rollout) and where the
     last generation's time went (stages.py; ``generate_stage_wall_s`` its wall time);
     with ``env_steps`` > 0 also each env against its physics alone (bench_envs); with
     ``executor="ray"`` also generation on Ray against the local executor (bench_executor);
@@ -281,8 +294,10 @@ def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.
             breakdown.update(seconds, wall=wall)  # the last round's
             return total / wall
 
-        rates = interleaved({"rollout": _rollout_run(objects, episodes, steps, workers, seed),
-                             "generate": generation,
+        cpu: dict[str, list[float]] = {"rollout": [], "generate": []}
+        rates = interleaved({"rollout": _cpu_timed(_rollout_run(objects, episodes, steps,
+                                                                workers, seed), cpu["rollout"]),
+                             "generate": _cpu_timed(generation, cpu["generate"]),
                              "loop": _python_loop_run(objects, loop_episodes, steps)}, rounds)
     return {
         "object_set": object_set,
@@ -296,6 +311,9 @@ def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.
                              ("python_loop", "loop"))},
         **spread("generate_over_rollout", rates["generate"] / rates["rollout"]),
         **spread("python_loop_over_rollout", rates["loop"] / rates["rollout"]),
+        # core-seconds per step of the rollout over generation's: what the wall ratio
+        # approaches on quiet cores, and steadier than it on a loaded machine
+        **spread("generate_cpu_over_rollout", np.divide(cpu["rollout"], cpu["generate"])),
         **{f"generate_stage_{name}_s": round(value, 3) for name, value in breakdown.items()},
         **(bench_envs(env_steps, seed) if env_steps > 0 else {}),
         **(bench_executor(cfg, workers, address, rounds) if executor == "ray" else {}),
