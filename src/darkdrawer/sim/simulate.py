@@ -56,6 +56,8 @@ class Rollouts:
         """Open-loop episodes: poses (B, 4), controls (T, nu) -> states (B, T, nstate), touch
         (B, T, 19) float64, both new arrays (``controls`` must not change between calls)."""
         count, steps = len(poses), len(controls)
+        if controls.ndim != 2 or controls.shape[1] != model.nu:
+            raise ValueError(f"controls must be (T, {model.nu}), got {controls.shape}")
         if model is not self._model:
             self._model = model
             self._datas = [mujoco.MjData(model) for _ in range(self.nthread)]
@@ -68,7 +70,7 @@ class Rollouts:
         sensordata = np.empty((count, steps, model.nsensordata))
         if count == 0:
             return state, sensordata
-        # shapes and types are checked here, once: skip_checks spares the per-call copies
+        # every shape and type is right by construction here: skip_checks spares the copies
         self._pool.rollout([model] * count, self._datas,
                            states, self._tiled[:count], nstep=steps, skip_checks=True,
                            state=state, sensordata=sensordata)
