@@ -6,54 +6,86 @@ unit's checksums and marks it done (``mark_done``), so that a crash leaves no un
 
 from __future__ import annotations
 
+import asyncio
 import queue
 import threading
 
 import numpy as np
 import zarr
+from zarr.core.sync import sync
 
-from darkdrawer.dataset import integrity
+from darkdrawer.dataset import integrity, stages
+from darkdrawer.dataset.lifecycle import mean_touch
 from darkdrawer.dataset.store import ARRAYS
 from darkdrawer.sim.render import ObjectImager
 
 
 class Imagers:
-    """One ObjectImager at a time, rebuilt when the model changes (EGL contexts are per thread)."""
+    """One ObjectImager, moved to each new model (its GL context lives in the thread using it)."""
 
     def __init__(self):
-        self.imager, self.model = None, None
+        self.imager = None
 
     def images(self, model, poses: np.ndarray) -> np.ndarray:
         """Object images of ``model`` in ``poses`` (k, 4): (k, 64, 64) uint8."""
-        if model is not self.model:
-            self.close()
-            self.imager, self.model = ObjectImager(model), model
-        return np.stack([self.imager.image(p) for p in poses])
+        if self.imager is None:
+            self.imager = ObjectImager(model)
+        elif model is not self.imager.model:
+            self.imager.use(model)
+        return self.imager.images(poses)
 
     def close(self) -> None:
-        """Release the current imager's EGL context."""
+        """Release the imager's GL context."""
         if self.imager is not None:
             self.imager.close()
-        self.imager, self.model = None, None
+        self.imager = None
 
 
-def write_unit(root: zarr.Group, unit: int, span: tuple[int, int], blocks: list[dict],
-               imagers: Imagers) -> np.ndarray:
+EVERY_CHUNK = {"array.write_empty_chunks": True}  # every chunk a key, zeros too
+
+
+class Opened:
+    """A store's arrays, each opened once (an opening reads and parses its metadata, ~1 ms)."""
+
+    def __init__(self, root: zarr.Group):
+        with zarr.config.set(EVERY_CHUNK):
+            self.arrays = {name: root[name] for name in (*ARRAYS, integrity.CHECKSUM, "done")}
+
+    def __getitem__(self, name: str) -> zarr.Array:
+        return self.arrays[name]
+
+
+def write_unit(store: Opened, unit: int, span: tuple[int, int], blocks: list[dict],
+               imagers: Imagers) -> tuple[np.ndarray, np.ndarray]:
     """Render ``unit``'s images, write its chunks (whole chunks it owns, nothing else) and
-    return their checksums (len(ARRAYS),) uint64."""
-    arrays = {k: np.concatenate([b[k] for b in blocks]) for k in ARRAYS if k != "image"}
-    arrays["image"] = np.concatenate([imagers.images(b["model"], b["pose"]) for b in blocks])
-    start, stop = span
-    with zarr.config.set({"array.write_empty_chunks": True}):  # every chunk a key, zeros too
-        for name, values in arrays.items():
-            root[name][start:stop] = values
-    return integrity.unit_checksums(root, unit, ARRAYS)
+    return their checksums (len(ARRAYS),) uint64 and its episode-averaged touch (k, 19) N."""
+    with stages.stage("render"):
+        images = [imagers.images(b["model"], b["pose"]) for b in blocks]
+    with stages.stage("bookkeeping"):
+        arrays = {k: _joined([b[k] for b in blocks]) for k in ARRAYS if k != "image"}
+        arrays["image"] = _joined(images)
+    rows = slice(*span)
+
+    async def write_all():  # the arrays' chunks encoded and written concurrently
+        await asyncio.gather(*(store[name].async_array.setitem(rows, values)
+                               for name, values in arrays.items()))
+
+    with stages.stage("encode_write"), zarr.config.set(EVERY_CHUNK):
+        sync(write_all())
+    with stages.stage("bookkeeping"):
+        return integrity.unit_checksums(store, unit, ARRAYS), mean_touch(arrays["touch"])
 
 
-def mark_done(root: zarr.Group, unit: int, sums: np.ndarray) -> None:
+def _joined(parts: list[np.ndarray]) -> np.ndarray:
+    """The parts concatenated along axis 0; a single part as it is (no copy)."""
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+
+def mark_done(store: Opened, unit: int, sums: np.ndarray) -> None:
     """Record a unit's checksums, then mark it done (the driver's write, after the unit's)."""
-    root[integrity.CHECKSUM][unit] = sums
-    root["done"][unit] = True
+    with stages.stage("bookkeeping"):
+        store[integrity.CHECKSUM][unit] = sums
+        store["done"][unit] = True
 
 
 class Writer(threading.Thread):
@@ -64,16 +96,18 @@ class Writer(threading.Thread):
 
     def __init__(self, root: zarr.Group, bar):
         super().__init__(daemon=True)
-        self.root, self.bar = root, bar
+        self.store, self.bar = Opened(root), bar
         self.queue: queue.Queue = queue.Queue(maxsize=2)
         self.error: BaseException | None = None
+        self.means: dict[int, np.ndarray] = {}  # unit -> its episode-averaged touch (k, 19)
 
     def run(self) -> None:
         imagers = Imagers()
         try:
             while (item := self.queue.get()) is not None:
                 unit, span, blocks = item
-                mark_done(self.root, unit, write_unit(self.root, unit, span, blocks, imagers))
+                sums, self.means[unit] = write_unit(self.store, unit, span, blocks, imagers)
+                mark_done(self.store, unit, sums)
                 self.bar.update(span[1] - span[0])
         except BaseException as err:  # noqa: BLE001 - handed to the main thread
             self.error = err
@@ -86,4 +120,5 @@ class Writer(threading.Thread):
         """Queue one simulated unit (or None to finish); re-raise a writer failure."""
         if self.error is not None:
             raise self.error
-        self.queue.put(item)
+        with stages.stage("wait"):
+            self.queue.put(item)
