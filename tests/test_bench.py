@@ -9,7 +9,8 @@ import pytest
 
 from darkdrawer import bench as benchmod
 from darkdrawer.dataset import stages
-from darkdrawer.dataset.generation import GenerateConfig, generate
+from darkdrawer.dataset.config import GenerateConfig
+from darkdrawer.dataset.generation import generate
 from darkdrawer.options import RunOptions
 from darkdrawer.sim import routine
 

@@ -17,7 +17,8 @@ import zarr
 from darkdrawer import cluster as executors
 from darkdrawer.dataset import generation
 from darkdrawer.dataset import store as dataset
-from darkdrawer.dataset.generation import GenerateConfig, generate
+from darkdrawer.dataset.config import GenerateConfig
+from darkdrawer.dataset.generation import generate
 from darkdrawer.dataset.store import StoreError
 from darkdrawer.dataset.validate import inspect_store
 from darkdrawer.options import RunOptions

@@ -12,7 +12,8 @@ import zarr
 
 from darkdrawer.dataset import integrity, location
 from darkdrawer.dataset import store as dataset
-from darkdrawer.dataset.generation import GenerateConfig, episode_problems, generate
+from darkdrawer.dataset.config import GenerateConfig
+from darkdrawer.dataset.generation import episode_problems, generate
 from darkdrawer.dataset.store import StoreError, load_episodes
 from darkdrawer.dataset.validate import inspect_store
 from darkdrawer.objects import load_object_set

@@ -7,7 +7,8 @@ import pytest
 import trimesh
 
 from darkdrawer.cli import main
-from darkdrawer.dataset.generation import GenerateConfig, generate
+from darkdrawer.dataset.config import GenerateConfig
+from darkdrawer.dataset.generation import generate
 from darkdrawer.dataset.store import load_episodes
 from darkdrawer.evaluation.figures import FIGURES
 from darkdrawer.evaluation.report import format_tables

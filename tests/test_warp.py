@@ -7,7 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from darkdrawer.dataset.generation import GenerateConfig, generate
+from darkdrawer.dataset.config import GenerateConfig
+from darkdrawer.dataset.generation import generate
 from darkdrawer.dataset.store import load_episodes
 from darkdrawer.dataset.validate import inspect_store
 from darkdrawer.objects import load_object_set

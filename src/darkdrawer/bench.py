@@ -15,7 +15,8 @@ import numpy as np
 import zarr
 
 from darkdrawer.dataset import stages
-from darkdrawer.dataset.generation import GenerateConfig, generate
+from darkdrawer.dataset.config import GenerateConfig
+from darkdrawer.dataset.generation import generate
 from darkdrawer.dataset.store import ARRAYS
 from darkdrawer.objects import load_object_set
 from darkdrawer.options import LOCAL, RunOptions

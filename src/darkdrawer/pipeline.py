@@ -11,7 +11,8 @@ from pathlib import Path
 from typing import Any
 
 from darkdrawer.dataset import location
-from darkdrawer.dataset.generation import GenerateConfig, generate
+from darkdrawer.dataset.config import GenerateConfig
+from darkdrawer.dataset.generation import generate
 from darkdrawer.dataset.store import EpisodeData, StoreError, load_episodes, open_store
 from darkdrawer.evaluation.compare import write_summary
 from darkdrawer.evaluation.run import run_method, tables

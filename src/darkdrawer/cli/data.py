@@ -121,7 +121,7 @@ def cmd_probe(args) -> int:
 
 
 def _probe_arguments(p: argparse.ArgumentParser) -> None:
-    from darkdrawer.dataset.generation import GenerateConfig
+    from darkdrawer.dataset.config import GenerateConfig
 
     _add_set(p)
     p.add_argument("--episodes", type=int, default=50, help="episodes per object")
@@ -135,7 +135,8 @@ def _probe_arguments(p: argparse.ArgumentParser) -> None:
 
 def cmd_generate(args) -> int:
     """`darkdrawer generate`: generate (or resume) a dataset store; exit status."""
-    from darkdrawer.dataset.generation import GenerateConfig, generate
+    from darkdrawer.dataset.config import GenerateConfig
+    from darkdrawer.dataset.generation import generate
 
     cfg = GenerateConfig(object_set=_set_name(args), episodes_per_object=args.episodes_per_object,
                          steps=args.steps, seed=args.seed, rotation=args.rotation,
@@ -148,7 +149,8 @@ def cmd_generate(args) -> int:
 
 
 def _generate_arguments(p: argparse.ArgumentParser) -> None:
-    from darkdrawer.dataset.generation import SCENES, GenerateConfig
+    from darkdrawer.dataset.config import GenerateConfig
+    from darkdrawer.dataset.generation import SCENES
 
     _add_set(p)
     p.add_argument("--episodes-per-object", type=int, default=GenerateConfig.episodes_per_object,

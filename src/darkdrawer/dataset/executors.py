@@ -7,13 +7,12 @@ unit on a Ray cluster, each writing its own chunks; the driver marks them done.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 import zarr
 
 from darkdrawer import cluster, processes
 from darkdrawer.dataset import location, stages
+from darkdrawer.dataset.config import GenerateConfig
 from darkdrawer.dataset.location import StoreError
 from darkdrawer.dataset.simulators import (
     PerObject,
@@ -25,9 +24,6 @@ from darkdrawer.dataset.simulators import (
 from darkdrawer.dataset.writer import Imagers, Opened, Writer, mark_done, write_unit
 from darkdrawer.drawer.mode import scene_mode
 from darkdrawer.objects import ObjectSet
-
-if TYPE_CHECKING:
-    from darkdrawer.dataset.generation import GenerateConfig
 
 
 def run_local(root: zarr.Group, cfg: GenerateConfig, objects: ObjectSet, units: np.ndarray,

@@ -13,57 +13,21 @@ the store), simulators.py, writer.py (images and chunks), executors.py.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from darkdrawer import cluster
 from darkdrawer.dataset import location, stages
+from darkdrawer.dataset.config import GenerateConfig
 from darkdrawer.dataset.executors import run_local, run_ray
 from darkdrawer.dataset.lifecycle import finalize, open_for_writing, record_device
-from darkdrawer.dataset.simulators import FORCE_LIMIT, episode_problems, episode_seed, unit_span
-from darkdrawer.drawer.mode import CLAMPED, SCENES, scene_mode
-from darkdrawer.objects import check_folder_options, load_object_set
+from darkdrawer.dataset.simulators import episode_problems, episode_seed, unit_span
+from darkdrawer.drawer.mode import SCENES
+from darkdrawer.objects import load_object_set
 from darkdrawer.options import LOCAL, RunOptions
 from darkdrawer.progress import progress
-from darkdrawer.sim import routine, simulate, warp_backend
+from darkdrawer.sim import simulate, warp_backend
 
-__all__ = ["SCENES", "GenerateConfig", "episode_problems", "episode_seed", "generate"]
-
-
-@dataclass(frozen=True)
-class GenerateConfig:
-    """What a dataset is: together with the package version it fixes every stored byte."""
-
-    object_set: str = "default"
-    episodes_per_object: int = 500
-    steps: int = routine.DEFAULT_STEPS
-    seed: int = 0
-    rotation: str = "z"  # "z" (the paper) or "full"
-    unit_size: int = 50  # episodes per unit of work and per chunk
-    max_force: float = FORCE_LIMIT  # N
-    decompose: str = "auto"  # how a folder set's meshes become convex parts (auto|coacd|none)
-    scene: str = CLAMPED.data_scene  # a Mode's data_scene (SCENES): "fixed" or "drawer-free"
-    backend: str = "c"  # the physics: "c" (mujoco.rollout) or "warp" (MuJoCo Warp, batched)
-
-    def validate(self) -> None:
-        """Raise ValueError naming the first bad field."""
-        if self.episodes_per_object < 1:
-            raise ValueError(f"episodes_per_object must be >= 1, got {self.episodes_per_object}")
-        if self.steps < len(routine.ROUTINE):
-            raise ValueError(f"steps must be >= {len(routine.ROUTINE)}, got {self.steps}")
-        if self.rotation not in ("z", "full"):
-            raise ValueError(f"rotation must be 'z' or 'full', got {self.rotation!r}")
-        if self.unit_size < 1:
-            raise ValueError(f"unit_size must be >= 1, got {self.unit_size}")
-        if not self.max_force > 0:
-            raise ValueError(f"max_force must be > 0, got {self.max_force}")
-        check_folder_options(decompose=self.decompose)
-        clamped = scene_mode(self.scene).clamped  # a bad scene: ValueError
-        warp_backend.check_backend(self.backend)
-        if self.backend == "warp" and not clamped:
-            raise ValueError("the warp backend simulates the fixed scene only (the free "
-                             "drawer's agent steps in Python)")
+__all__ = ["SCENES", "episode_problems", "episode_seed", "generate"]
 
 
 def generate(cfg: GenerateConfig, out, options: RunOptions = LOCAL, overwrite: bool = False,

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict
-from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -17,14 +16,12 @@ from zarr.codecs import BloscCodec
 
 import darkdrawer
 from darkdrawer.dataset import integrity, location
+from darkdrawer.dataset.config import GenerateConfig
 from darkdrawer.dataset.location import StoreError
 from darkdrawer.dataset.store import ARRAYS, SCHEMA, SCHEMA_VERSION
 from darkdrawer.objects import ObjectSet
 from darkdrawer.sim import hand, routine, scene
 from darkdrawer.sim.render import IMAGE_SIZE
-
-if TYPE_CHECKING:
-    from darkdrawer.dataset.generation import GenerateConfig
 
 
 def _store_attrs(cfg: GenerateConfig, objects: ObjectSet) -> dict:

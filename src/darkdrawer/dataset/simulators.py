@@ -8,20 +8,15 @@ runs in mujoco.rollout's threads, the free drawer's (``drawer-free``) in process
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from darkdrawer.dataset import stages
+from darkdrawer.dataset.config import FORCE_LIMIT, GenerateConfig
 from darkdrawer.dataset.location import StoreError
 from darkdrawer.drawer.episodes import draw_placement, free_episode
 from darkdrawer.drawer.mode import scene_mode
 from darkdrawer.sim import hand, routine, scene, simulate, warp_backend
 
-if TYPE_CHECKING:
-    from darkdrawer.dataset.generation import GenerateConfig
-
-FORCE_LIMIT = 1000.0  # N: a touch force beyond this is a simulation blow-up, not contact
 MAX_ATTEMPTS = 8  # simulations of one episode before generation gives up
 
 
