@@ -83,7 +83,7 @@ def test_novel_families_held_out_by_default(big):
     # families that imitate a novel object under another name are held out too
     assert {"cylinder", "cube", "l_shape", "nut", "curved_tube", "slab"} <= excluded
     allowed = procedural.train_families()
-    assert {f.name for f in allowed} == {  # the README's 13 training families
+    assert {f.name for f in allowed} == {  # the 13 training families of docs/task.md
         "block", "ellipsoid", "cone", "cup", "mug", "bottle", "torus", "dumbbell", "hammer",
         "t_shape", "u_shape", "prism", "stack"}
     train_default = {o.family for o in default.split("train")}

@@ -21,7 +21,7 @@ from darkdrawer.drawer.grasping import FreeGrasp, Grasp
 
 # Each mode's grasp, chosen by ``source`` on training objects only (never the novel ones);
 # ``confirm_success``: its success over the 48 fresh confirmation placements of the search.
-# The docs' page: README.md, "The drawer" (the grasps' table).
+# The docs: docs/results.md, "Grasps" (the table), docs/selection-log.md, "The grasps".
 TUNED = {
     "clamped": {
         "source": "darkdrawer tune-grasp --mode clamped --candidates 64 --rounds 1 --workers 2",

@@ -3,7 +3,7 @@
 SELECTED maps a registered method to the MethodConfig fields a validation search set for it;
 every other field is MethodConfig's default, and KEPT lists the defaults that joint-sequence's
 searches tried and kept (the other methods share them). Each command's search table and the
-rule it followed: README, "Settings chosen on validation objects".
+rule it followed: docs/selection-log.md.
 """
 
 from __future__ import annotations
@@ -65,7 +65,8 @@ SELECTED: dict[str, dict[str, Chosen]] = {
 }
 
 # MethodConfig defaults that joint-sequence's random-val40 searches tried and kept: field -> the
-# search's own --grid and --out, added to _val40(_JS, 2e-3, ...)'s others (README: their order).
+# search's own --grid and --out, added to _val40(_JS, 2e-3, ...)'s others (their order:
+# docs/selection-log.md).
 KEPT: dict[str, str] = {
     "steps": "--grid steps=210,420,840 --out runs/select-rv40/steps",
     "touch_transform": "--grid touch_transform=log,linear --grid bins=25,50,100 --out "
