@@ -80,3 +80,25 @@ def test_an_imager_moved_between_models_renders_what_a_fresh_one_does():
         for model, expected in zip([*models, models[0]], [*fresh, fresh[0]], strict=True):
             imager.use(model)
             np.testing.assert_array_equal(imager.images(poses), expected)
+
+
+def test_an_envs_physics_alone_is_what_its_step_simulates():
+    """bench_envs times Explore-v0's step against mj_step of the same actions from the env's
+    state: like for like only if the step's physics is exactly that (it is: qpos bit for bit)."""
+    import mujoco
+
+    from darkdrawer.envs import ExploreEnv
+
+    env = ExploreEnv()
+    env.reset(seed=3)
+    model, data = env.unwrapped.model, mujoco.MjData(env.unwrapped.model)
+    mujoco.mj_copyData(data, model, env.unwrapped.data)
+    space = env.action_space
+    for action in np.random.default_rng(3).uniform(space.low, space.high, (200, *space.shape)
+                                                   ).astype(np.float32):
+        env.step(action)
+        data.ctrl[:] = action
+        mujoco.mj_step(model, data)
+    np.testing.assert_array_equal(data.qpos, env.unwrapped.data.qpos)
+    env.close()
+

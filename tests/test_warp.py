@@ -94,3 +94,19 @@ def test_the_warp_backend_without_its_extra_is_one_clear_line(monkeypatch, capsy
     finally:
         warp_backend._modules.cache_clear()
     assert 'pip install "darkdrawer[gpu]"' in capsys.readouterr().err
+
+
+@needs_warp
+def test_bench_compares_warp_with_the_c_rollout_on_the_same_episodes():
+    from darkdrawer import bench
+
+    out = bench.bench("procedural:2", episodes=3, steps=SHORT, backend="warp",
+                      options=RunOptions(device="cpu", workers=1))
+    assert (out["warp_device"], out["warp_worlds"], out["objects"]) == ("cpu", 3, 16)
+    # measured on these 16 objects x 3 episodes: total touch 0.001 apart (bench rounds to 3
+    # places), median sensor correlation 1.0, lowest 0.986; bounds with a 5x margin
+    agreement = out["agreement"]
+    assert agreement["total_relative_error"] <= 0.005
+    assert agreement["correlation_median"] >= 0.999
+    # the probe trained on either backend names the objects of the other's episodes equally
+    assert agreement["identification"]["c_to_warp"] == agreement["identification"]["c_to_c"]
