@@ -203,12 +203,12 @@ def test_the_run_options_are_one_value_built_from_the_arguments():
 def test_the_drawer_commands_default_to_every_core_here_and_every_cpu_on_ray():
     from darkdrawer.cli import build_parser
     from darkdrawer.cli.drawer import _pool_options
-    from darkdrawer.sim.simulate import default_threads
+    from darkdrawer.processes import cores
 
     def workers(argv):
         return _pool_options(build_parser(only=argv[:1]).parse_args(argv)).workers
 
-    assert workers(["retrieve"]) == default_threads()
+    assert workers(["retrieve"]) == cores()
     assert workers(["tune-grasp", "--workers", "2"]) == 2
     assert workers(["grasp-score", "--executor", "ray"]) is None
 

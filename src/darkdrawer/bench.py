@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 import zarr
 
+from darkdrawer import processes
 from darkdrawer.dataset import stages
 from darkdrawer.dataset.config import GenerateConfig
 from darkdrawer.dataset.generation import generate
@@ -278,7 +279,7 @@ def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.
     ``options.device`` (bench_backend). Everything runs on ``options.workers`` (default: every
     core)."""
     options.validate()
-    workers = options.workers or simulate.default_threads()
+    workers = options.workers or processes.cores()
     objects = load_object_set(object_set, decompose=decompose)
     if backend == "warp":
         return {"object_set": object_set, "objects": len(objects.objects),

@@ -5,10 +5,16 @@ cluster (darkdrawer.cluster)."""
 from __future__ import annotations
 
 import multiprocessing
+import os
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 
 from darkdrawer import cluster
+
+
+def cores() -> int:
+    """Every core this process may use: the default count of workers and physics threads."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
 
 
 class InProcess:

@@ -27,11 +27,11 @@ from darkdrawer.options import RunOptions
 def _pool_options(args) -> RunOptions:
     """The run-time options, --workers defaulting to all cores here (all the cluster's CPUs
     with Ray)."""
-    from darkdrawer.sim.simulate import default_threads
+    from darkdrawer.processes import cores
 
     options = _run_options(args)
     if options.workers is None and options.executor == "local":
-        options = dataclasses.replace(options, workers=default_threads())
+        options = dataclasses.replace(options, workers=cores())
     return options
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from darkdrawer import cluster
+from darkdrawer import cluster, processes
 from darkdrawer.dataset import location, stages
 from darkdrawer.dataset.config import GenerateConfig
 from darkdrawer.dataset.executors import run_local, run_ray
@@ -25,7 +25,7 @@ from darkdrawer.drawer.mode import SCENES
 from darkdrawer.objects import load_object_set
 from darkdrawer.options import LOCAL, RunOptions
 from darkdrawer.progress import progress
-from darkdrawer.sim import simulate, warp_backend
+from darkdrawer.sim import warp_backend
 
 __all__ = ["SCENES", "episode_problems", "episode_seed", "generate"]
 
@@ -65,7 +65,7 @@ def generate(cfg: GenerateConfig, out, options: RunOptions = LOCAL, overwrite: b
             if executor == "ray":
                 means = run_ray(root, out, cfg, objects, todo, bar, address, workers)
             else:
-                means = run_local(root, cfg, objects, todo, workers or simulate.default_threads(),
+                means = run_local(root, cfg, objects, todo, workers or processes.cores(),
                                   bar, device)
         with stages.stage("bookkeeping"):
             finalize(root, means)

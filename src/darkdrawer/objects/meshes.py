@@ -145,11 +145,6 @@ def _coacd_job(mesh: tuple[np.ndarray, np.ndarray]) -> list[np.ndarray] | str:
         return f"{type(e).__name__}: {e}"
 
 
-def _cores() -> int:
-    """Every core this process may use."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-
-
 def decompose_meshes(named: list[tuple[str, trimesh.Trimesh]],
                      workers: int | None = None) -> list[list[np.ndarray] | str]:
     """coacd's parts ((N, 3) point sets) of each (name, mesh), or why it failed, in order; in
@@ -159,7 +154,7 @@ def decompose_meshes(named: list[tuple[str, trimesh.Trimesh]],
     _coacd()  # the install hint now, not from a worker
     jobs = [(np.asarray(m.vertices), np.asarray(m.faces)) for _, m in named]
     results = []
-    with (processes.pool(min(workers or _cores(), len(jobs))) as pool,
+    with (processes.pool(min(workers or processes.cores(), len(jobs))) as pool,
           progress(len(jobs), "coacd", unit="mesh", min_interval=0) as bar):
         for (name, _), parts in zip(named, pool.map(_coacd_job, jobs), strict=True):
             found = f"{len(parts)} parts" if isinstance(parts, list) else "failed"

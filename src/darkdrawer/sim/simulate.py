@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import mujoco
@@ -10,6 +9,7 @@ import numpy as np
 from mujoco import rollout
 
 from darkdrawer.objects import ObjectModel
+from darkdrawer.processes import cores
 from darkdrawer.sim import routine, scene
 from darkdrawer.sim.render import ObjectImager
 
@@ -23,11 +23,6 @@ class Episodes:
     touch: np.ndarray  # (B, T, 19) float32, N
     image: np.ndarray  # (B, 64, 64) uint8
     pose: np.ndarray  # (B, 4) quaternion (w, x, y, z)
-
-
-def default_threads() -> int:
-    """Threads for physics: every core this process may use."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
 
 
 def initial_states(model: mujoco.MjModel, poses: np.ndarray) -> np.ndarray:
@@ -46,7 +41,7 @@ class Rollouts:
     that a run of batches pays for them once; ``with`` or close() stops the threads."""
 
     def __init__(self, nthread: int | None = None):
-        self.nthread = max(1, nthread or default_threads())
+        self.nthread = max(1, nthread or cores())
         self._pool = rollout.Rollout(nthread=self.nthread)
         self._model, self._datas = None, []
         self._controls, self._tiled = None, np.zeros((0, 0, 0))
@@ -91,7 +86,7 @@ def rollout_episodes(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndar
                      nthread: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Open-loop episodes in C++ threads: poses (B, 4) -> states (B, T, nstate), touch (B, T, 19).
     """
-    with Rollouts(min(nthread or default_threads(), max(1, len(poses)))) as pool:
+    with Rollouts(min(nthread or cores(), max(1, len(poses)))) as pool:
         return pool.run(model, poses, controls)
 
 
