@@ -1,5 +1,7 @@
 """The drawer: reachable layout, dataset-faithful clamped exploration, a retrieval, bad inputs."""
 
+import contextlib
+
 import mujoco
 import numpy as np
 import pytest
@@ -26,6 +28,12 @@ class TemplateIdentifier:
         return touch.mean(axis=1)  # (B, T, 19) -> (B, 19)
 
 
+def hand_in(d, data, trial=None, cls=drawer.Hand, on_step=None):
+    """The agent's Hand in drawer ``d`` (its reset ``data``), through the env started there."""
+    env, obs = drawer.DrawerRetrievalEnv.around(d, data, trial)
+    return cls(env, obs, on_step)
+
+
 class CheckedHand(drawer.Hand):
     """The agent's hand, asserting that every target stays inside the drawer's slide travel."""
 
@@ -48,7 +56,7 @@ def test_every_compartment_is_searched_and_empty_ones_are_felt_empty(mode):
                       offsets=np.array([[0.02, -0.02], [-0.025, 0.015]]))
     data = mujoco.MjData(d.model)
     d.reset(data)
-    agent = drawer.Agent(CheckedHand(d, data), cfg)
+    agent = drawer.Agent(hand_in(d, data, cls=CheckedHand), cfg)
     found = agent.search()
     assert [f.compartment for f in found] == drawer.path_order()
     assert sorted(f.compartment for f in found if f.touch is not None) == [0, 5]
@@ -69,7 +77,7 @@ def test_clamped_exploration_reproduces_the_dataset():
     data = mujoco.MjData(d.model)
     d.reset(data)
     m, errors = d.model, []
-    agent = drawer.Agent(drawer.Hand(d, data))
+    agent = drawer.Agent(hand_in(d, data))
     for i in range(6):
         others = np.isin(m.geom_bodyid, [b for j in range(6) if j != i
                                          for b in (d.bodies[j], d.twins[j])]
@@ -105,7 +113,7 @@ def test_clamped_exploration_reproduces_the_dataset():
 
 
 def test_scripted_retrieval_lifts_the_right_object(tmp_path):
-    oracle = drawer.OracleIdentifier(PAIR, episodes=2, gallery=12)
+    oracle = drawer.PixelTemplateIdentifier(PAIR, episodes=2, gallery=12)
     assert list(oracle.recognise(np.stack([
         drawer.query_image(o, scene.z_rotation(a)) for o, a in
         ((PAIR["can"], 0.3), (PAIR["star"], 1.1), (PAIR["star"], 4.0))]))) == [0, 1, 1]
@@ -152,9 +160,9 @@ def _decision(names, compartments, poses, cfg, offsets=None, moved_from=None) ->
                                  (d.free_quat, moved_from.free_quat)):
                 qpos[ours[j]] = moved_from.model.qpos0[theirs[i]]
     d.reset(data, qpos)
-    agent = drawer.Agent(drawer.Hand(d, data), cfg)
-    found, pick, distances = drawer.decide(agent, TemplateIdentifier(
-        np.linspace(0.0, 1.0, 19)[None]), np.zeros((64, 64), np.uint8))
+    agent = drawer.Agent(hand_in(d, data), cfg)
+    pick, distances = drawer.decide(agent, TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None]))
+    found = agent.found
     attempts = agent.retrieve(pick)
     lifted = [d.objects[j].name for j in range(3) if d.retrieved(data, j)]
     return {"drawer": d, "chosen": pick.compartment, "distances": distances,
@@ -238,7 +246,7 @@ def test_choice_is_the_nearest_embedded_touch():
 def test_ten_retrievals_by_touch_beat_chance_by_far():
     """Ten drawers of two of three distinct objects: a random choice passes with p = 1 %."""
     trio = ObjectSet("trio", tuple(OBJECTS[n] for n in ("can", "star", "bowl")))
-    oracle = drawer.OracleIdentifier(trio, episodes=2, gallery=12)
+    oracle = drawer.PixelTemplateIdentifier(trio, episodes=2, gallery=12)
     result = drawer.retrieve(trio, oracle, p=2, split="novel", trials=10, progress=False)
     # measured (seed 0): identified 9 of 10, retrieved 9 of 10, every empty compartment felt
     # empty; floors: no miss more in identification (p = 1 % by chance), one more grasp miss
@@ -314,16 +322,19 @@ def test_a_tuning_grasp_from_its_snapshot_is_the_whole_trial(mode):
     train = OBJECTS.split("train")
     (_, trial), = tune._placements(train.names, 1, 3, 0)
     d, data = drawer.trial_drawer(train, trial, cfg)
-    agent = drawer.Agent(drawer.Hand(d, data), cfg)
-    agent.grasp(agent.reach(agent.visit(trial.compartments[trial.target])))
+    body = hand_in(d, data, trial)
+    agent = drawer.Agent(body, cfg)
+    with contextlib.suppress(drawer.EpisodeOver):  # the env ends it at a success
+        agent.grasp(agent.reach(agent.visit(trial.compartments[trial.target])))
     placement = tune.Placement(train, trial, cfg)
     replay = mujoco.MjData(placement.drawer.model)
     placement.drawer.restore(replay, placement.snap)
-    again = drawer.Agent(drawer.Hand(placement.drawer, replay), cfg)
+    again = drawer.Agent(hand_in(placement.drawer, replay, trial), cfg)
     again.cur = placement.cur
-    again.grasp(placement.reach)
+    with contextlib.suppress(drawer.EpisodeOver):
+        again.grasp(placement.reach)
     assert np.array_equal(data.qpos, replay.qpos) and np.array_equal(data.qvel, replay.qvel)
-    assert placement.grasp(drawer.get_mode(mode).grasp) == d.retrieved(data, trial.target)
+    assert placement.grasp(drawer.get_mode(mode).grasp) == body.ended
 
 
 def test_the_free_agent_grasps_again_while_its_hand_comes_up_empty():
@@ -339,7 +350,7 @@ def test_the_free_agent_grasps_again_while_its_hand_comes_up_empty():
         d = drawer.Drawer([OBJECTS["bottle"]], [0], np.array([[1.0, 0.0, 0.0, 0.0]]), cfg)
         data = mujoco.MjData(d.model)
         d.reset(data)
-        agent = drawer.Agent(drawer.Hand(d, data), cfg, grasp and {"free": grasp})
+        agent = drawer.Agent(hand_in(d, data), cfg, grasp and {"free": grasp})
         assert agent.retrieve(agent.visit(0)) == attempts
         assert d.retrieved(data, 0) == lifted
 
@@ -350,17 +361,23 @@ def _hand_in_free_air() -> tuple:
                       drawer.DrawerConfig(mode="free"))
     data = mujoco.MjData(d.model)
     d.reset(data)
-    body = drawer.Hand(d, data)
-    return body, drawer.Agent(body)
+    body = hand_in(d, data)
+    return body, drawer.Agent(body), d, data
 
 
-def test_the_pinch_point_is_where_the_hand_puts_it():
-    """Hand.pinch_point, the free grasp's kinematics, matches the simulated hand in free air."""
-    body, agent = _hand_in_free_air()
+def test_the_hands_own_model_is_the_simulated_hand():
+    """HandModel, the agent's kinematics of the hand alone, puts the 19 sensors where the
+    simulator has them (the drawer's hand, from the same joints), and Hand.pinch_point, the
+    free grasp's kinematics, matches the simulated hand in free air."""
+    body, agent, d, data = _hand_in_free_air()
     pre, grip, _ = drawer.MODES["free"].grasp.poses()
     tips = [hand.TOUCH_SENSORS.index(f"S_{f}_distal") for f in ("thumb", "index", "middle")]
+    sites = d.model.sensor_objid[[d.model.sensor(s).id for s in hand.TOUCH_SENSORS]]
     for pose in (pre, grip):
         agent.play(np.repeat(pose[None], 150, axis=0))
+        mujoco.mj_kinematics(d.model, data)
+        # float32 joints in the observation: measured 1.3e-8 m apart
+        np.testing.assert_allclose(body.sensor_positions(), data.site_xpos[sites], atol=1e-6)
         thumb, index, middle = body.sensor_positions()[tips]
         felt = (thumb + (index + middle) / 2) / 2 - body.mount()
         # measured 0.5 um (pre) and 4.7 um (grip) in free air: the bound is 10x that
@@ -369,10 +386,148 @@ def test_the_pinch_point_is_where_the_hand_puts_it():
 
 def test_the_claws_tips_are_where_the_agent_believes():
     """CLAW_TIPS, the agent's knowledge of its own locating pose, matches the hand's kinematics."""
-    body, agent = _hand_in_free_air()
+    body, agent, _, _ = _hand_in_free_air()
     agent.rest(1)
     agent.play(np.repeat(agent.claw[None], 150, axis=0))
     tips = [hand.TOUCH_SENSORS.index(f"S_{f}_distal") for f in ("thumb", *hand.FINGERS)]
     offset = body.sensor_positions()[tips].mean(axis=0) - body.mount()
     # measured 3.8 mm (CLAW_TIPS is given to 1 mm): the bound is 1.5x that
     assert np.abs(offset - drawer.agent.CLAW_TIPS).max() < 0.006, offset
+
+
+class StepOnly:
+    """An env reduced to what a robot's policy has: its step. No simulator handle to read."""
+
+    __slots__ = ("step",)
+
+    def __init__(self, env):
+        self.step = env.step
+
+
+@pytest.mark.parametrize("mode", drawer.MODES)
+def test_the_agent_reaches_the_simulation_only_through_the_env(mode):
+    """The whole agent (search, choice, grasps) driven through nothing but ``env.step`` and the
+    first observation decides exactly as ``run_trial``: an agent that read the simulator (an
+    object's position, the clamps) would fail here for want of a handle."""
+    cfg = drawer.DrawerConfig(mode=mode)
+    ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
+    trial = TRIO_TRIAL
+    env = drawer.DrawerRetrievalEnv(TRIO, split="all", p=None, cfg=cfg)
+    obs, info = env.reset(options={"trial": trial})
+    assert set(info) == {"docks", "centres", "steps", "searched"}
+    agent = drawer.Agent(drawer.Hand(StepOnly(env), obs), cfg)
+    pick, distances = None, {}
+    with contextlib.suppress(drawer.EpisodeOver):
+        pick, distances = drawer.decide(agent, ident)
+        agent.retrieve(pick)
+    alone = drawer.retrieval.judge(trial, agent, pick, distances, env.outcome())
+    assert alone == drawer.run_trial(TRIO, trial, None, ident, cfg=cfg)
+    assert alone["chosen_compartment"] in trial.compartments and alone["felt_empty"] == [1, 2, 3]
+
+
+def test_a_steps_info_holds_no_ground_truth():
+    """Two drawers of other objects in other places, the same actions: every step's info is the
+    same (fixture geometry, the step count, the compartments searched by the hand's own slides)
+    until the last step, which alone carries the outcome."""
+    space = drawer.DrawerRetrievalEnv(p=3).action_space
+    actions = np.random.default_rng(0).uniform(space.low, space.high, (30, 16)) * 0.2
+    infos = []
+    for seed in (0, 1):
+        env = drawer.DrawerRetrievalEnv(p=3, mode="free", max_steps=30)
+        _, first = env.reset(seed=seed)
+        steps = [env.step(a.astype(np.float32)) for a in actions]
+        infos.append([first] + [s[4] for s in steps])
+        assert [s[3] for s in steps] == [False] * 29 + [True]
+        assert env.outcome()["end"] == "time limit"
+    a, b = infos
+    assert a[-1]["outcome"]["objects"] != b[-1]["outcome"]["objects"]
+    for x, y in zip(a[:-1], b[:-1], strict=True):
+        assert set(x) <= {"docks", "centres", "steps", "searched", "unstable"}
+        assert x.keys() == y.keys() and all(np.array_equal(x[k], y[k]) for k in x)
+    assert a[-1]["outcome"] == a[-1]["outcome"] | {"end": "time limit", "success": False}
+
+
+def test_every_failure_has_its_cause():
+    """The causes in their order, on hand-built decisions; a grasp that never closes is a
+    missed grasp, counted, and filmed by video_failures."""
+    base = {"success": False, "identified": True, "chosen_compartment": 0, "end": None,
+            "target_lifted": False}
+    cases = [({"success": True}, None), ({"identified": False}, "wrong_compartment"),
+             ({"identified": False, "end": "other"}, "wrong_compartment"),
+             ({"chosen_compartment": None, "identified": False, "end": "other"}, "other_object"),
+             ({"end": "time limit"}, "time_limit"), ({"end": "unstable"}, "unstable"),
+             ({"target_lifted": True}, "dropped"), ({}, "missed")]
+    assert [drawer.failure_cause(base | c) for c, _ in cases] == [c for _, c in cases]
+
+
+def test_a_missed_grasp_is_counted_and_filmed(tmp_path):
+    import dataclasses
+
+    never = dataclasses.replace(drawer.MODES["clamped"].grasp, fingers=0.0, grip_abd=0.0,
+                                grip_mcp=0.0, grip_pip=0.0, grip_dip=0.0, dz=-0.02)
+    result = drawer.retrieve(PAIR, TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None]), p=2,
+                             trials=2, seed=0, progress=False, grasps={"clamped": never},
+                             video_failures=str(tmp_path))
+    causes = [d["cause"] for d in result["decisions"]]
+    assert "missed" in causes and None not in causes
+    assert result["failures"] == {c: causes.count(c) for c in drawer.CAUSES}
+    first = causes.index("missed")
+    assert result["failure_videos"]["missed"] == str(tmp_path / f"missed-trial{first}.mp4")
+    assert (tmp_path / f"missed-trial{first}.mp4").stat().st_size > 1000
+    lo, hi = result["intervals"]["overall_success"]
+    assert result["overall_success"] == 0.0 and lo == 0.0 and hi == pytest.approx(0.6576, abs=1e-4)
+
+
+class Recording(TemplateIdentifier):
+    """TemplateIdentifier, keeping every batch it is asked to embed."""
+
+    def __init__(self, templates):
+        super().__init__(templates)
+        self.images, self.touch = [], []
+
+    def embed_query(self, images):
+        self.images.append(images)
+        return super().embed_query(images)
+
+    def embed_touch(self, touch):
+        self.touch.append(np.array(touch))
+        return super().embed_touch(touch)
+
+
+@pytest.mark.parametrize("mode", drawer.MODES)
+def test_the_touch_query_ceiling_asks_with_the_targets_own_touch(mode):
+    """retrieve(touch_query=True): on the same drawers, the query is the target's touch from
+    another exploration (seeded by the trial), embedded as touch; no image is embedded."""
+    cfg = drawer.DrawerConfig(mode=mode)
+    ident = Recording(np.linspace(0.0, 1.0, 19)[None])
+    image, ceiling = (drawer.retrieve(PAIR, ident, p=2, target="star", trials=1, seed=3,
+                                      progress=False, touch_query=q, cfg=cfg)
+                      for q in (False, True))
+    assert ceiling["query"] == "touch" and image["query"] == "image"
+    assert [d["objects"] for d in ceiling["decisions"]] == [d["objects"]
+                                                            for d in image["decisions"]]
+    assert len(ident.images) == 1  # the image run's query alone
+    asked = ident.touch[1]  # the ceiling run's first embedding: its query
+    other = drawer.retrieval.other_exploration(PAIR["star"], cfg, np.random.default_rng([3, 0, 1]))
+    np.testing.assert_array_equal(asked, other[None])
+    with pytest.raises(ValueError, match="one or the other"):
+        drawer.retrieve(PAIR, ident, p=2, query=np.zeros((64, 64), np.uint8), touch_query=True,
+                        progress=False)
+
+
+def test_an_ambiguous_choice_explores_the_nearest_two_again():
+    """recheck: with the second nearest within the margin, the two nearest are explored again
+    and their distances change (the mean of two explorations); the third's is unchanged. With
+    no margin the choice is the search's alone."""
+    cfg = drawer.DrawerConfig(mode="free")
+    ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
+    runs = {}
+    for recheck in (0.0, 1e9):
+        d, data = drawer.trial_drawer(TRIO, TRIO_TRIAL, cfg)
+        agent = drawer.Agent(hand_in(d, data), cfg)
+        pick, distances = drawer.decide(agent, ident, recheck)
+        runs[recheck] = (distances, agent.hand.steps)
+    (once, steps_once), (twice, steps_twice) = runs[0.0], runs[1e9]
+    nearest = sorted(once, key=once.get)
+    assert [twice[c] != once[c] for c in nearest] == [True, True, False]
+    assert steps_twice > steps_once + 2 * routine.DEFAULT_STEPS

@@ -73,7 +73,9 @@ def _rollout(env_id, seed, steps=60):
     env = gymnasium.make(env_id, **KWARGS[env_id])
     obs, info = env.reset(seed=seed)
     env.action_space.seed(seed)
-    out = [obs, info.get("objects", info.get("object"))]
+    u = env.unwrapped
+    drawn = u.outcome()["objects"] if isinstance(u, envs.DrawerRetrievalEnv) else info["object"]
+    out = [obs, drawn]
     for _ in range(steps):
         obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
         out += [obs, reward, terminated, truncated]
@@ -94,67 +96,54 @@ def test_same_seed_same_episode(env_id):
     assert not all(_same(x, y) for x, y in zip(a, c, strict=True))
 
 
-class EnvHand:
-    """The scripted agent's hand driving the env through its actions: touch and the env's own
-    qpos observation, nothing else."""
+class Recorder:
+    """The env as the agent's Hand sees it (step alone), keeping the rewards and last info."""
 
     def __init__(self, env):
-        self.env, self.home, self.steps = env, drawer.hand_home(), 0
-        self.limits = np.stack([env.action_space.low, env.action_space.high]).astype(float)
-        self.obs, self.reward, self.done, self.info = None, 0.0, False, {}
+        self.env, self.reward, self.info, self.done = env, 0.0, {}, False
 
-    def step(self, ctrl):
-        if not self.done:
-            self.obs, reward, terminated, truncated, self.info = self.env.step(
-                ctrl.astype(np.float32))
-            self.reward += reward
-            self.done = terminated or truncated
-        self.steps += 1
-        return self.obs["touch"]
-
-    def mount(self):
-        return self.home + self.obs["qpos"][-3:]
-
-    def sensor_positions(self):  # the hand's own kinematics (its touch sites), nothing else
-        d = self.env.drawer
-        sites = d.model.sensor_objid[[d.model.sensor(s).id for s in hand.TOUCH_SENSORS]]
-        return self.env.data.site_xpos[sites].copy()
-
-    def pinch_point(self, pose):  # kinematics of the hand's model, from a state of its own
-        d = self.env.drawer
-        return drawer.Hand(d, mujoco.MjData(d.model)).pinch_point(pose)
+    def step(self, action):
+        out = self.env.step(action)
+        self.reward += out[1]
+        self.info, self.done = out[4], out[2] or out[3]
+        return out
 
 
 @pytest.mark.parametrize("mode", drawer.MODES)
 def test_scripted_agent_solves_the_retrieval_env(mode):
     """The scripted agent, acting through the env, searches all six compartments (the search
-    shaping counts them), picks the target's and, in the clamped mode, lifts it: reward 1,
-    terminated."""
+    shaping counts them), picks the target's and lifts it: reward 1, terminated, and only then
+    the ground truth."""
     env = envs.DrawerRetrievalEnv(object_set="default", split="novel", p=2, mode=mode,
                                   shaping=1.0)
     obs, info = env.reset(seed=0, options={"target": "can"})
     assert obs["query"].shape == (64, 64, 1) and obs["query"].dtype == np.uint8
     assert info["docks"].shape == (drawer.MAX_OBJECTS, 3)
-    body = EnvHand(env)
-    body.obs = obs
-    ident = drawer.OracleIdentifier(env.pool.split("novel"), episodes=2, gallery=12, mode=mode)
-    agent = drawer.Agent(body, env.cfg)
-    _, pick, _ = drawer.decide(agent, ident, obs["query"][..., 0])
+    body = Recorder(env)
+    ident = drawer.PixelTemplateIdentifier(env.pool.split("novel"), episodes=2, gallery=12,
+                                           mode=mode)
+    agent = drawer.Agent(drawer.Hand(body, obs), env.cfg)
+    pick, _ = drawer.decide(agent, ident)
     assert body.info["searched"] == drawer.MAX_OBJECTS and body.reward == drawer.MAX_OBJECTS
-    assert pick.compartment == info["compartments"][info["objects"].index("can")]
-    agent.retrieve(pick)
-    assert body.done and body.info["success"] and body.reward == drawer.MAX_OBJECTS + 1
+    assert "outcome" not in body.info
+    truth = env.outcome()
+    assert pick.compartment == truth["compartments"][truth["objects"].index("can")]
+    with pytest.raises(drawer.EpisodeOver):
+        agent.retrieve(pick)
+    assert body.done and body.info["outcome"]["success"]
+    assert body.reward == drawer.MAX_OBJECTS + 1
 
 
 def test_wrong_object_lifted_out_fails():
     env = envs.DrawerRetrievalEnv(p=2)
-    obs, info = env.reset(seed=1)
-    wrong = info["compartments"][1 - info["objects"].index(info["target"])]
-    body = EnvHand(env)
-    body.obs = obs
-    agent = drawer.Agent(body, env.cfg)
-    agent.retrieve(drawer.Found(wrong, None))
-    assert body.done and body.reward == 0.0 and not body.info["success"]
+    obs, _ = env.reset(seed=1)
+    truth = env.outcome()
+    wrong = truth["compartments"][1 - truth["objects"].index(truth["target"])]
+    body = Recorder(env)
+    agent = drawer.Agent(drawer.Hand(body, obs), env.cfg)
+    with pytest.raises(drawer.EpisodeOver):
+        agent.retrieve(drawer.Found(wrong, None))
+    assert body.done and body.reward == 0.0 and body.info["outcome"]["end"] == "other"
 
 
 def test_explore_env_length_reward_hook_and_errors():
@@ -198,6 +187,7 @@ class ReferenceStep:
     def reset(self, seed, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
         self.steps, self.searched = 0, np.zeros(drawer.MAX_OBJECTS, bool)
+        self.held, self.ever_lifted = 0, False
         self.query, self.info0 = obs.get("query"), info
         if isinstance(self.env, envs.DrawerRetrievalEnv):
             self.phi = self._potential()
@@ -205,10 +195,10 @@ class ReferenceStep:
 
     def step(self, action):
         env, self.steps = self.env, self.steps + 1
-        ctrl = np.clip(np.asarray(action, np.float64), self.space.low.astype(np.float64),
-                       self.space.high.astype(np.float64))
         unstable = lambda: bool(env.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)  # noqa: E731
         if isinstance(env, envs.ExploreEnv):
+            ctrl = np.clip(np.asarray(action, np.float64), self.space.low.astype(np.float64),
+                           self.space.high.astype(np.float64))
             env.data.ctrl[:] = ctrl
             mujoco.mj_step(env.model, env.data)
             obs = self._hand(env.data, env.model)
@@ -218,12 +208,16 @@ class ReferenceStep:
             reward = float(env.reward_fn(obs, info)) if env.reward_fn is not None else 0.0
             return obs, reward, False, self.steps >= env.steps or info["unstable"], info
         d, data = env.drawer, env.data
-        data.ctrl[:] = ctrl
+        lo, hi = d.model.actuator_ctrlrange.T
+        data.ctrl[:] = np.clip(np.asarray(action, np.float64), lo, hi)
         mujoco.mj_step(d.model, data)
         d._busy = True  # noqa: SLF001 - the whole clamp rule every step, no early return
         d.update_clamps(data)
         target, others = env.trial.target, [j for j in range(env.p) if j != env.trial.target]
-        success = not unstable() and bool(d.retrieved(data, target))
+        retrieved = not unstable() and bool(d.retrieved(data, target))
+        self.ever_lifted |= not unstable() and bool(d.lifted(data, target))
+        self.held = self.held + 1 if retrieved else 0
+        success = self.held >= drawer.env.SUCCESS_HOLD
         failed = not unstable() and not success and any(
             data.xpos[d.bodies[j], 2] > drawer.RIM_HEIGHT
             and (d.lifted(data, j) or not (d.in_drawer(data, j) or d.touches_hand(data, j)))
@@ -236,10 +230,18 @@ class ReferenceStep:
         terminated = success or failed
         truncated = unstable() or (not terminated and self.steps >= env.max_steps)
         obs = {"query": self.query.copy(), **self._hand(data, d.model)}
-        info = {**{k: self.info0[k] for k in ("objects", "compartments", "target", "docks")},
-                "clamps": d.state.copy(), "steps": self.steps,
-                "searched": int(self.searched.sum()), "success": success,
+        info = {"docks": self.info0["docks"], "centres": self.info0["centres"],
+                "steps": self.steps, "searched": int(self.searched.sum()),
                 "unstable": unstable()}
+        if terminated or truncated:
+            t = env.trial
+            end = ("success" if success else "other" if failed else
+                   "unstable" if unstable() else "time limit")
+            info["outcome"] = {
+                "objects": list(t.objects), "compartments": list(t.compartments),
+                "target": t.objects[target], "end": end, "success": success,
+                "target_lifted": self.ever_lifted, "steps": self.steps,
+                "retrieved": [n for i, n in enumerate(t.objects) if d.retrieved(data, i)]}
         return obs, reward, terminated, truncated, info
 
     def _potential(self):
@@ -315,17 +317,14 @@ def test_scripted_retrievals_equal_the_plain_reference(mode):
     every step of both episodes identical to the reference's."""
     for seed, target, wrong in ((0, "can", False), (1, None, True)):
         env = Lockstep(lambda: envs.DrawerRetrievalEnv(p=2, mode=mode, shaping=1.0))
-        obs, info = env.reset(seed=seed, options={"target": target})
-        body = EnvHand(env)
-        body.obs = obs
-        t = info["objects"].index(info["target"])
-        agent = drawer.Agent(body, env.cfg)
-        agent.retrieve(drawer.Found(info["compartments"][1 - t if wrong else t], None))
+        obs, _ = env.reset(seed=seed, options={"target": target})
+        truth = env.env.outcome()
+        t = truth["objects"].index(truth["target"])
+        agent = drawer.Agent(drawer.Hand(env, obs), env.cfg)
+        with pytest.raises(drawer.EpisodeOver):
+            agent.retrieve(drawer.Found(truth["compartments"][1 - t if wrong else t], None))
         reward, terminated, _ = env.outcomes[0]
-        assert terminated and body.info["success"] != wrong and reward == float(not wrong)
-
-
-
+        assert terminated and reward == float(not wrong)
 
 
 def _scribble(*dicts) -> None:

@@ -45,7 +45,7 @@ def _mode_argument(p: argparse.ArgumentParser, default: str = "clamped",
 
 
 def cmd_retrieve(args) -> int:
-    """`darkdrawer retrieve`: drawer trials with the oracle or a checkpoint; exit status."""
+    """`darkdrawer retrieve`: drawer trials with the baseline or a checkpoint; exit status."""
     import numpy as np
 
     from darkdrawer.drawer import DrawerConfig, load_grasp, retrieve
@@ -68,7 +68,9 @@ def cmd_retrieve(args) -> int:
         query = np.asarray(Image.open(args.query).convert("L"))
     result = retrieve(objects, identifier, p=args.p, split=args.split, target=args.target,
                       query=query, trials=args.trials, seed=args.seed, video=args.video,
-                      progress=not args.json, cfg=cfg, grasps=grasps, options=options)
+                      progress=not args.json, cfg=cfg, grasps=grasps, options=options,
+                      touch_query=args.touch_query, video_failures=args.video_failures,
+                      recheck=args.recheck)
     if args.json:
         _print_json(result)
         return 0
@@ -76,26 +78,35 @@ def cmd_retrieve(args) -> int:
              d["grasped"]] for k, d in enumerate(result["decisions"][:args.show])]
     print(_table(rows, ["trial", "drawer", "target", "chosen", "identified", "grasped"]))
     who = (f"method {identifier.method.name}, checkpoint {identifier.checkpoint['directory']}"
-           if identifier else "oracle identifier")
+           if identifier else "pixel-template baseline")
+    query = "the target's touch (the touch-query ceiling)" if args.touch_query else "its image"
     print(f"\n{args.trials} trials, p={args.p}, {args.mode} mode, {args.split} objects of "
-          f"{objects.name!r} ({who}; chance {1 / args.p:.3f}):")
+          f"{objects.name!r} ({who}; query: {query}; chance {1 / args.p:.3f}):")
     for key, label in (("identification_accuracy", "identification accuracy"),
                        ("grasp_success_given_identified",
                         "grasp success given correct identification"),
                        ("overall_success", "overall success"),
                        ("empty_recognised", "empty compartments recognised (all, per trial)")):
-        value = result[key]
-        print(f"  {label:44s} {'n/a' if value is None else f'{value:.3f}'}")
+        value, interval = result[key], result["intervals"].get(key)
+        shown = "n/a" if value is None else f"{value:.3f}"
+        if interval:
+            shown += f"  [{interval[0]:.3f}, {interval[1]:.3f}] (95 %, Wilson)"
+        print(f"  {label:44s} {shown}")
+    if result["failures"]:
+        print("  failures by cause: " + ", ".join(f"{c} {n}" for c, n in
+                                                  result["failures"].items()))
     print(f"  {result['seconds_per_trial']:.2f} s per trial")
     if result["video"]:
         print(f"video: {result['video']}")
+    for cause, path in result["failure_videos"].items():
+        print(f"video of a failure ({cause}): {path}")
     return 0
 
 
 def _retrieve_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--checkpoint", default=None,
                    help="a checkpoint directory or the run folder holding one, of any method "
-                        "(default: the oracle identifier, an upper bound)")
+                        "(default: the pixel-template baseline, no learning)")
     _add_set(p)
     p.add_argument("--split", choices=("train", "novel", "all"), default="novel",
                    help="which objects of the set fill the drawer (default novel)")
@@ -105,6 +116,14 @@ def _retrieve_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trials", type=int, default=10, help="drawers to retrieve from")
     _seed_argument(p, "the drawers")
     p.add_argument("--video", default=None, help="MP4 of the first trial")
+    p.add_argument("--video-failures", default=None, metavar="DIR",
+                   help="MP4s of the first failed trial of each cause, into DIR")
+    p.add_argument("--recheck", type=float, default=None, metavar="MARGIN",
+                   help="explore the nearest two again when the second is within MARGIN "
+                        "(relative) of the first (default: the mode's; 0: never)")
+    p.add_argument("--touch-query", action="store_true",
+                   help="the touch-query ceiling: the query is the target's touch from another "
+                        "exploration instead of its image")
     p.add_argument("--show", type=int, default=10, help="trials listed in the table")
     _mode_argument(p)
     p.add_argument("--grasp", action="append", default=None,

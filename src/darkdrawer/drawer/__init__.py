@@ -1,17 +1,20 @@
 """The drawer: p objects in a dark 2x3 drawer, retrieved by touch given a picture of one of them.
 
 ``layout`` is the drawer's fixed geometry, ``mode`` its two modes (clamped, free: one Mode
-each, the registry MODES), ``scene`` builds the drawer and holds its clamp rule and success tests,
-``agent`` is the scripted agent (search every compartment by touch, explore, grasp, lift out),
-``grasping`` the grasps, ``tune`` their selection on training objects, ``identify`` the
-Identifier contract and the oracle, ``retrieval`` the whole task: ``retrieve(objects, ...)``.
+each, the registry MODES), ``scene`` builds the drawer and holds its clamp rule and success
+tests, ``trial`` draws a problem, ``env`` is DrawerRetrieval-v0 (the agent's only way into the
+simulation), ``agent`` the scripted agent (search every compartment by touch, explore, grasp,
+lift out), ``grasping`` the grasps, ``tune`` their selection on training objects, ``identify``
+the Identifier contract and the pixel-template baseline, ``retrieval`` the whole task:
+``retrieve(objects, ...)``.
 """
 
-from darkdrawer.drawer.agent import Agent, Found, Hand
+from darkdrawer.drawer.agent import Agent, EpisodeOver, Found, Hand, HandModel
+from darkdrawer.drawer.env import DrawerRetrievalEnv
 from darkdrawer.drawer.grasping import FreeGrasp, Grasp
 from darkdrawer.drawer.identify import (
     Identifier,
-    OracleIdentifier,
+    PixelTemplateIdentifier,
     check_images,
     check_touch,
     choose,
@@ -31,16 +34,13 @@ from darkdrawer.drawer.layout import (
 )
 from darkdrawer.drawer.mode import MODES, Mode, get_mode, load_grasp
 from darkdrawer.drawer.retrieval import (
-    Trial,
+    CAUSES,
+    TouchQuery,
     decide,
     draw_distances,
-    query_image,
-    query_images,
+    failure_cause,
     retrieve,
     run_trial,
-    sample_trial,
-    split_objects,
-    trial_drawer,
 )
 from darkdrawer.drawer.scene import (
     DRAWER_CAMERA,
@@ -53,14 +53,22 @@ from darkdrawer.drawer.scene import (
     build_spec,
     dock_slides,
 )
+from darkdrawer.drawer.trial import (
+    Trial,
+    query_image,
+    query_images,
+    sample_trial,
+    split_objects,
+    trial_drawer,
+)
 
 __all__ = [
-    "DRAWER_CAMERA", "DRAWER_SLIDE_RANGE", "HOLDING", "LOWERING", "MAX_OBJECTS", "MIN_OBJECTS",
-    "MODES", "OFF", "OUT_HEIGHT", "RAISING", "RIM_HEIGHT", "SLIDES", "Agent", "Drawer",
-    "DrawerConfig", "Found", "FreeGrasp", "Grasp", "Hand", "Identifier", "Mode",
-    "OracleIdentifier", "Trial",
+    "CAUSES", "DRAWER_CAMERA", "DRAWER_SLIDE_RANGE", "HOLDING", "LOWERING", "MAX_OBJECTS",
+    "MIN_OBJECTS", "MODES", "OFF", "OUT_HEIGHT", "RAISING", "RIM_HEIGHT", "SLIDES", "Agent",
+    "Drawer", "DrawerConfig", "DrawerRetrievalEnv", "EpisodeOver", "Found", "FreeGrasp", "Grasp",
+    "Hand", "HandModel", "Identifier", "Mode", "PixelTemplateIdentifier", "TouchQuery", "Trial",
     "build_spec", "check_images", "check_p", "check_touch", "choose", "compartment_centres",
-    "decide", "dock_slides", "draw_distances", "get_mode", "hand_home", "load_grasp",
-    "path_order", "query_image", "query_images", "rest_pose", "retrieve", "run_trial",
-    "sample_trial", "split_objects", "trial_drawer",
+    "decide", "dock_slides", "draw_distances", "failure_cause", "get_mode", "hand_home",
+    "load_grasp", "path_order", "query_image", "query_images", "rest_pose", "retrieve",
+    "run_trial", "sample_trial", "split_objects", "trial_drawer",
 ]

@@ -1,9 +1,12 @@
 """The scripted agent: search every compartment by touch, explore what it finds, grasp, lift out.
 
-The agent knows the drawer's fixed geometry alone (scene.py: compartment centres, heights,
-docks) and senses only through its own hand (Hand): the 19 touch forces, its slide positions
-and where its own touch sensors are (proprioception). It never reads which compartments are
-occupied, which object lies where, or any object pose.
+The agent is a policy over what a robot has, by construction: its body (Hand) holds nothing but
+a drawer env's ``step`` (env.py) and its observations (the query image, the 19 touch forces,
+the hand's own joints), the hand's own model (HandModel: where its sensors and fingertips are
+for given joints, with no drawer in it) and the fixture geometry every drawer shares
+(layout.py, scene.py: compartment centres, heights, docks). It never holds a simulator handle,
+so it cannot read which compartments are occupied, which object lies where, or any pose; the
+env ends the episode (EpisodeOver) when the target is out, or another object is.
 
 From rest at home it visits all six compartments along a snake (``search``):
 
@@ -37,6 +40,7 @@ import numpy as np
 
 from darkdrawer.drawer.grasping import CLOSE_STEPS, WEDGE_STEPS, FreeGrasp
 from darkdrawer.drawer.layout import (
+    DRAWER_SLIDE_RANGE,
     HOME_OFFSET,
     MAX_OBJECTS,
     SLIDE_Z,
@@ -46,8 +50,8 @@ from darkdrawer.drawer.layout import (
     path_order,
     rest_pose,
 )
-from darkdrawer.drawer.scene import LIFT_INTENT, RAISE_STEPS, Drawer, DrawerConfig, dock_slides
-from darkdrawer.sim import hand, routine, scene
+from darkdrawer.drawer.scene import LIFT_INTENT, RAISE_STEPS, DrawerConfig, dock_slides
+from darkdrawer.sim import hand, observe, routine, scene
 
 TRAVEL_SPEED = 0.35  # m/s, horizontal travel between compartments
 VERTICAL_SPEED = 0.25  # m/s, lifting and descending
@@ -70,50 +74,89 @@ LIFT_STEPS = 80  # control steps of the lift
 HOLD_STEPS = 100  # control steps the object is held up before success is judged
 
 
-class Hand:
-    """The agent's body in a drawer: actuator targets in, touch and proprioception out."""
+class EpisodeOver(Exception):
+    """The env ended the episode (terminated or truncated): the agent stops acting."""
 
-    def __init__(self, drawer: Drawer, data: mujoco.MjData,
-                 on_step: Callable[[mujoco.MjData], None] | None = None):
-        self._drawer, self._data, self._on_step = drawer, data, on_step
-        self._slides = drawer.slide_qpos
-        touch = [drawer.model.sensor(name).id for name in hand.TOUCH_SENSORS]
-        self._sites = drawer.model.sensor_objid[touch]
-        self.home = hand_home()
-        self.limits = drawer.model.actuator_ctrlrange.T.copy()  # (2, 16) its actuators' range
-        self.steps = 0
-        self._kinematics = mujoco.MjData(drawer.model)  # scratch state for pinch_point
-        self._hinges = drawer.hand_qpos
-        self._mount_body = drawer.model.body("hand_mount").id
+
+class HandModel:
+    """The hand alone, mounted at home in the drawer's slide ranges: the agent's own kinematics
+    (where its sensors and fingertips are for given joints), with no drawer and no objects."""
+
+    def __init__(self):
+        spec = scene.new_spec()
+        hand.add_hand(spec, tuple(hand_home()), slide_range=DRAWER_SLIDE_RANGE)
+        self.model = m = spec.compile()
+        self.data = mujoco.MjData(m)
+        self.limits = m.actuator_ctrlrange.T.copy()  # (2, 16) its actuators' range
+        self._qpos = observe.hand_qpos_index(m)
+        self._hinges = self._qpos[:len(hand.JOINT_NAMES)]
+        self._sites = m.sensor_objid[[m.sensor(name).id for name in hand.TOUCH_SENSORS]]
+        self._mount = m.body("hand_mount").id
         self._tips = [self._sites[hand.TOUCH_SENSORS.index(f"S_{f}_distal")]
                       for f in ("thumb", "index", "middle")]
 
-    def step(self, ctrl: np.ndarray) -> np.ndarray:
-        """One control step with targets ``ctrl`` (16,): the touch forces after it (19,) N."""
-        self._drawer.step(self._data, ctrl)
-        self.steps += 1
-        if self._on_step is not None:
-            self._on_step(self._data)
-        return self._data.sensordata.astype(np.float32)
-
-    def mount(self) -> np.ndarray:
-        """Where the hand's mount is, from its slide joints: (3,) m, world frame."""
-        return self.home + self._data.qpos[self._slides]
-
-    def sensor_positions(self) -> np.ndarray:
-        """Where the 19 touch sensors are, from the hand's own kinematics: (19, 3) m."""
-        return self._data.site_xpos[self._sites].copy()
+    def sensor_positions(self, qpos: np.ndarray) -> np.ndarray:
+        """Where the 19 touch sensors are with the joints and slides at ``qpos`` (25,) (the
+        observation's layout): (19, 3) m, world frame."""
+        d = self.data
+        d.qpos[self._qpos] = qpos
+        mujoco.mj_kinematics(self.model, d)
+        return d.site_xpos[self._sites].copy()
 
     def pinch_point(self, pose: np.ndarray) -> np.ndarray:
         """Where the point midway between the thumb's tip and the index and middle tips would
-        be, from the mount, with the joints at targets ``pose`` (16,): (3,) m (kinematics)."""
-        m, d = self._drawer.model, self._kinematics
+        be, from the mount, with the joints at targets ``pose`` (16,): (3,) m."""
+        m, d = self.model, self.data
         angles = hand.joint_angles(dict(zip(hand.CONTROLS, pose, strict=True)))
         d.qpos[:] = m.qpos0
         d.qpos[self._hinges] = [angles[j] for j in hand.JOINT_NAMES]
         mujoco.mj_kinematics(m, d)
         thumb, index, middle = d.site_xpos[self._tips]
-        return (thumb + (index + middle) / 2) / 2 - d.xpos[self._mount_body]
+        return (thumb + (index + middle) / 2) / 2 - d.xpos[self._mount]
+
+
+class Hand:
+    """The agent's body: actuator targets into a drawer env (env.py), its observations out
+    (touch, the hand's own joints), and the hand's own kinematics (HandModel). It holds no
+    simulator handle: all it learns of the drawer comes through ``env.step``."""
+
+    def __init__(self, env, obs: dict, on_step: Callable[[], None] | None = None):
+        self._step, self._obs, self._on_step = env.step, obs, on_step
+        self.body = HandModel()
+        self.home = hand_home()
+        self.limits = self.body.limits
+        self.steps = 0
+        self.ended = False  # the env has terminated or truncated the episode
+
+    def step(self, ctrl: np.ndarray) -> np.ndarray:
+        """One control step with targets ``ctrl`` (16,): the touch forces after it (19,) N;
+        EpisodeOver once the env has ended the episode."""
+        if self.ended:
+            raise EpisodeOver
+        self._obs, _, terminated, truncated, _ = self._step(ctrl)
+        self.steps += 1
+        if self._on_step is not None:
+            self._on_step()
+        if terminated or truncated:
+            self.ended = True
+            raise EpisodeOver
+        return self._obs["touch"]
+
+    def query(self) -> np.ndarray:
+        """The query image the env shows: (64, 64) uint8."""
+        return self._obs["query"][..., 0]
+
+    def mount(self) -> np.ndarray:
+        """Where the hand's mount is, from its slide joints: (3,) m, world frame."""
+        return self.home + self._obs["qpos"][observe.SLIDE_OBS]
+
+    def sensor_positions(self) -> np.ndarray:
+        """Where the 19 touch sensors are, from the hand's own joints: (19, 3) m."""
+        return self.body.sensor_positions(self._obs["qpos"])
+
+    def pinch_point(self, pose: np.ndarray) -> np.ndarray:
+        """HandModel.pinch_point: (3,) m from the mount for joint targets ``pose`` (16,)."""
+        return self.body.pinch_point(pose)
 
 
 @dataclass
@@ -157,6 +200,8 @@ class Agent:
         self.hand, self.cfg, self.steps = body, cfg or DrawerConfig(), steps
         self.mode_grasp = self.cfg.mode.grasp_of(grasps)  # grasps: mode (or name) -> grasp
         self.cur = rest_pose()
+        self.found: list[Found] = []  # what search has felt so far
+        self.attempts = 0  # grasps retrieve has begun
         self.claw = rest_pose()  # the locating pose (16,): CLAW on the rest pose
         self.claw[[hand.ACTUATOR_NAMES.index(f"A_{k}") for k in CLAW]] = list(CLAW.values())
 
@@ -192,8 +237,12 @@ class Agent:
 
     # -- search ---------------------------------------------------------------------------
     def search(self) -> list[Found]:
-        """Visit every compartment in path order; what was felt at each."""
-        return [self.visit(c) for c in path_order(range(MAX_OBJECTS))]
+        """Visit every compartment in path order; what was felt at each (also kept in
+        ``found`` as it goes, for a search the env ends early)."""
+        self.found = []
+        for c in path_order(range(MAX_OBJECTS)):
+            self.found.append(self.visit(c))
+        return list(self.found)
 
     def visit(self, c: int) -> Found:
         """Explore compartment ``c`` (or find it empty) by touch."""
@@ -290,10 +339,12 @@ class Agent:
         """Return to ``found``'s compartment (or start from ``reach``), grasp its object, lift
         it out, hold it up; try again (up to ``attempts``, default the mode's ``attempts``)
         while nothing is felt in the hand: the attempts made."""
+        self.attempts = 0
         for attempt in range(1, (attempts or self.cfg.mode.attempts) + 1):
+            self.attempts = attempt  # kept as it goes, for an attempt the env ends
             if self.grasp(reach if reach is not None and attempt == 1 else self.reach(found)):
                 break
-        return attempt
+        return self.attempts
 
     def reach(self, found: Found) -> Reach:
         """Clamped: dock at ``found``'s compartment; free: feel where its object is now

@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from darkdrawer.drawer.agent import Agent, Hand
+from darkdrawer.drawer.env import DrawerRetrievalEnv
 from darkdrawer.drawer.layout import FREE_OFFSET
 from darkdrawer.drawer.mode import FREE
 from darkdrawer.drawer.scene import Drawer, DrawerConfig
@@ -50,9 +51,10 @@ def free_episode(obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
     qpos[drawer.free_pos[0, :2]] += offset  # from the compartment's centre, as compiled
     qpos[drawer.free_quat[0]] = pose
     drawer.reset(data, qpos)
-    agent = Agent(Hand(drawer, data), drawer.cfg, steps=steps)
+    env, obs = DrawerRetrievalEnv.around(drawer, data)  # no target: the episode only runs
+    agent = Agent(Hand(env, obs), drawer.cfg, steps=steps)
     agent.locate(EPISODE_COMPARTMENT)
-    start = data.xquat[drawer.bodies[0]].copy()
+    start = data.xquat[drawer.bodies[0]].copy()  # the label's pose: the harness's, not the agent's
     touch = agent.explore_free(EPISODE_COMPARTMENT)
     stable = not scene.unstable(data)
     return touch, start / np.linalg.norm(start), bool(stable and np.isfinite(touch).all())

@@ -1,8 +1,8 @@
-"""Identification by touch: the Identifier contract, the oracle, and the nearest-embedding choice.
+"""Identification by touch: the Identifier contract, a pixel-template baseline, the nearest choice.
 
 An identifier maps query images and explored touch into one space; the agent picks the
 explored object whose embedded touch is nearest (Euclidean) to the embedded query. Touch comes
-per step, (B, T, 19): an identifier may average it (the oracle, the paper's f2 on averaged
+per step, (B, T, 19): an identifier may average it (the pixel templates, the paper's f2 on averaged
 touch) or read the sequence. Learned identifiers for checkpoints come from ``darkdrawer.methods``.
 """
 
@@ -15,7 +15,7 @@ import numpy as np
 from darkdrawer.drawer.mode import Mode, get_mode
 from darkdrawer.sim import hand, render, routine, scene, simulate
 
-STD_FLOOR = 1e-3  # N, smallest per-sensor scale of the oracle's embedding
+STD_FLOOR = 1e-3  # N, smallest per-sensor scale of the pixel templates' embedding
 
 
 class Identifier(Protocol):
@@ -28,14 +28,17 @@ class Identifier(Protocol):
         """Embedding of B explorations' per-step touch: (B, T, 19) float32 N -> (B, D)."""
 
 
-class OracleIdentifier:
-    """A perfect f1 from ground truth, the upper bound: an image's touch is its object's template.
+class PixelTemplateIdentifier:
+    """A baseline from the candidates' renders and mean touch (no learning): not an upper bound.
 
     The template of each candidate is its mean touch over ``episodes`` exploration episodes in
     random z-rotations, explored as drawer mode ``mode`` (a Mode or its name) explores: in the
     paper's scene (clamped) or the free drawer's (free: episodes.free_episode). An image is
     matched to the nearest (pixel L2) of ``gallery`` rendered z-rotations of every candidate;
     embed is episode-averaged touch standardised by the templates' per-sensor mean and std.
+    It needs renders of the test objects themselves, and it compares averaged touch, which
+    tells objects apart less than a learned embedding (a learned method beats it): the real
+    ceiling of a learned identifier is its touch-query ceiling (retrieval.TouchQuery).
     """
 
     def __init__(self, objects, episodes: int = 5, gallery: int = 36, seed: int = 0,
@@ -106,10 +109,19 @@ def check_touch(touch: np.ndarray) -> np.ndarray:
     return touch
 
 
+def embed_query(identifier: Identifier, query: np.ndarray) -> np.ndarray:
+    """The embedded query image (64, 64) uint8: (D,) float64."""
+    return np.asarray(identifier.embed_query(check_images(query[None])), np.float64)[0]
+
+
+def embed_touch(identifier: Identifier, touch: np.ndarray) -> np.ndarray:
+    """The embedded explorations (p, T, 19) N: (p, D) float64."""
+    return np.asarray(identifier.embed_touch(check_touch(touch)), np.float64)
+
+
 def choose(identifier: Identifier, query: np.ndarray,
            touch: np.ndarray) -> tuple[int, np.ndarray]:
     """Object whose embedded touch (p, T, 19) N is nearest the query's (64, 64): index, (p,)."""
-    q = np.asarray(identifier.embed_query(check_images(query[None])), np.float64)
-    emb = np.asarray(identifier.embed_touch(check_touch(touch)), np.float64)
+    q, emb = embed_query(identifier, query), embed_touch(identifier, touch)
     dist = np.linalg.norm(emb - q, axis=1)
     return int(dist.argmin()), dist

@@ -45,6 +45,10 @@ TUNED = {
 # Grasps tried while the hand comes up empty. The free mode's 5: chosen on validation drawers,
 # `darkdrawer grasp-score --set procedural-val:100 --attempts N --trials 96 --workers 2`.
 ATTEMPTS = {"clamped": 1, "free": 5}
+# Re-exploration of the two nearest candidates when the second's distance to the query is
+# within ``recheck`` (relative) of the first's; None: never. Chosen on validation drawers
+# (docs/selection-log.md, "Re-exploring the ambiguous").
+RECHECK: dict[str, float | None] = {"clamped": None, "free": None}
 
 
 @dataclass(frozen=True)
@@ -56,6 +60,7 @@ class Mode:
     data_scene: str  # the store attribute ``scene`` of the episodes explored as this mode does
     grasp: Grasp | FreeGrasp  # the grasp chosen for it (TUNED), of the class the mode runs
     attempts: int  # grasps tried while the hand comes up empty
+    recheck: float | None  # relative margin under which the nearest two are explored again
 
     def __reduce__(self):
         return get_mode, (self.name,)  # unpickled (in worker processes) as the registry's own
@@ -91,7 +96,8 @@ class Mode:
 
 
 def _mode(name: str, clamped: bool, data_scene: str, grasp_class: type) -> Mode:
-    return Mode(name, clamped, data_scene, grasp_class(**TUNED[name]["grasp"]), ATTEMPTS[name])
+    return Mode(name, clamped, data_scene, grasp_class(**TUNED[name]["grasp"]), ATTEMPTS[name],
+                RECHECK[name])
 
 
 MODES = {m.name: m for m in (_mode("clamped", True, "fixed", Grasp),

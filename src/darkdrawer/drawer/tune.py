@@ -6,9 +6,10 @@ far. Each candidate is scored by its success over the same ``trials`` placements
 TUNE_P training objects (in the mode's conditions: free mode with offsets), the agent visits
 the target's compartment as in a trial (finds it, explores it), reaches it again (docks, or
 feels where the object lies now), then grasps and lifts it out; success as in a trial (the
-target held above the rim, the other still in the drawer). Everything up to the grasp is the
-same for every candidate, so it runs once per placement and each candidate starts from its
-snapshot (Drawer.snapshot: the same arrays as running the whole trial). The best TOP
+env's: the target held out for SUCCESS_HOLD steps, the other still in the drawer). Everything
+up to the grasp is the same for every candidate, so it runs once per placement and each
+candidate starts from its snapshot (Drawer.snapshot: the same arrays as running the whole
+trial). The best TOP
 candidates are scored again on ``confirm`` fresh placements and the best of those is chosen,
 so that the chosen grasp's score is not the maximum of noisy estimates. The novel objects are
 never used.
@@ -16,14 +17,17 @@ never used.
 
 from __future__ import annotations
 
+import contextlib
+
 import mujoco
 import numpy as np
 
 from darkdrawer import processes
-from darkdrawer.drawer.agent import Agent, Hand
+from darkdrawer.drawer.agent import Agent, EpisodeOver, Hand
+from darkdrawer.drawer.env import DrawerRetrievalEnv
 from darkdrawer.drawer.mode import Mode, get_mode
-from darkdrawer.drawer.retrieval import Trial, sample_trial, trial_drawer
 from darkdrawer.drawer.scene import DrawerConfig
+from darkdrawer.drawer.trial import Trial, sample_trial, trial_drawer
 from darkdrawer.lru import LruCache
 from darkdrawer.options import IN_PROCESS, RunOptions
 from darkdrawer.progress import progress as progress_bar
@@ -37,28 +41,38 @@ _POOL: dict = {}
 
 
 class Placement:
-    """One tuning drawer, visited and reached once: grasps start from its snapshot."""
+    """One tuning drawer, visited and reached once, through the env: grasps start from its
+    snapshot."""
 
     def __init__(self, objects, trial: Trial, cfg: DrawerConfig):
+        self.trial, self.cfg = trial, cfg
         self.drawer, data = trial_drawer(objects, trial, cfg)
-        self.target, self.cfg = trial.target, cfg
-        agent = Agent(Hand(self.drawer, data), cfg)
-        self.found = agent.visit(trial.compartments[trial.target])
-        self.reach = None if self.found.touch is None else agent.reach(self.found)
+        agent = self._agent(data, cfg.mode.grasp)
+        self.found, self.reach = None, None
+        try:
+            self.found = agent.visit(trial.compartments[trial.target])
+            self.reach = None if self.found.touch is None else agent.reach(self.found)
+        except EpisodeOver:  # exploring ended the episode (an object knocked out): no grasp
+            self.reach = None
         self.cur, self.steps = agent.cur.copy(), agent.hand.steps
         self.snap = self.drawer.snapshot(data)
 
+    def _agent(self, data: mujoco.MjData, grasp) -> Agent:
+        self.env, obs = DrawerRetrievalEnv.around(self.drawer, data, self.trial)
+        return Agent(Hand(self.env, obs), self.cfg, {self.cfg.mode: grasp})
+
     def grasp(self, grasp, attempts: int = 1) -> bool:
         """Whether ``grasp`` (of the mode's class) retrieves the target from the snapshot within
-        ``attempts`` (the agent's retries)."""
+        ``attempts`` (the agent's retries): the env's success."""
         if self.reach is None:
             return False
         data = mujoco.MjData(self.drawer.model)
         self.drawer.restore(data, self.snap)
-        agent = Agent(Hand(self.drawer, data), self.cfg, {self.cfg.mode: grasp})
+        agent = self._agent(data, grasp)
         agent.cur, agent.hand.steps = self.cur.copy(), self.steps
-        agent.retrieve(self.found, self.reach, attempts)
-        return self.drawer.retrieved(data, self.target)
+        with contextlib.suppress(EpisodeOver):
+            agent.retrieve(self.found, self.reach, attempts)
+        return self.env.outcome()["success"]
 
 
 def _init(objects, cfg) -> None:
