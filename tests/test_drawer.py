@@ -500,14 +500,16 @@ def test_the_touch_query_ceiling_asks_with_the_targets_own_touch(mode):
     another exploration (seeded by the trial), embedded as touch; no image is embedded."""
     cfg = drawer.DrawerConfig(mode=mode)
     ident = Recording(np.linspace(0.0, 1.0, 19)[None])
-    image, ceiling = (drawer.retrieve(PAIR, ident, p=2, target="star", trials=1, seed=3,
-                                      progress=False, touch_query=q, cfg=cfg)
-                      for q in (False, True))
+    image = drawer.retrieve(PAIR, ident, p=2, target="star", trials=1, seed=3, progress=False,
+                            cfg=cfg)
+    asked_before = len(ident.touch)
+    ceiling = drawer.retrieve(PAIR, ident, p=2, target="star", trials=1, seed=3,
+                              progress=False, touch_query=True, cfg=cfg)
     assert ceiling["query"] == "touch" and image["query"] == "image"
     assert [d["objects"] for d in ceiling["decisions"]] == [d["objects"]
                                                             for d in image["decisions"]]
     assert len(ident.images) == 1  # the image run's query alone
-    asked = ident.touch[1]  # the ceiling run's first embedding: its query
+    asked = ident.touch[asked_before]  # the ceiling run's first embedding: its query
     other = drawer.retrieval.other_exploration(PAIR["star"], cfg, np.random.default_rng([3, 0, 1]))
     np.testing.assert_array_equal(asked, other[None])
     with pytest.raises(ValueError, match="one or the other"):
@@ -531,3 +533,28 @@ def test_an_ambiguous_choice_explores_the_nearest_two_again():
     nearest = sorted(once, key=once.get)
     assert [twice[c] != once[c] for c in nearest] == [True, True, False]
     assert steps_twice > steps_once + 2 * routine.DEFAULT_STEPS
+
+
+def test_a_free_grasps_attempts_follow_its_regrasp_rule(tmp_path):
+    """"same" repeats the tuned grasp; "turn" and "vary" change the pronation, or the pinch
+    point's height and place, attempt by attempt, and come back to the tuned grasp's numbers
+    on the first attempt; the rule travels with the grasp's JSON."""
+    import dataclasses
+    import json
+
+    from darkdrawer.drawer import grasping
+
+    tuned = drawer.MODES["free"].grasp
+    assert [tuned.attempt(k) for k in (1, 2, 7)] == [tuned] * 3
+    turn, vary = (dataclasses.replace(tuned, regrasp=r) for r in ("turn", "vary"))
+    assert [turn.attempt(k).wrist_pro - tuned.wrist_pro for k in range(1, 6)] == pytest.approx(
+        list(grasping.TURNS))
+    second = vary.attempt(2)
+    assert vary.attempt(1) == vary and second.height == pytest.approx(tuned.height + 0.15)
+    assert (second.dx, second.dy, second.wrist_pro) == (tuned.dx, tuned.dy, tuned.wrist_pro)
+    assert vary.attempt(5).dy == pytest.approx(tuned.dy - 0.012)
+    path = tmp_path / "g.json"
+    path.write_text(json.dumps({"mode": "free", "grasp": vary.to_json()}))
+    assert drawer.load_grasp(path)[1].regrasp == "vary"
+    with pytest.raises(ValueError, match="regrasp must be one of"):
+        dataclasses.replace(tuned, regrasp="wiggle")

@@ -103,16 +103,21 @@ class HandModel:
         mujoco.mj_kinematics(self.model, d)
         return d.site_xpos[self._sites].copy()
 
-    def pinch_point(self, pose: np.ndarray) -> np.ndarray:
-        """Where the point midway between the thumb's tip and the index and middle tips would
-        be, from the mount, with the joints at targets ``pose`` (16,): (3,) m."""
+    def _tips_at(self, pose: np.ndarray) -> np.ndarray:
+        """The thumb's, index's and middle finger's tips (3, 3) m, world frame, with the joints
+        at targets ``pose`` (16,) and the slides at home."""
         m, d = self.model, self.data
         angles = hand.joint_angles(dict(zip(hand.CONTROLS, pose, strict=True)))
         d.qpos[:] = m.qpos0
         d.qpos[self._hinges] = [angles[j] for j in hand.JOINT_NAMES]
         mujoco.mj_kinematics(m, d)
-        thumb, index, middle = d.site_xpos[self._tips]
-        return (thumb + (index + middle) / 2) / 2 - d.xpos[self._mount]
+        return d.site_xpos[self._tips]
+
+    def pinch_point(self, pose: np.ndarray) -> np.ndarray:
+        """Where the point midway between the thumb's tip and the index and middle tips would
+        be, from the mount, with the joints at targets ``pose`` (16,): (3,) m."""
+        thumb, index, middle = self._tips_at(pose)
+        return (thumb + (index + middle) / 2) / 2 - self.data.xpos[self._mount]
 
 
 class Hand:
@@ -342,7 +347,8 @@ class Agent:
         self.attempts = 0
         for attempt in range(1, (attempts or self.cfg.mode.attempts) + 1):
             self.attempts = attempt  # kept as it goes, for an attempt the env ends
-            if self.grasp(reach if reach is not None and attempt == 1 else self.reach(found)):
+            if self.grasp(reach if reach is not None and attempt == 1 else self.reach(found),
+                          attempt):
                 break
         return self.attempts
 
@@ -356,12 +362,12 @@ class Agent:
             return Reach(at=compartment_centres()[found.compartment], top=FREE_CENTRE_HEIGHT)
         return Reach(at=felt[0], top=felt[1])
 
-    def grasp(self, reach: Reach) -> bool:
-        """Run the mode's grasp from ``reach``, lift the object out, hold it up: whether the
-        hand feels anything at the end."""
+    def grasp(self, reach: Reach, attempt: int = 1) -> bool:
+        """Run the mode's grasp from ``reach`` (the ``attempt``-th), lift the object out, hold
+        it up: whether the hand feels anything at the end."""
         grasp = self.mode_grasp
         if isinstance(grasp, FreeGrasp):
-            self.free_grasp(grasp, reach)
+            self.free_grasp(grasp.attempt(attempt), reach)
         else:
             self.play(grasp.controls(reach.dock))
         last = self.cur.copy()

@@ -17,7 +17,7 @@ Each class's SPACE is the box tune.py searches in; the chosen numbers are mode.p
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import ClassVar
 
 import numpy as np
@@ -54,8 +54,9 @@ class _Hold:
                 **{f"{f}_MCP": self.fingers for f in hand.FINGERS}}
 
     def to_json(self) -> dict:
-        """The grasp's numbers by name."""
-        return {k: round(float(v), 4) for k, v in asdict(self).items()}
+        """The grasp's numbers by name (and a free grasp's ``regrasp`` rule)."""
+        return {k: v if isinstance(v, str) else round(float(v), 4)
+                for k, v in asdict(self).items()}
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,23 @@ class FreeGrasp(_Hold):
     press: float  # m, the hand's descent while closing
     flex: float  # wrist flexion added by the wedge (rad)
     pro: float  # wrist pronation added by the wedge (rad)
+    regrasp: str = "same"  # how attempts differ (REGRASPS); not searched by tune.py
+
+    def __post_init__(self) -> None:
+        if self.regrasp not in REGRASPS:
+            raise ValueError(f"regrasp must be one of {', '.join(REGRASPS)}, got "
+                             f"{self.regrasp!r}")
+
+    def attempt(self, k: int) -> FreeGrasp:
+        """The grasp of attempt ``k`` (1, 2, ...) by its ``regrasp`` rule (REGRASPS)."""
+        if self.regrasp == "turn":
+            pro = self.wrist_pro + TURNS[(k - 1) % len(TURNS)]
+            return replace(self, wrist_pro=float(np.clip(pro, *hand.JOINT_RANGES["wrist_PRO"])))
+        if self.regrasp == "vary":
+            dh, dx, dy = VARY[(k - 1) % len(VARY)]
+            return replace(self, height=float(np.clip(self.height + dh, 0.05, 0.95)),
+                           dx=self.dx + dx, dy=self.dy + dy)
+        return self
 
     def poses(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Joint targets (16,) each, slides at zero: the preshape, the grip, the wedge."""
@@ -137,5 +155,12 @@ class FreeGrasp(_Hold):
         return np.array([at[0] + self.dx, at[1] + self.dy, self.height * top])
 
 
+# how the free grasp's attempts differ (FreeGrasp.attempt): "same" every time; "turn": the
+# wrist's pronation changed by TURNS, attempt by attempt; "vary": the pinch point's height
+# (fraction of the felt height) and place changed by VARY, attempt by attempt
+REGRASPS = ("same", "turn", "vary")
+TURNS = (0.0, 0.5, -0.5, 0.25, -0.25)  # rad of wrist pronation added at attempts 1, 2, ...
+VARY = ((0.0, 0.0, 0.0), (0.15, 0.0, 0.0), (-0.15, 0.0, 0.0), (0.0, 0.0, 0.012),
+        (0.0, 0.0, -0.012))  # (height fraction, dx m, dy m) added at attempts 1, 2, ...
 CLOSE_STEPS = 100  # control steps of the free grasp's closing
 WEDGE_STEPS = 40  # control steps of its wedge

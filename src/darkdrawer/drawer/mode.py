@@ -46,9 +46,10 @@ TUNED = {
 # `darkdrawer grasp-score --set procedural-val:100 --attempts N --trials 96 --workers 2`.
 ATTEMPTS = {"clamped": 1, "free": 5}
 # Re-exploration of the two nearest candidates when the second's distance to the query is
-# within ``recheck`` (relative) of the first's; None: never. Chosen on validation drawers
-# (docs/selection-log.md, "Re-exploring the ambiguous").
-RECHECK: dict[str, float | None] = {"clamped": None, "free": None}
+# within ``recheck`` (relative) of the first's; None: never; 1e9: every time. The free
+# mode's chosen on validation drawers of procedural-val:40 (docs/selection-log.md,
+# "Re-exploring the nearest two"); the clamped mode's never searched.
+RECHECK: dict[str, float | None] = {"clamped": None, "free": 1e9}
 
 
 @dataclass(frozen=True)
@@ -73,9 +74,10 @@ class Mode:
         """The box the mode's grasp is searched in: name -> (low, high)."""
         return type(self.grasp).SPACE
 
-    def make(self, values: dict[str, float]) -> Grasp | FreeGrasp:
-        """The mode's grasp with these numbers by name."""
-        return type(self.grasp)(**{k: float(values[k]) for k in self.space})
+    def make(self, values: dict) -> Grasp | FreeGrasp:
+        """The mode's grasp with these numbers by name (a free grasp: and its ``regrasp``)."""
+        rule = {"regrasp": values["regrasp"]} if "regrasp" in values else {}
+        return type(self.grasp)(**{k: float(values[k]) for k in self.space}, **rule)
 
     def sample(self, rng: np.random.Generator) -> Grasp | FreeGrasp:
         """A grasp drawn uniformly from the mode's search box."""
