@@ -102,3 +102,15 @@ def test_an_envs_physics_alone_is_what_its_step_simulates():
     np.testing.assert_array_equal(data.qpos, env.unwrapped.data.qpos)
     env.close()
 
+
+
+def test_bench_compares_vector_envs_with_as_many_single_envs():
+    """bench_vector_envs: both envs, sync and async, each against the singles in the same
+    rounds, every ratio with its spread."""
+    result = benchmod.bench_vector_envs(num_envs=2, steps=20, rounds=2)
+    assert result["vector_num_envs"] == 2
+    for name in benchmod.VECTOR_ENVS:
+        for mode in ("sync", "async"):
+            ratio = f"vec_{name}_{mode}_over_singles"
+            assert result[f"{ratio}_min"] <= result[ratio] <= result[f"{ratio}_max"]
+            assert result[f"vec_{name}_{mode}_steps_per_s"] > 0

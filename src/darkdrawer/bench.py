@@ -140,6 +140,64 @@ def bench_envs(steps: int = 5000, seed: int = 0) -> dict:
     return out
 
 
+VECTOR_ENVS = {"explore": ("darkdrawer/Explore-v0", {}),
+               "drawer_free": ("darkdrawer/DrawerRetrieval-v0", {"p": 3, "mode": "free"})}
+
+
+def _stepping(step, actions: np.ndarray, per_step: int):
+    """A call stepping ``step`` through ``actions`` (T, ...) once, giving env steps/s
+    (``per_step`` env steps a call of ``step``)."""
+    def run() -> float:
+        start = time.perf_counter()
+        for action in actions:
+            step(action)
+        return len(actions) * per_step / (time.perf_counter() - start)
+    return run
+
+
+def bench_vector_envs(num_envs: int = 2, steps: int = 1000, seed: int = 0,
+                      rounds: int = 3) -> dict:
+    """Env steps/s (all copies together) of ``gymnasium.make_vec`` with ``num_envs`` copies,
+    sync and async (forkserver workers), against ``num_envs`` single envs stepped in turn in
+    this process, under the same random actions (steps, num_envs, 16), taking turns over
+    ``rounds``: medians, and each mode's ratio to the singles (median, min, max)."""
+    import gymnasium as gym  # noqa: PLC0415 - only the envs need it
+
+    import darkdrawer  # noqa: F401, PLC0415 - registers the envs
+
+    out: dict = {"vector_num_envs": num_envs}
+    for name, (env_id, kwargs) in VECTOR_ENVS.items():
+        singles = [gym.make(env_id, **kwargs) for _ in range(num_envs)]
+        for k, env in enumerate(singles):
+            env.reset(seed=seed + k)
+        space = singles[0].action_space
+        actions = np.random.default_rng(seed).uniform(
+            space.low, space.high, (steps, num_envs, *space.shape)).astype(np.float32)
+
+        def single_step(action, envs=singles) -> None:
+            for env, a in zip(envs, action, strict=True):
+                if any(env.step(a)[2:4]):
+                    env.reset()
+
+        vectors = {mode: gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode,
+                                      vector_kwargs={"context": "forkserver"}
+                                      if mode == "async" else None, **kwargs)
+                   for mode in ("sync", "async")}
+        for venv in vectors.values():
+            venv.reset(seed=seed)
+        runs = {"singles": _stepping(single_step, actions, num_envs),
+                **{mode: _stepping(venv.step, actions, num_envs)
+                   for mode, venv in vectors.items()}}
+        rates = interleaved(runs, rounds)
+        for env in [*singles, *vectors.values()]:
+            env.close()
+        out.update({f"vec_{name}_{run}_steps_per_s": round(float(np.median(r)))
+                    for run, r in rates.items()})
+        for mode in vectors:
+            out.update(spread(f"vec_{name}_{mode}_over_singles", rates[mode] / rates["singles"]))
+    return out
+
+
 def _timed_generate(cfg: GenerateConfig, out: Path, options: RunOptions) -> float:
     """Seconds ``generate`` takes to write ``cfg`` into ``out`` as ``options`` say (replacing
     what is there)."""
@@ -268,12 +326,15 @@ def bench_backend(objects, episodes: int, steps: int, workers: int, device: str 
 
 def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.DEFAULT_STEPS,
           loop_episodes: int = 1, seed: int = 0, decompose: str = "auto", env_steps: int = 5000,
-          backend: str = "c", rounds: int = 3, options: RunOptions = LOCAL) -> dict:
+          backend: str = "c", rounds: int = 3, vector_envs: int = 2,
+          options: RunOptions = LOCAL) -> dict:
     """Steps/s of rollout alone, of end-to-end generation and of a Python loop, taking turns
     over ``rounds`` (medians), their ratios (median, min, max over the rounds; of wall time,
     and of CPU time for generation over rollout) and where the
     last generation's time went (stages.py; ``generate_stage_wall_s`` its wall time);
-    with ``env_steps`` > 0 also each env against its physics alone (bench_envs); with
+    with ``env_steps`` > 0 also each env against its physics alone (bench_envs) and, with
+    ``vector_envs`` > 0, that many copies in Gymnasium's vector envs against as many single
+    envs (bench_vector_envs, env_steps / 5 steps each); with
     ``options.executor="ray"`` also generation on Ray against the local executor
     (bench_executor); with ``backend="warp"`` only the warp backend against the C rollout on
     ``options.device`` (bench_backend). Everything runs on ``options.workers`` (default: every
@@ -321,6 +382,8 @@ def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.
         **spread("generate_cpu_over_rollout", np.divide(cpu["rollout"], cpu["generate"])),
         **{f"generate_stage_{name}_s": round(value, 3) for name, value in breakdown.items()},
         **(bench_envs(env_steps, seed) if env_steps > 0 else {}),
+        **(bench_vector_envs(vector_envs, max(1, env_steps // 5), seed, rounds)
+           if env_steps > 0 and vector_envs > 0 else {}),
         **(bench_executor(cfg, workers, options.address, rounds)
            if options.executor == "ray" else {}),
     }

@@ -24,7 +24,8 @@ def cmd_bench(args) -> int:
 
     result = bench(_set_name(args), episodes=args.episodes, steps=args.steps,
                    decompose=args.decompose, env_steps=args.env_steps, backend=args.backend,
-                   rounds=args.rounds, options=_run_options(args))
+                   rounds=args.rounds, vector_envs=args.vector_envs,
+                   options=_run_options(args))
     if args.json:
         _print_json(result)
     else:
@@ -38,6 +39,9 @@ def _bench_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--episodes", type=int, default=20, help="episodes per object")
     p.add_argument("--env-steps", type=int, default=5000,
                    help="random-action steps per Gymnasium env (0: skip the envs; default 5000)")
+    p.add_argument("--vector-envs", type=int, default=2, metavar="N",
+                   help="copies in gymnasium.make_vec (sync and async) against N single envs "
+                        "(0: skip; default 2)")
     p.add_argument("--rounds", type=int, default=3,
                    help="rounds in which the compared runs take turns (default 3)")
     _steps_argument(p)
