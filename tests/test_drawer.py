@@ -415,6 +415,9 @@ def test_the_agent_reaches_the_simulation_only_through_the_env(mode):
     env = drawer.DrawerRetrievalEnv(TRIO, split="all", p=None, cfg=cfg)
     obs, info = env.reset(options={"trial": trial})
     assert set(info) == {"docks", "centres", "steps", "searched"}
+    # the fixed geometry the agent uses is what the env publishes, and the same for any drawer
+    np.testing.assert_array_equal(info["centres"], drawer.compartment_centres())
+    np.testing.assert_array_equal(info["docks"], [drawer.dock_slides(c, cfg) for c in range(6)])
     agent = drawer.Agent(drawer.Hand(StepOnly(env), obs), cfg)
     pick, distances = None, {}
     with contextlib.suppress(drawer.EpisodeOver):
