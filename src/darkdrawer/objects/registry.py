@@ -24,6 +24,13 @@ def _validation_set(name: str = "procedural-val") -> ObjectSet:
     return load_validation(name)
 
 
+def _shapes_set(name: str) -> ObjectSet:
+    """"shapes:N" or "shapes-val:V": the random generators' shapes (generators.py)."""
+    from darkdrawer.objects.generators import load_shapes
+
+    return load_shapes(name)
+
+
 def _same_size_default() -> ObjectSet:
     """The default set with every object scaled to one largest extent, TARGET_SIZE (8 cm):
     neither an image's area nor a touch's extent alone gives an object away."""
@@ -43,8 +50,8 @@ def load_object_set(name: str = "default", *, on_error: str = "raise", decompose
                     cache_dir: Path | None = None, target_size: float = TARGET_SIZE,
                     split: str = "novel", up: str = "auto",
                     workers: int | None = None) -> ObjectSet:
-    """Object set by name: "default", "procedural[:N][:all]" or "folder:PATH" (target_size m;
-    coacd in ``workers`` processes, None: all cores)."""
+    """Object set by name: "default", "procedural[:N][:all]", "shapes:N" or "folder:PATH"
+    (target_size m; coacd in ``workers`` processes, None: all cores)."""
     check_folder_options(on_error=on_error, decompose=decompose, split=split, up=up)
     if name in OBJECT_SETS:
         return OBJECT_SETS[name]()
@@ -52,10 +59,12 @@ def load_object_set(name: str = "default", *, on_error: str = "raise", decompose
         return _procedural_set(name)
     if name.startswith("procedural-val:"):
         return _validation_set(name)
+    if name.startswith(("shapes:", "shapes-val:")):
+        return _shapes_set(name)
     if not name.startswith(FOLDER_PREFIX):
         raise ValueError(f"unknown object set {name!r}; valid: "
                          f"{', '.join(map(repr, OBJECT_SETS))}, 'procedural:N[:all]', "
-                         "'procedural-val:V', 'folder:PATH'")
+                         "'procedural-val:V', 'shapes:N', 'shapes-val:V', 'folder:PATH'")
     return load_folder_set(Path(name[len(FOLDER_PREFIX):]), name=name, on_error=on_error,
                            decompose=decompose, cache_dir=cache_dir, target_size=target_size,
                            split=split, up=up, workers=workers)

@@ -1,0 +1,59 @@
+"""The random shape generators: valid convex parts, deterministic, clear of the test sources."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from darkdrawer.objects import generators as gen
+from darkdrawer.objects import load_object_set
+from darkdrawer.objects.types import MAX_PARTS
+from darkdrawer.sim import scene
+
+SHAPES = load_object_set("shapes:24")
+
+
+def test_every_generator_draws_valid_convex_parts_of_the_set_sizes():
+    families = {o.family for o in SHAPES.objects}
+    assert families == {f"shape_{name}" for name in gen.GENERATORS}
+    for obj in SHAPES.objects:
+        assert 1 <= len(obj.parts) <= MAX_PARTS
+        extent = np.ptp(np.vstack([p.vertices for p in obj.parts]), axis=0).max()
+        assert gen.SIZE_RANGE_CM[0] * 0.01 - 1e-9 <= extent <= gen.SIZE_RANGE_CM[1] * 0.01 + 1e-9
+        for part in obj.parts:
+            mesh = trimesh.Trimesh(part.vertices, part.faces)
+            assert mesh.is_watertight and mesh.is_convex and mesh.volume > 0, obj.name
+
+
+def test_a_unions_parts_hang_together():
+    """Each part of a union touches or overlaps another: their bounding boxes meet."""
+    for obj in (o for o in SHAPES.objects if o.family == "shape_union"):
+        boxes = [(p.vertices.min(0), p.vertices.max(0)) for p in obj.parts]
+        for i, (lo, hi) in enumerate(boxes):
+            assert any(np.all(lo <= top + 1e-6) and np.all(low <= hi + 1e-6)
+                       for j, (low, top) in enumerate(boxes) if j != i), obj.name
+
+
+def test_shapes_are_seeded_and_sets_are_prefixes():
+    again = gen.shapes_set.__wrapped__(24)  # built anew, not from the cache
+    assert [o.content_hash for o in again.objects] == [o.content_hash for o in SHAPES.objects]
+    assert load_object_set("shapes:8").objects == SHAPES.objects[:8]
+    val = load_object_set("shapes-val:8")
+    assert {o.split for o in val.objects} == {"novel"} and {o.split for o in SHAPES.objects} == {
+        "train"}
+    assert not {o.content_hash for o in val.objects} & {o.content_hash for o in SHAPES.objects}
+
+
+def test_no_shape_is_a_test_objects():
+    novel = {o.content_hash for o in load_object_set("default").objects}
+    assert not novel & {o.content_hash for o in SHAPES.objects}
+
+
+def test_a_shape_is_explored_like_any_object():
+    model = scene.build_model(SHAPES.objects[0])
+    assert model.ngeom > len(SHAPES.objects[0].parts)
+
+
+def test_bad_shape_set_names_fail_clearly():
+    for bad in ("shapes:0", "shapes:x", f"shapes:{gen.MAX_COUNT + 1}", "shapes-val:0"):
+        with pytest.raises(ValueError, match="whole number"):
+            load_object_set(bad)
