@@ -91,7 +91,7 @@ def cmd_retrieve(args) -> int:
         shown = "n/a" if value is None else f"{value:.3f}"
         if interval:
             shown += f"  [{interval[0]:.3f}, {interval[1]:.3f}] (95 %, Wilson)"
-        print(f"  {label:44s} {shown}")
+        print(f"  {label:48s} {shown}")
     if result["failures"]:
         print("  failures by cause: " + ", ".join(f"{c} {n}" for c, n in
                                                   result["failures"].items()))
