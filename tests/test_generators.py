@@ -57,3 +57,16 @@ def test_bad_shape_set_names_fail_clearly():
     for bad in ("shapes:0", "shapes:x", f"shapes:{gen.MAX_COUNT + 1}", "shapes-val:0"):
         with pytest.raises(ValueError, match="whole number"):
             load_object_set(bad)
+
+
+def test_sets_join_with_a_plus():
+    from darkdrawer.objects import registry
+
+    joined = load_object_set("procedural:4+shapes:4")
+    proc = load_object_set("procedural:4")
+    assert joined.names == proc.names + SHAPES.names[:4]  # procedural's novel objects included
+    assert load_object_set("default+default").names == load_object_set("default").names
+    other = SHAPES.objects[1].__class__(**{**SHAPES.objects[1].__dict__,
+                                           "name": SHAPES.objects[0].name})
+    with pytest.raises(ValueError, match="two objects named"):
+        registry.union_of([SHAPES, SHAPES.__class__("x", (other,))], "x")

@@ -46,13 +46,27 @@ OBJECT_SETS: dict[str, Callable[..., ObjectSet]] = {"default": default_object_se
 FOLDER_PREFIX = "folder:"
 
 
+def union_of(sets: list[ObjectSet], name: str) -> ObjectSet:
+    """The objects of ``sets`` in order, each name once ("A+B": e.g. procedural:600+shapes:600);
+    a clear ValueError for one name with two geometries."""
+    seen: dict[str, object] = {}
+    for obj in (o for s in sets for o in s.objects):
+        if obj.name in seen and seen[obj.name].content_hash != obj.content_hash:
+            raise ValueError(f"object set {name!r}: two objects named {obj.name!r}")
+        seen.setdefault(obj.name, obj)
+    return ObjectSet(name, tuple(seen.values()))
+
+
 def load_object_set(name: str = "default", *, on_error: str = "raise", decompose: str = "auto",
                     cache_dir: Path | None = None, target_size: float = TARGET_SIZE,
                     split: str = "novel", up: str = "auto",
                     workers: int | None = None) -> ObjectSet:
-    """Object set by name: "default", "procedural[:N][:all]", "shapes:N" or "folder:PATH"
-    (target_size m; coacd in ``workers`` processes, None: all cores)."""
+    """Object set by name: "default", "procedural[:N][:all]", "shapes:N", "folder:PATH", or
+    several joined by "+" (union_of) (target_size m; coacd in ``workers`` processes, None: all
+    cores)."""
     check_folder_options(on_error=on_error, decompose=decompose, split=split, up=up)
+    if "+" in name and not name.startswith(FOLDER_PREFIX):
+        return union_of([load_object_set(part) for part in name.split("+")], name)
     if name in OBJECT_SETS:
         return OBJECT_SETS[name]()
     if name.startswith("procedural:"):
