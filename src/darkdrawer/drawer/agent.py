@@ -32,6 +32,7 @@ once, as its clamp hands the object over once).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -120,6 +121,12 @@ class HandModel:
         return (thumb + (index + middle) / 2) / 2 - self.data.xpos[self._mount]
 
 
+@functools.cache
+def hand_model() -> HandModel:
+    """This process's one HandModel (compiled once: every call sets all it reads)."""
+    return HandModel()
+
+
 class Hand:
     """The agent's body: actuator targets into a drawer env (env.py), its observations out
     (touch, the hand's own joints), and the hand's own kinematics (HandModel). It holds no
@@ -127,7 +134,7 @@ class Hand:
 
     def __init__(self, env, obs: dict, on_step: Callable[[], None] | None = None):
         self._step, self._obs, self._on_step = env.step, obs, on_step
-        self.body = HandModel()
+        self.body = hand_model()
         self.home = hand_home()
         self.limits = self.body.limits
         self.steps = 0

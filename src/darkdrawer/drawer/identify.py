@@ -119,9 +119,14 @@ def embed_touch(identifier: Identifier, touch: np.ndarray) -> np.ndarray:
     return np.asarray(identifier.embed_touch(check_touch(touch)), np.float64)
 
 
+def nearest(query: np.ndarray, touch: np.ndarray) -> tuple[int, np.ndarray]:
+    """The embedded touch (p, D) nearest (Euclidean) the embedded query (D,), the first of a
+    tie: index, and the distances (p,)."""
+    dist = np.linalg.norm(touch - query, axis=1)
+    return int(dist.argmin()), dist
+
+
 def choose(identifier: Identifier, query: np.ndarray,
            touch: np.ndarray) -> tuple[int, np.ndarray]:
     """Object whose embedded touch (p, T, 19) N is nearest the query's (64, 64): index, (p,)."""
-    q, emb = embed_query(identifier, query), embed_touch(identifier, touch)
-    dist = np.linalg.norm(emb - q, axis=1)
-    return int(dist.argmin()), dist
+    return nearest(embed_query(identifier, query), embed_touch(identifier, touch))

@@ -29,6 +29,7 @@ from darkdrawer.drawer.identify import (
     check_images,
     embed_query,
     embed_touch,
+    nearest,
 )
 from darkdrawer.drawer.layout import MAX_OBJECTS, check_p
 from darkdrawer.drawer.scene import DrawerConfig
@@ -187,16 +188,15 @@ def decide(agent: Agent, identifier: Identifier,
         return None, {}
     q = embed_query(identifier, agent.hand.query())
     emb = embed_touch(identifier, np.stack([f.touch for f in explored]))
-    dist = np.linalg.norm(emb - q, axis=1)
+    k, dist = nearest(q, emb)
     if recheck is not None and recheck > 0 and len(explored) > 1:
         first, second = np.argsort(dist, kind="stable")[:2]
         if dist[second] - dist[first] <= recheck * dist[first]:
-            for k in (first, second):
-                again = agent.visit(explored[k].compartment)
+            for j in (first, second):
+                again = agent.visit(explored[j].compartment)
                 if again.touch is not None:
-                    emb[k] = (emb[k] + embed_touch(identifier, again.touch[None])[0]) / 2
-            dist = np.linalg.norm(emb - q, axis=1)
-    k = int(dist.argmin())
+                    emb[j] = (emb[j] + embed_touch(identifier, again.touch[None])[0]) / 2
+            k, dist = nearest(q, emb)
     return explored[k], {f.compartment: float(x) for f, x in zip(explored, dist, strict=True)}
 
 

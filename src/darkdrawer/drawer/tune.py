@@ -47,18 +47,16 @@ class Placement:
     def __init__(self, objects, trial: Trial, cfg: DrawerConfig):
         self.trial, self.cfg = trial, cfg
         self.drawer, data = trial_drawer(objects, trial, cfg)
-        agent = self._agent(data, cfg.mode.grasp)
+        self.env, obs = DrawerRetrievalEnv.around(self.drawer, data, trial)
+        agent = self._agent(obs, cfg.mode.grasp)
         self.found, self.reach = None, None
-        try:
+        with contextlib.suppress(EpisodeOver):  # exploring ended the episode: no grasp
             self.found = agent.visit(trial.compartments[trial.target])
             self.reach = None if self.found.touch is None else agent.reach(self.found)
-        except EpisodeOver:  # exploring ended the episode (an object knocked out): no grasp
-            self.reach = None
         self.cur, self.steps = agent.cur.copy(), agent.hand.steps
         self.snap = self.drawer.snapshot(data)
 
-    def _agent(self, data: mujoco.MjData, grasp) -> Agent:
-        self.env, obs = DrawerRetrievalEnv.around(self.drawer, data, self.trial)
+    def _agent(self, obs: dict, grasp) -> Agent:
         return Agent(Hand(self.env, obs), self.cfg, {self.cfg.mode: grasp})
 
     def grasp(self, grasp, attempts: int = 1) -> bool:
@@ -68,7 +66,7 @@ class Placement:
             return False
         data = mujoco.MjData(self.drawer.model)
         self.drawer.restore(data, self.snap)
-        agent = self._agent(data, grasp)
+        agent = self._agent(self.env.start(self.drawer, data, self.trial, None)[0], grasp)
         agent.cur, agent.hand.steps = self.cur.copy(), self.steps
         with contextlib.suppress(EpisodeOver):
             agent.retrieve(self.found, self.reach, attempts)
