@@ -107,6 +107,8 @@ def test_an_envs_physics_alone_is_what_its_step_simulates():
 def test_bench_compares_vector_envs_with_as_many_single_envs():
     """bench_vector_envs: both envs, sync and async, each against the singles in the same
     rounds, every ratio with its spread."""
+    with pytest.raises(ValueError, match="vector_envs must be >= 0"):
+        benchmod.bench("procedural:2", vector_envs=-1)
     result = benchmod.bench_vector_envs(num_envs=2, steps=20, rounds=2)
     assert result["vector_num_envs"] == 2
     for name in benchmod.VECTOR_ENVS:

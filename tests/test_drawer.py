@@ -229,6 +229,8 @@ def test_bad_inputs_fail_clearly():
         drawer.retrieve(PAIR, ident, p=3, progress=False)
     with pytest.raises(ValueError, match="trials"):
         drawer.retrieve(PAIR, ident, p=2, trials=0, progress=False)
+    with pytest.raises(ValueError, match="recheck is a margin"):
+        drawer.retrieve(PAIR, ident, p=2, recheck=-0.1, progress=False)
     assert drawer.check_images(np.zeros((2, render.IMAGE_SIZE, render.IMAGE_SIZE),
                                         np.uint8)).shape == (2, 64, 64)
 

@@ -340,6 +340,8 @@ def bench(object_set: str = "default", episodes: int = 20, steps: int = routine.
     ``options.device`` (bench_backend). Everything runs on ``options.workers`` (default: every
     core)."""
     options.validate()
+    if vector_envs < 0:
+        raise ValueError(f"vector_envs must be >= 0 (0: skip), got {vector_envs}")
     workers = options.workers or processes.cores()
     objects = load_object_set(object_set, decompose=decompose)
     if backend == "warp":

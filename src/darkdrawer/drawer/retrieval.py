@@ -277,6 +277,8 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
             raise ValueError("touch_query replaces the query image: give one or the other")
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
+    if recheck is not None and recheck < 0:
+        raise ValueError(f"recheck is a margin >= 0 (0: never), got {recheck}")
     options.validate()
     workers, executor, address, device = (options.workers, options.executor, options.address,
                                           options.device)
