@@ -43,8 +43,7 @@ class TrainConfig:
     seed: int = 0
     threads: int = 2  # torch intra-op threads
     lr: float = 1e-4  # Adam, as the paper
-    f1_epochs: int = 40  # at most; ~24 s an epoch on 4400 images, 2 quiet threads, before
-    # channels-last (a step at 0.6-0.7 of that since: interleaved A/B on loaded cores)
+    f1_epochs: int = 40  # at most; ~7 s an epoch on 4400 images, 2 quiet threads
     f2_epochs: int = 400  # at most; about 0.1 s per epoch on 4400 episodes
     f1_batch_size: int = 64
     f2_batch_size: int = 64

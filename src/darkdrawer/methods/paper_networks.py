@@ -8,7 +8,9 @@ fully connected layers to 1024, 512 and 19 units. The paper gives no strides or 
 pad each convolution by 2 (size kept), follow it by ReLU and a 2x2 max-pool of stride 2, so
 64x64 -> 32 -> 16 -> 8 and the first fully connected layer sees 32*8*8 = 2048 features. The
 layers run pool first, then ReLU: the same function and gradients, bit for bit (max and ReLU
-commute), with ReLU on a quarter of the values.
+commute), with ReLU on a quarter of the values. The convolution weights are kept channels-last,
+oneDNN's layout on CPU, so that no convolution reorders its weights or activations (1.6x
+faster training here; the same function, summed in another order).
 Hidden layers use ReLU, the output tanh. Its targets are the episode-averaged touch,
 standardised per channel with the training set's mean and std and then multiplied by one
 scalar ``touch_scale`` (the paper's "scale term"), by default 0.9 / q, q the 99.5th percentile
@@ -83,6 +85,7 @@ class F1(nn.Module):
         self.register_buffer("touch_mean", torch.zeros(config.n_touch))
         self.register_buffer("touch_std", torch.ones(config.n_touch))
         self.register_buffer("touch_scale", torch.ones(1))
+        self.to(memory_format=torch.channels_last)  # conv weights: oneDNN's layout, same values
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         """(B, 1, 64, 64) float pixels 0-255 -> (B, 19) normalised touch in (-1, 1)."""
