@@ -116,8 +116,9 @@ def test_objects_out_draws_each_objects_collision_parts(tmp_path, capsys, monkey
         assert picture.shape[:2] == (360, 720) and (picture[..., :3] < 250).any()  # drawn
 
 
-COMMANDS = ["hand", "objects", "show", "probe", "generate", "inspect", "bench", "methods",
-            "reproduce", "train", "evaluate", "retrieve", "tune-grasp", "grasp-score"]
+COMMANDS = ["hand", "objects", "show", "probe", "generate", "inspect", "export", "bench",
+            "methods", "reproduce", "train", "evaluate", "retrieve", "record", "tune-grasp",
+            "grasp-score"]
 
 
 @pytest.mark.parametrize("command", COMMANDS)

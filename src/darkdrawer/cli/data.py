@@ -205,6 +205,30 @@ def _inspect_arguments(p: argparse.ArgumentParser) -> None:
     _json_argument(p)
 
 
+def cmd_export(args) -> int:
+    """`darkdrawer export`: a store's episodes in another format; exit status."""
+    from darkdrawer.dataset.lerobot import export_store
+
+    out = export_store(args.store, args.out, overwrite=args.overwrite,
+                       verify=not args.skip_verify, progress=not args.json)
+    if args.json:
+        _print_json({"store": args.store, "format": args.format, "out": str(out)})
+    else:
+        print(f"{args.store} as a LeRobot dataset (v3.0): {out}")
+    return 0
+
+
+def _export_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("store", help="the store, e.g. data/default.zarr")
+    p.add_argument("--format", choices=("lerobot",), default="lerobot",
+                   help="lerobot: a LeRobotDataset v3.0 folder, one episode per stored episode")
+    p.add_argument("--out", required=True, help="the new dataset folder")
+    p.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    p.add_argument("--skip-verify", action="store_true",
+                   help="read the store without checking its checksums")
+    _json_argument(p)
+
+
 COMMANDS = (
     Command("hand", "the hand's joints, actuators, couplings and sensors", _hand_arguments,
             cmd_hand),
@@ -217,4 +241,5 @@ COMMANDS = (
             cmd_generate),
     Command("inspect", "validate and summarise a dataset store", _inspect_arguments,
             cmd_inspect),
+    Command("export", "a dataset store as a LeRobot dataset", _export_arguments, cmd_export),
 )

@@ -44,13 +44,13 @@ def _mode_argument(p: argparse.ArgumentParser, default: str = "clamped",
     p.add_argument("--mode", choices=MODES, default=default, help=f"{what} (default {default})")
 
 
-def cmd_retrieve(args) -> int:
-    """`darkdrawer retrieve`: drawer trials with the baseline or a checkpoint; exit status."""
-    import numpy as np
-
-    from darkdrawer.drawer import DrawerConfig, load_grasp, retrieve
+def _drawer_setup(args, command: str):
+    """The run options, object set, identifier (None: the baseline), drawer config and grasps
+    of a drawer command's arguments; a warning when the checkpoint explored another scene."""
+    from darkdrawer.drawer import DrawerConfig, load_grasp
     from darkdrawer.methods.protocol import check_drawer_objects
     from darkdrawer.methods.registry import load_model
+
     options = _pool_options(args)
     objects = _object_set(args, options)
     identifier = load_model(args.checkpoint) if args.checkpoint else None
@@ -60,7 +60,61 @@ def cmd_retrieve(args) -> int:
     cfg = DrawerConfig(mode=args.mode)
     mismatch = cfg.mode.mismatch(identifier.checkpoint) if identifier else None
     if mismatch:
-        print(f"darkdrawer retrieve: warning: {mismatch}", file=sys.stderr)
+        print(f"darkdrawer {command}: warning: {mismatch}", file=sys.stderr)
+    return options, objects, identifier, cfg, grasps
+
+
+def cmd_record(args) -> int:
+    """`darkdrawer record`: the agent's drawer episodes as a LeRobot dataset; exit status."""
+    from darkdrawer.drawer import retrieve
+
+    options, objects, identifier, cfg, grasps = _drawer_setup(args, "record")
+    result = retrieve(objects, identifier, p=args.p, split=args.split, target=args.target,
+                      trials=args.episodes, seed=args.seed, progress=not args.json, cfg=cfg,
+                      grasps=grasps, options=options, record=args.out)
+    if args.json:
+        _print_json({k: v for k, v in result.items() if k != "decisions"})
+        return 0
+    print(f"{args.episodes} episodes of the {args.mode} drawer, p={args.p}, as a LeRobot dataset "
+          f"in {result['record']} (success {result['overall_success']:.3f}, "
+          f"{result['sim_steps_per_trial']:.0f} frames an episode on average)")
+    return 0
+
+
+def _drawer_arguments(p: argparse.ArgumentParser, trials: str) -> None:
+    """The arguments retrieve and record share; ``trials`` names the count of drawers."""
+    p.add_argument("--checkpoint", default=None,
+                   help="a checkpoint directory or the run folder holding one, of any method "
+                        "(default: the pixel-template baseline, no learning)")
+    _add_set(p)
+    p.add_argument("--split", choices=("train", "novel", "all"), default="novel",
+                   help="which objects of the set fill the drawer (default novel)")
+    p.add_argument("--p", type=int, default=3, help="objects in the drawer (2 to 6)")
+    p.add_argument("--target", default=None, help="the wanted object in every trial")
+    p.add_argument(f"--{trials}", type=int, default=10, help="drawers to retrieve from")
+    _seed_argument(p, "the drawers")
+    _mode_argument(p)
+    p.add_argument("--grasp", action="append", default=None,
+                   help="a grasp JSON of `tune-grasp --out`, for its mode (repeatable; "
+                        "default: the modes' chosen grasps)")
+    _workers_argument(p)
+    _executor_arguments(p)
+    _device_argument(p, "where a checkpoint's networks run")
+    _json_argument(p)
+
+
+def _record_arguments(p: argparse.ArgumentParser) -> None:
+    _drawer_arguments(p, "episodes")
+    p.add_argument("--out", required=True, help="a new folder: the LeRobot dataset (v3.0)")
+
+
+def cmd_retrieve(args) -> int:
+    """`darkdrawer retrieve`: drawer trials with the baseline or a checkpoint; exit status."""
+    import numpy as np
+
+    from darkdrawer.drawer import retrieve
+
+    options, objects, identifier, cfg, grasps = _drawer_setup(args, "retrieve")
     query = None
     if args.query:
         from PIL import Image
@@ -104,17 +158,8 @@ def cmd_retrieve(args) -> int:
 
 
 def _retrieve_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--checkpoint", default=None,
-                   help="a checkpoint directory or the run folder holding one, of any method "
-                        "(default: the pixel-template baseline, no learning)")
-    _add_set(p)
-    p.add_argument("--split", choices=("train", "novel", "all"), default="novel",
-                   help="which objects of the set fill the drawer (default novel)")
-    p.add_argument("--p", type=int, default=3, help="objects in the drawer (2 to 6)")
-    p.add_argument("--target", default=None, help="the wanted object in every trial")
+    _drawer_arguments(p, "trials")
     p.add_argument("--query", default=None, help="a 64x64 grayscale query image file")
-    p.add_argument("--trials", type=int, default=10, help="drawers to retrieve from")
-    _seed_argument(p, "the drawers")
     p.add_argument("--video", default=None, help="MP4 of the first trial")
     p.add_argument("--video-failures", default=None, metavar="DIR",
                    help="MP4s of the first failed trial of each cause, into DIR")
@@ -125,14 +170,6 @@ def _retrieve_arguments(p: argparse.ArgumentParser) -> None:
                    help="the touch-query ceiling: the query is the target's touch from another "
                         "exploration instead of its image")
     p.add_argument("--show", type=int, default=10, help="trials listed in the table")
-    _mode_argument(p)
-    p.add_argument("--grasp", action="append", default=None,
-                   help="a grasp JSON of `tune-grasp --out`, for its mode (repeatable; "
-                        "default: the modes' chosen grasps)")
-    _workers_argument(p)
-    _executor_arguments(p)
-    _device_argument(p, "where a checkpoint's networks run")
-    _json_argument(p)
 
 
 def cmd_tune_grasp(args) -> int:
@@ -217,6 +254,8 @@ def _grasp_score_arguments(p: argparse.ArgumentParser) -> None:
 COMMANDS = (
     Command("retrieve", "retrieve an object from the dark drawer by touch", _retrieve_arguments,
             cmd_retrieve),
+    Command("record", "the agent's drawer episodes as a LeRobot dataset", _record_arguments,
+            cmd_record),
     Command("tune-grasp", "choose a grasp on training objects", _tune_grasp_arguments,
             cmd_tune_grasp),
     Command("grasp-score", "a grasp's success on drawers of any set's objects",

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from darkdrawer import cluster, processes, stats
+from darkdrawer.dataset import lerobot
 from darkdrawer.drawer.agent import Agent, EpisodeOver, Found, Hand
 from darkdrawer.drawer.env import DrawerRetrievalEnv
 from darkdrawer.drawer.identify import (
@@ -39,6 +40,8 @@ from darkdrawer.options import IN_PROCESS, RunOptions
 from darkdrawer.progress import progress as progress_bar
 from darkdrawer.sim import render, routine, scene, simulate
 
+RECORDED = ("objects", "compartments", "target", "chosen", "success", "end", "cause")  # per
+# episode, in a recording's meta/darkdrawer.json
 VIDEO_STRIDE = 8  # control steps per video frame: twice real time at render.VIDEO_FPS
 BARS = (150, 10, 120, 16)  # px: the distance chart's top, left, width, and each bar's height
 BAR_RGB = ((150, 150, 150), (60, 200, 90))  # the other compartments, the chosen one
@@ -108,10 +111,26 @@ def other_exploration(obj: ObjectModel, cfg: DrawerConfig, rng: np.random.Genera
     return free_episode(obj, *draw_placement(rng), steps)[0]
 
 
+class Recorded:
+    """An env's ``step`` that appends each transition to ``out``: (touch (19,), qpos (25,),
+    action (16,), reward, terminated, truncated), the observation the one acted on."""
+
+    def __init__(self, env, obs: dict, out: list):
+        self._env, self._obs, self._out = env, obs, out
+
+    def step(self, action):
+        """The env's step, recorded."""
+        obs, reward, terminated, truncated, _ = result = self._env.step(action)
+        self._out.append((self._obs["touch"], self._obs["qpos"], np.array(action, np.float64),
+                          float(reward), terminated, truncated))
+        self._obs = obs
+        return result
+
+
 def run_trial(objects, trial: Trial, query: np.ndarray | None, identifier: Identifier,
               steps: int = routine.DEFAULT_STEPS, cfg: DrawerConfig | None = None,
               frames: list | None = None, grasps: dict | None = None,
-              recheck: float | None = None) -> dict:
+              recheck: float | None = None, transitions: list | None = None) -> dict:
     """Search every compartment, choose one by touch, grasp its object, lift it out, all through
     the env (env.py): the decision, judged by the env's ground truth once the agent is done.
 
@@ -119,7 +138,7 @@ def run_trial(objects, trial: Trial, query: np.ndarray | None, identifier: Ident
     defaults to DrawerConfig(); ``grasps`` (mode or name -> grasp) to the mode's own,
     ``recheck`` to the mode's (decide). With
     ``frames`` (a list), video frames with the query inset (and, once chosen, the distances)
-    are appended.
+    are appended; with ``transitions`` (a list), every step (Recorded).
     """
     cfg = cfg or DrawerConfig()
     env = DrawerRetrievalEnv(objects, split="all", p=None, cfg=cfg,
@@ -135,7 +154,8 @@ def run_trial(objects, trial: Trial, query: np.ndarray | None, identifier: Ident
 
     if frames is not None:
         frames.append(env.render())
-    agent = Agent(Hand(env, obs, None if frames is None else on_step), cfg, grasps, steps)
+    body = env if transitions is None else Recorded(env, obs, transitions)
+    agent = Agent(Hand(body, obs, None if frames is None else on_step), cfg, grasps, steps)
     pick, distances = None, {}
     with contextlib.suppress(EpisodeOver):
         pick, distances = decide(agent, identifier, recheck)
@@ -218,12 +238,12 @@ def _on_device(identifier, device: str):
     return identifier.to(device) if hasattr(identifier, "to") else identifier
 
 
-def _init_worker(pool, identifier, steps, cfg, grasps, device, recheck) -> None:
+def _init_worker(pool, identifier, steps, cfg, grasps, device, recheck, record) -> None:
     import torch  # noqa: PLC0415 - a learned identifier's threads: one per worker
 
     torch.set_num_threads(1)
     _WORKER.update(pool=pool, identifier=_on_device(identifier, device), steps=steps, cfg=cfg,
-                   grasps=grasps, recheck=recheck)
+                   grasps=grasps, recheck=recheck, record=record)
 
 
 def _problem(pool, identifier, trial: Trial, touch_seed: list[int] | None, cfg, steps):
@@ -236,12 +256,13 @@ def _problem(pool, identifier, trial: Trial, touch_seed: list[int] | None, cfg, 
                                                     steps))
 
 
-def _worker_trial(args) -> dict:
+def _worker_trial(args) -> tuple[dict, list | None]:
     trial, image, touch_seed = args
     w = _WORKER
     ident = _problem(w["pool"], w["identifier"], trial, touch_seed, w["cfg"], w["steps"])
+    steps = [] if w["record"] else None
     return run_trial(w["pool"], trial, image, ident, w["steps"], w["cfg"], None, w["grasps"],
-                     w["recheck"])
+                     w["recheck"], steps), steps
 
 
 def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: str = "novel",
@@ -250,7 +271,7 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
              steps: int = routine.DEFAULT_STEPS, cfg: DrawerConfig | None = None,
              grasps: dict | None = None, options: RunOptions = IN_PROCESS,
              touch_query: bool = False, video_failures: str | None = None,
-             recheck: float | None = None) -> dict:
+             recheck: float | None = None, record: str | None = None) -> dict:
     """Retrieve by touch from drawers of ``p`` objects, ``trials`` times: decisions, rates with
     their 95 % Wilson intervals, and the failures counted by cause (CAUSES).
 
@@ -260,7 +281,8 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     target's touch from another exploration instead of its image (the identifier's
     touch-query ceiling, on the same drawers). ``video``: MP4 of the first trial;
     ``video_failures``: a folder, MP4s of the first failed trial of each cause (run again,
-    deterministically). ``cfg`` defaults to DrawerConfig() (the clamped mode), ``grasps`` and
+    deterministically); ``record``: a new folder, every trial as an episode of a LeRobot
+    dataset (dataset.lerobot). ``cfg`` defaults to DrawerConfig() (the clamped mode), ``grasps`` and
     ``recheck`` (decide) to the mode's own; ``options.workers`` processes run the trials, or
     Ray actors on the cluster at ``options.address`` (all its CPUs when None) with
     ``options.executor="ray"``: the same decisions for any number and either one. A learned
@@ -296,31 +318,43 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     seeds = [[seed, k, 1] if touch_query else None for k in range(trials)]
     jobs = list(zip(problems, images, seeds, strict=True))
 
-    def one(job, frames=None) -> dict:
+    writer = None if record is None else lerobot.LeRobotWriter(
+        record, lerobot.FPS, lerobot.drawer_features(render.IMAGE_SIZE))
+
+    def one(job, frames=None, transitions=None) -> dict:
         trial, image, touch_seed = job
         return run_trial(pool, trial, image, _problem(pool, identifier, trial, touch_seed, cfg,
                                                       steps), steps, cfg, frames, grasps,
-                         recheck)
+                         recheck, transitions)
 
     frames: list = []
+    decisions: list[dict] = []
+
+    def done(decision: dict, transitions: list | None, bar) -> None:
+        if writer is not None:
+            image = jobs[len(decisions)][1]
+            writer.add_episode(lerobot.transitions_to_frames(transitions, image,
+                                                             bool(decision["success"])),
+                               lerobot.DRAWER_TASK, {k: decision[k] for k in RECORDED})
+        decisions.append(decision)
+        bar.update(1)
+
     with progress_bar(trials, "retrieve", "trial", enabled=progress) as bar:
-        decisions = []
         if video is not None:  # the first trial, filmed, here
-            decisions.append(one(jobs[0], frames))
-            bar.update(1)
+            steps_of = [] if writer is not None else None
+            done(one(jobs[0], frames, steps_of), steps_of, bar)
         rest = jobs[len(decisions):]
         if executor == "local" and (workers is None or workers == 1 or len(rest) < 2):
             identifier = _on_device(identifier, device)
             for job in rest:
-                decisions.append(one(job))
-                bar.update(1)
+                steps_of = [] if writer is not None else None
+                done(one(job, None, steps_of), steps_of, bar)
         else:
             with processes.pool(min(workers or cluster.cpus(address), len(rest)), _init_worker,
-                                (pool, identifier, steps, cfg, grasps, device, recheck),
-                                executor, address) as ex:
-                for decision in ex.map(_worker_trial, rest):
-                    decisions.append(decision)
-                    bar.update(1)
+                                (pool, identifier, steps, cfg, grasps, device, recheck,
+                                 writer is not None), executor, address) as ex:
+                for decision, steps_of in ex.map(_worker_trial, rest):
+                    done(decision, steps_of, bar)
     seconds = time.perf_counter() - start
     identified = [d["identified"] for d in decisions]
     given_id = [d["grasped"] for d in decisions if d["identified"]]
@@ -349,6 +383,10 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     }
     if video is not None:
         result["video"] = str(render.write_video(frames, video))
+    if writer is not None:
+        result["record"] = str(writer.close({
+            "kind": "drawer", **{k: result[k] for k in (
+                "object_set", "split", "p", "mode", "trials", "seed", "overall_success")}}))
     if video_failures is not None:
         result["failure_videos"] = film_failures(decisions, lambda k, fr: one(jobs[k], fr),
                                                  video_failures)

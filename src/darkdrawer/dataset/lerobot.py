@@ -1,0 +1,367 @@
+"""Datasets in LeRobot's format (LeRobotDataset v3.0): drawer demonstrations and exploration
+stores, written with pyarrow alone, so that the core needs neither lerobot nor its torch pin.
+
+A dataset folder holds ``meta/info.json`` (fps, features with dtype, shape and names),
+``meta/stats.json`` (min, max, mean, std, count and the 1-99 % quantiles of every feature),
+``meta/tasks.parquet``, ``meta/episodes/chunk-000/file-000.parquet`` (each episode's length,
+task, frame range, data file and statistics) and ``data/chunk-CCC/file-FFF.parquet`` (one row
+per frame, episodes appended until a file holds DATA_FILE_MB). Images are PNGs inside the
+Parquet rows (LeRobot's "image" dtype), grey replicated to LeRobot's three channels. What
+LeRobot has no column for (the drawer's objects and target, an episode's object and pose) is
+in ``meta/darkdrawer.json``. Frame t holds the observation at step t, the action taken on it
+and what the env returned after it (``next.*``), as LeRobot's recordings do.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import shutil
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from darkdrawer.jsonio import dumps_json
+from darkdrawer.sim import hand
+from darkdrawer.sim.scene import TIMESTEP
+
+CODEBASE_VERSION = "v3.0"
+CHUNKS_SIZE = 1000  # files per chunk folder, as LeRobot
+DATA_FILE_MB = 100  # a data file is closed once it holds this much, as LeRobot
+QUANTILES = (1, 10, 50, 90, 99)  # %, the quantiles LeRobot's statistics carry
+DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+EPISODES_FILE = "meta/episodes/chunk-000/file-000.parquet"
+INDEX_FEATURES = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+DRAWER_TASK = "find the object shown in the query image by touch and lift it out of the drawer"
+EXPLORE_TASK = "explore the object by touch"
+FPS = round(1 / TIMESTEP)  # frames a second: one per control step, as the envs step
+ACTION_NAMES = tuple(j for j, _ in hand.JOINT_ACTUATORS) + tuple(s for s, _ in hand.SLIDES)
+QPOS_NAMES = hand.JOINT_NAMES + tuple(s for s, _ in hand.SLIDES)  # the envs' "qpos", in order
+
+
+def _pyarrow():
+    try:
+        import pyarrow as pa  # noqa: PLC0415
+        import pyarrow.parquet as pq  # noqa: PLC0415
+    except ImportError as e:
+        raise ImportError("LeRobot datasets need pyarrow: pip install darkdrawer[lerobot]") from e
+    return pa, pq
+
+
+@dataclass(frozen=True)
+class Feature:
+    """One LeRobot feature: dtype ("float32", "float64", "int64", "bool", "image"), shape,
+    names."""
+
+    dtype: str
+    shape: tuple[int, ...]
+    names: tuple[str, ...] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """The feature as info.json writes it."""
+        names = (["height", "width", "channels"] if self.dtype == "image"
+                 else None if self.names is None else list(self.names))
+        return {"dtype": self.dtype, "shape": list(self.shape), "names": names}
+
+
+def _index_features() -> dict[str, Feature]:
+    return {"timestamp": Feature("float32", (1,)),
+            **{k: Feature("int64", (1,)) for k in INDEX_FEATURES[1:]}}
+
+
+def png(image: np.ndarray) -> bytes:
+    """A grey image (H, W) uint8 as the PNG bytes of its RGB copy (H, W, 3)."""
+    from PIL import Image  # noqa: PLC0415
+
+    out = io.BytesIO()
+    Image.fromarray(np.repeat(np.asarray(image, np.uint8)[..., None], 3, axis=2)).save(
+        out, format="PNG", compress_level=6)
+    return out.getvalue()
+
+
+def feature_stats(values: np.ndarray, image: bool = False) -> dict[str, np.ndarray]:
+    """LeRobot's statistics of one feature over frames, values (T, ...): min, max, mean, std,
+    count and the QUANTILES; an image's (T, H, W) uint8 per channel in [0, 1], shape (3, 1, 1)."""
+    if image:
+        flat = np.asarray(values, np.float64).reshape(-1) / 255.0
+        per = lambda x: np.full((3, 1, 1), x)  # noqa: E731 - grey: every channel the same
+    else:
+        flat = np.asarray(values, np.float64).reshape(len(values), -1)
+        per = lambda x: x  # noqa: E731
+    axis = None if image else 0
+    stats = {"min": per(flat.min(axis=axis)), "max": per(flat.max(axis=axis)),
+             "mean": per(flat.mean(axis=axis)), "std": per(flat.std(axis=axis)),
+             "count": np.array([len(values)])}
+    for q in QUANTILES:
+        stats[f"q{q:02d}"] = per(np.quantile(flat, q / 100, axis=axis))
+    return stats
+
+
+def aggregate_stats(per_episode: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """One feature's statistics over episodes from each episode's (feature_stats): exact count,
+    min, max, mean and std; quantiles frame-weighted means of the episodes' (as LeRobot)."""
+    counts = np.array([float(s["count"][0]) for s in per_episode])
+    shape = (-1,) + (1,) * (np.ndim(per_episode[0]["mean"]))
+    w = (counts / counts.sum()).reshape(shape)
+    means = np.stack([s["mean"] for s in per_episode])
+    mean = (means * w).sum(axis=0)
+    var = ((np.stack([s["std"] for s in per_episode]) ** 2 + (means - mean) ** 2) * w).sum(axis=0)
+    out = {"min": np.min([s["min"] for s in per_episode], axis=0),
+           "max": np.max([s["max"] for s in per_episode], axis=0),
+           "mean": mean, "std": np.sqrt(var), "count": np.array([int(counts.sum())])}
+    for q in QUANTILES:
+        out[f"q{q:02d}"] = (np.stack([s[f"q{q:02d}"] for s in per_episode]) * w).sum(axis=0)
+    return out
+
+
+class LeRobotWriter:
+    """A LeRobotDataset v3.0 written episode by episode into ``root`` (which must not exist,
+    unless ``overwrite``), at ``fps`` frames a second, with ``features`` (name -> Feature)."""
+
+    def __init__(self, root, fps: int, features: dict[str, Feature], *,
+                 robot_type: str = "darkdrawer-mpl-hand", overwrite: bool = False):
+        self.pa, self.pq = _pyarrow()
+        self.root = Path(root)
+        if self.root.exists():
+            if not overwrite:
+                raise FileExistsError(f"{self.root} exists; choose a new folder or overwrite")
+            shutil.rmtree(self.root)
+        self.fps, self.robot_type = int(fps), robot_type
+        self.features = {**features, **_index_features()}
+        self.tasks: dict[str, int] = {}
+        self.episodes: list[dict[str, Any]] = []
+        self.extra: list[dict[str, Any]] = []
+        self.frames = 0
+        self._file, self._writer, self._bytes = 0, None, 0
+        self._schema = self.pa.schema([(k, self._arrow_type(f)) for k, f in self.features.items()],
+                                      metadata={"huggingface": json.dumps(self._hf_features())})
+
+    def _arrow_type(self, f: Feature):
+        pa = self.pa
+        if f.dtype == "image":
+            return pa.struct([("bytes", pa.binary()), ("path", pa.string())])
+        scalar = {"float32": pa.float32(), "float64": pa.float64(), "int64": pa.int64(),
+                  "bool": pa.bool_()}[f.dtype]
+        return scalar if f.shape == (1,) else pa.list_(scalar, f.shape[0])
+
+    def _hf_features(self) -> dict[str, Any]:
+        """The data files' schema as Hugging Face datasets describes it."""
+        out: dict[str, Any] = {}
+        for k, f in self.features.items():
+            if f.dtype == "image":
+                out[k] = {"_type": "Image"}
+            elif f.shape == (1,):
+                out[k] = {"dtype": f.dtype, "_type": "Value"}
+            else:
+                out[k] = {"feature": {"dtype": f.dtype, "_type": "Value"}, "length": f.shape[0],
+                          "_type": "List"}
+        return {"info": {"features": out}}
+
+    def add_episode(self, frames: dict[str, np.ndarray], task: str,
+                    extra: dict[str, Any] | None = None) -> None:
+        """Append one episode: ``frames`` maps every feature but the index ones to (T, *shape)
+        values (an image feature: one (H, W) uint8 image, the same in every frame, or (T, H,
+        W)); ``extra`` (JSON-ready) goes to meta/darkdrawer.json."""
+        missing = set(self.features) - set(INDEX_FEATURES) - set(frames)
+        unknown = set(frames) - set(self.features)
+        if missing or unknown:
+            raise ValueError(f"episode features: missing {sorted(missing)}, unknown "
+                             f"{sorted(unknown)}")
+        n = next(len(v) for k, v in frames.items() if self.features[k].dtype != "image")
+        ep = len(self.episodes)
+        task_index = self.tasks.setdefault(task, len(self.tasks))
+        columns: dict[str, Any] = {
+            "timestamp": np.arange(n, dtype=np.float32) / self.fps,
+            "frame_index": np.arange(n), "episode_index": np.full(n, ep),
+            "index": np.arange(self.frames, self.frames + n), "task_index": np.full(n, task_index)}
+        stats = {}
+        for k, f in self.features.items():
+            if k in columns:
+                stats[k] = feature_stats(columns[k])
+                continue
+            value = np.asarray(frames[k])
+            if f.dtype == "image":
+                images = value if value.ndim == 3 else value[None]
+                if images.shape[1:] != f.shape[:2] or len(images) not in (1, n):
+                    raise ValueError(f"{k}: images {value.shape} for {n} frames of {f.shape}")
+                blobs = [png(im) for im in images]
+                columns[k] = [{"bytes": blobs[i if len(images) > 1 else 0],
+                               "path": f"frame-{i:06d}.png"} for i in range(n)]
+                stats[k] = feature_stats(images, image=True)
+                continue
+            value = value.reshape(n, *f.shape).astype(f.dtype)
+            columns[k] = value[:, 0] if f.shape == (1,) else list(value)
+            stats[k] = feature_stats(value)
+        table = self.pa.table({k: self.pa.array(columns[k], type=self._schema.field(k).type)
+                               for k in self.features}, schema=self._schema)
+        if self._writer is not None and self._bytes >= DATA_FILE_MB * 2**20:
+            self._writer.close()
+            self._writer, self._file, self._bytes = None, self._file + 1, 0
+        if self._writer is None:
+            path = self.root / DATA_PATH.format(**self._where())
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._writer = self.pq.ParquetWriter(path, self._schema)
+        self._writer.write_table(table)
+        self._bytes += table.nbytes
+        self.episodes.append({"episode_index": ep, "tasks": [task], "length": n,
+                              **{f"data/{k}": v for k, v in self._where().items()},
+                              "dataset_from_index": self.frames,
+                              "dataset_to_index": self.frames + n,
+                              "stats": stats})
+        self.extra.append({"episode_index": ep, **(extra or {})})
+        self.frames += n
+
+    def _where(self) -> dict[str, int]:
+        return {"chunk_index": self._file // CHUNKS_SIZE, "file_index": self._file % CHUNKS_SIZE}
+
+    def close(self, about: dict[str, Any] | None = None) -> Path:
+        """Write the metadata (``about``, JSON-ready, into meta/darkdrawer.json): the folder."""
+        if self._writer is not None:
+            self._writer.close()
+        if not self.episodes:
+            raise ValueError("a LeRobot dataset needs at least one episode")
+        pa, pq = self.pa, self.pq
+        meta = self.root / "meta"
+        (meta / "episodes" / "chunk-000").mkdir(parents=True, exist_ok=True)
+        tasks = sorted(self.tasks, key=self.tasks.get)
+        index = {"index_columns": ["__index_level_0__"], "columns": [  # pandas: task -> index
+            {"name": "task_index", "field_name": "task_index", "pandas_type": "int64",
+             "numpy_type": "int64", "metadata": None},
+            {"name": None, "field_name": "__index_level_0__", "pandas_type": "unicode",
+             "numpy_type": "object", "metadata": None}], "column_indexes": []}
+        pq.write_table(pa.table({"task_index": pa.array([self.tasks[t] for t in tasks],
+                                                        pa.int64()),
+                                 "__index_level_0__": pa.array(tasks, pa.large_string())},
+                                metadata={"pandas": json.dumps(index)}), meta / "tasks.parquet")
+        rows = []
+        for e in self.episodes:
+            row = {k: v for k, v in e.items() if k != "stats"}
+            for name, s in e["stats"].items():
+                row.update({f"stats/{name}/{k}": v.tolist() for k, v in s.items()})
+            rows.append({**row, "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0})
+        pq.write_table(pa.Table.from_pylist(rows), self.root / EPISODES_FILE)
+        stats = {name: {k: v.tolist() for k, v in aggregate_stats(
+            [e["stats"][name] for e in self.episodes]).items()} for name in self.features}
+        (meta / "stats.json").write_text(dumps_json(stats))
+        n = len(self.episodes)
+        (meta / "info.json").write_text(dumps_json({
+            "codebase_version": CODEBASE_VERSION, "robot_type": self.robot_type,
+            "total_episodes": n, "total_frames": self.frames, "total_tasks": len(tasks),
+            "chunks_size": CHUNKS_SIZE, "data_files_size_in_mb": DATA_FILE_MB,
+            "video_files_size_in_mb": 200, "fps": self.fps, "splits": {"train": f"0:{n}"},
+            "data_path": DATA_PATH, "video_path": None,
+            "features": {k: f.to_json() for k, f in self.features.items()}}))
+        (meta / "darkdrawer.json").write_text(dumps_json({**(about or {}),
+                                                          "episodes": self.extra}))
+        return self.root
+
+
+def read_frames(root) -> dict[str, np.ndarray]:
+    """Every frame of a dataset written here, by feature: numeric (N, *shape), images (N, H, W)
+    uint8 (the first channel), with the index features."""
+    pa, pq = _pyarrow()
+    from PIL import Image  # noqa: PLC0415
+
+    root = Path(root)
+    info = json.loads((root / "meta" / "info.json").read_text())
+    files = sorted((root / "data").glob("chunk-*/file-*.parquet"))
+    table = pa.concat_tables([pq.read_table(f) for f in files])
+    out = {}
+    for k, f in info["features"].items():
+        column = table.column(k).to_pylist()
+        if f["dtype"] == "image":
+            out[k] = np.stack([np.asarray(Image.open(io.BytesIO(c["bytes"])))[..., 0]
+                               for c in column])
+        else:
+            out[k] = np.asarray(column, dtype=f["dtype"]).reshape(len(column), *f["shape"])
+    return out
+
+
+def drawer_features(image_size: int) -> dict[str, Feature]:
+    """The features of a drawer demonstration: the query image, the 19 touch forces (N), the
+    hand's 25 joint and slide positions (rad, m), the 16 actuator targets (float64, as the
+    agent applied them, so that a recording replays bit for bit), and after the step its
+    reward, whether the episode ended, and whether it ended in success."""
+    return {"observation.images.query": Feature("image", (image_size, image_size, 3)),
+            "observation.touch": Feature("float32", (len(hand.TOUCH_SENSORS),),
+                                         hand.TOUCH_SENSORS),
+            "observation.state": Feature("float32", (len(QPOS_NAMES),), QPOS_NAMES),
+            "action": Feature("float64", (len(ACTION_NAMES),), ACTION_NAMES),
+            "next.reward": Feature("float32", (1,)), "next.done": Feature("bool", (1,)),
+            "next.success": Feature("bool", (1,))}
+
+
+def transitions_to_frames(transitions: list[tuple], query: np.ndarray,
+                          success: bool) -> dict[str, np.ndarray]:
+    """An episode's recorded transitions (touch, qpos, action, reward, terminated, truncated;
+    drawer.retrieval.Recorded) as drawer_features' frames; ``query`` (H, W) uint8. The last
+    frame ends the episode (the env's end, or the agent's stop) with its ``success``."""
+    touch, qpos, action, reward, terminated, truncated = zip(*transitions, strict=True)
+    done = np.logical_or(terminated, truncated)
+    done[-1] = True
+    ended = np.zeros(len(done), bool)
+    ended[-1] = success
+    return {"observation.images.query": np.asarray(query, np.uint8),
+            "observation.touch": np.stack(touch), "observation.state": np.stack(qpos),
+            "action": np.stack(action), "next.reward": np.array(reward, np.float32),
+            "next.done": done, "next.success": ended}
+
+
+def exploration_features(sensor_names: Iterable[str], action_names: Iterable[str] | None,
+                         image_size: int) -> dict[str, Feature]:
+    """The features of an exploration episode: the object's image in the episode's pose, the
+    19 touch forces (N), the routine's 16 actuator targets (when the scene has one routine),
+    and the object's index (meta/darkdrawer.json names them)."""
+    sensor_names = tuple(sensor_names)
+    out = {"observation.images.object": Feature("image", (image_size, image_size, 3)),
+           "observation.touch": Feature("float32", (len(sensor_names),), sensor_names),
+           "object_index": Feature("int64", (1,))}
+    if action_names is not None:
+        out["action"] = Feature("float64", (len(tuple(action_names)),), tuple(action_names))
+    return out
+
+
+def exploration_frames(touch: np.ndarray, image: np.ndarray, obj: int,
+                       controls: np.ndarray | None) -> dict[str, np.ndarray]:
+    """One stored episode, touch (T, 19) N and image (H, W) uint8 of object ``obj``, as
+    exploration_features' frames (``controls`` (T, 16): the routine's targets, or None)."""
+    frames = {"observation.images.object": image, "observation.touch": touch,
+              "object_index": np.full(len(touch), obj)}
+    if controls is not None:
+        frames["action"] = controls
+    return frames
+
+
+def export_store(path, out, *, overwrite: bool = False, verify: bool = True,
+                 progress: bool = True) -> Path:
+    """A dataset store's episodes as a LeRobot dataset in ``out``, one LeRobot episode per
+    stored episode, at the control rate: the folder."""
+    from darkdrawer.dataset.store import load_episodes  # noqa: PLC0415
+    from darkdrawer.drawer.mode import CLAMPED  # noqa: PLC0415
+    from darkdrawer.progress import progress as progress_bar  # noqa: PLC0415
+    from darkdrawer.sim import routine  # noqa: PLC0415
+
+    data = load_episodes(path, verify=verify)
+    steps = int(data.touch.shape[1])
+    fixed = data.scene == CLAMPED.data_scene  # one routine for every episode: its actions
+    controls = routine.controls(steps) if fixed else None
+    writer = LeRobotWriter(out, FPS, exploration_features(
+        data.sensor_names, ACTION_NAMES if fixed else None, data.image.shape[1]),
+        overwrite=overwrite)
+    with progress_bar(len(data), "export", "episode", enabled=progress) as bar:
+        for i in range(len(data)):
+            obj = int(data.object[i])
+            writer.add_episode(exploration_frames(data.touch[i], data.image[i], obj, controls),
+                               EXPLORE_TASK, {
+                                   "object": data.object_names[obj],
+                                   "split": data.object_splits[obj],
+                                   "pose": None if data.pose is None else data.pose[i],
+                                   "seed": None if data.seed is None else int(data.seed[i])})
+            bar.update(1)
+    return writer.close({"source": str(path), "kind": "exploration", "scene": data.scene,
+                         "object_names": list(data.object_names),
+                         "object_splits": list(data.object_splits),
+                         "object_set_hash": data.object_set_hash, "hand_hash": data.hand_hash})
