@@ -14,8 +14,8 @@ import sys
 import numpy as np
 import pytest
 
-from darkdrawer import drawer
-from darkdrawer.dataset import lerobot
+from darkdrawer import drawer, lerobot
+from darkdrawer.dataset.export import export_store
 from darkdrawer.dataset.store import load_episodes
 from darkdrawer.drawer.trial import query_images, sample_trial, split_objects
 from darkdrawer.objects import load_object_set
@@ -104,7 +104,7 @@ def test_export_holds_every_stored_episode(tmp_path, make_data, write_store):
     exactly, its object's index, and the routine's actions (the fixed scene's)."""
     store = tmp_path / "s.zarr"
     write_store(store, make_data(n_objects=3, n_train=2, episodes=2, steps=20))
-    out = lerobot.export_store(store, tmp_path / "lr", progress=False)
+    out = export_store(store, tmp_path / "lr", progress=False)
     data = load_episodes(store)
     frames = lerobot.read_frames(out)
     n, steps = data.touch.shape[:2]
@@ -113,7 +113,7 @@ def test_export_holds_every_stored_episode(tmp_path, make_data, write_store):
     np.testing.assert_array_equal(frames["object_index"][::steps, 0], data.object)
     np.testing.assert_array_equal(frames["action"][:steps], routine.controls(steps))
     with pytest.raises(FileExistsError):
-        lerobot.export_store(store, out, progress=False)
+        export_store(store, out, progress=False)
 
 
 def test_aggregated_stats_equal_the_stats_of_all_frames():
@@ -146,7 +146,7 @@ def test_lerobots_own_loader_reads_both(recorded, tmp_path, make_data, write_sto
     store = tmp_path / "s.zarr"
     write_store(store, make_data(n_objects=3, n_train=2, episodes=2, steps=20))
     for folder, task in ((root, lerobot.DRAWER_TASK),
-                         (lerobot.export_store(store, tmp_path / "lr", progress=False),
+                         (export_store(store, tmp_path / "lr", progress=False),
                           lerobot.EXPLORE_TASK)):
         ours = lerobot.read_frames(folder)
         info = json.loads((folder / "meta" / "info.json").read_text())

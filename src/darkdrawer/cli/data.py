@@ -207,7 +207,7 @@ def _inspect_arguments(p: argparse.ArgumentParser) -> None:
 
 def cmd_export(args) -> int:
     """`darkdrawer export`: a store's episodes in another format; exit status."""
-    from darkdrawer.dataset.lerobot import export_store
+    from darkdrawer.dataset.export import export_store
 
     out = export_store(args.store, args.out, overwrite=args.overwrite,
                        verify=not args.skip_verify, progress=not args.json)

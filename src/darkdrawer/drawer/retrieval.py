@@ -20,8 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from darkdrawer import cluster, processes, stats
-from darkdrawer.dataset import lerobot
+from darkdrawer import cluster, lerobot, processes, stats
 from darkdrawer.drawer.agent import Agent, EpisodeOver, Found, Hand
 from darkdrawer.drawer.env import DrawerRetrievalEnv
 from darkdrawer.drawer.identify import (
@@ -282,9 +281,9 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     touch-query ceiling, on the same drawers). ``video``: MP4 of the first trial;
     ``video_failures``: a folder, MP4s of the first failed trial of each cause (run again,
     deterministically); ``record``: a new folder, every trial as an episode of a LeRobot
-    dataset (dataset.lerobot). ``cfg`` defaults to DrawerConfig() (the clamped mode), ``grasps`` and
-    ``recheck`` (decide) to the mode's own; ``options.workers`` processes run the trials, or
-    Ray actors on the cluster at ``options.address`` (all its CPUs when None) with
+    dataset (darkdrawer.lerobot). ``cfg`` defaults to DrawerConfig() (the clamped mode),
+    ``grasps`` and ``recheck`` (decide) to the mode's own; ``options.workers`` processes run
+    the trials, or Ray actors on the cluster at ``options.address`` (all its CPUs when None) with
     ``options.executor="ray"``: the same decisions for any number and either one. A learned
     identifier's networks run on ``options.device`` ("auto", "cpu", "cuda"); by default, all
     of it in this process, on the CPU.

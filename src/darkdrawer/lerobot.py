@@ -1,5 +1,6 @@
-"""Datasets in LeRobot's format (LeRobotDataset v3.0): drawer demonstrations and exploration
-stores, written with pyarrow alone, so that the core needs neither lerobot nor its torch pin.
+"""LeRobot's dataset format (LeRobotDataset v3.0), written and read with pyarrow alone, so that
+the core needs neither lerobot nor its torch pin: drawer demonstrations (drawer.retrieve's
+``record``) and exploration stores (dataset.export).
 
 A dataset folder holds ``meta/info.json`` (fps, features with dtype, shape and names),
 ``meta/stats.json`` (min, max, mean, std, count and the 1-99 % quantiles of every feature),
@@ -333,35 +334,3 @@ def exploration_frames(touch: np.ndarray, image: np.ndarray, obj: int,
     if controls is not None:
         frames["action"] = controls
     return frames
-
-
-def export_store(path, out, *, overwrite: bool = False, verify: bool = True,
-                 progress: bool = True) -> Path:
-    """A dataset store's episodes as a LeRobot dataset in ``out``, one LeRobot episode per
-    stored episode, at the control rate: the folder."""
-    from darkdrawer.dataset.store import load_episodes  # noqa: PLC0415
-    from darkdrawer.drawer.mode import CLAMPED  # noqa: PLC0415
-    from darkdrawer.progress import progress as progress_bar  # noqa: PLC0415
-    from darkdrawer.sim import routine  # noqa: PLC0415
-
-    data = load_episodes(path, verify=verify)
-    steps = int(data.touch.shape[1])
-    fixed = data.scene == CLAMPED.data_scene  # one routine for every episode: its actions
-    controls = routine.controls(steps) if fixed else None
-    writer = LeRobotWriter(out, FPS, exploration_features(
-        data.sensor_names, ACTION_NAMES if fixed else None, data.image.shape[1]),
-        overwrite=overwrite)
-    with progress_bar(len(data), "export", "episode", enabled=progress) as bar:
-        for i in range(len(data)):
-            obj = int(data.object[i])
-            writer.add_episode(exploration_frames(data.touch[i], data.image[i], obj, controls),
-                               EXPLORE_TASK, {
-                                   "object": data.object_names[obj],
-                                   "split": data.object_splits[obj],
-                                   "pose": None if data.pose is None else data.pose[i],
-                                   "seed": None if data.seed is None else int(data.seed[i])})
-            bar.update(1)
-    return writer.close({"source": str(path), "kind": "exploration", "scene": data.scene,
-                         "object_names": list(data.object_names),
-                         "object_splits": list(data.object_splits),
-                         "object_set_hash": data.object_set_hash, "hand_hash": data.hand_hash})
