@@ -259,9 +259,9 @@ def _worker_trial(args) -> tuple[dict, list | None]:
     trial, image, touch_seed = args
     w = _WORKER
     ident = _problem(w["pool"], w["identifier"], trial, touch_seed, w["cfg"], w["steps"])
-    steps = [] if w["record"] else None
+    recorded = [] if w["record"] else None
     return run_trial(w["pool"], trial, image, ident, w["steps"], w["cfg"], None, w["grasps"],
-                     w["recheck"], steps), steps
+                     w["recheck"], recorded), recorded
 
 
 def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: str = "novel",
@@ -340,20 +340,20 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
 
     with progress_bar(trials, "retrieve", "trial", enabled=progress) as bar:
         if video is not None:  # the first trial, filmed, here
-            steps_of = [] if writer is not None else None
-            done(one(jobs[0], frames, steps_of), steps_of, bar)
+            recorded = [] if writer is not None else None
+            done(one(jobs[0], frames, recorded), recorded, bar)
         rest = jobs[len(decisions):]
         if executor == "local" and (workers is None or workers == 1 or len(rest) < 2):
             identifier = _on_device(identifier, device)
             for job in rest:
-                steps_of = [] if writer is not None else None
-                done(one(job, None, steps_of), steps_of, bar)
+                recorded = [] if writer is not None else None
+                done(one(job, None, recorded), recorded, bar)
         else:
             with processes.pool(min(workers or cluster.cpus(address), len(rest)), _init_worker,
                                 (pool, identifier, steps, cfg, grasps, device, recheck,
                                  writer is not None), executor, address) as ex:
-                for decision, steps_of in ex.map(_worker_trial, rest):
-                    done(decision, steps_of, bar)
+                for decision, recorded in ex.map(_worker_trial, rest):
+                    done(decision, recorded, bar)
     seconds = time.perf_counter() - start
     identified = [d["identified"] for d in decisions]
     given_id = [d["grasped"] for d in decisions if d["identified"]]
