@@ -53,7 +53,7 @@ def main(argv=None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
 
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = plt.subplots(figsize=(10, 4.2))
     for e in sorted({x["episodes_per_shape"] for x in points}):
         sub = [x for x in points if x["episodes_per_shape"] == e]
         n = [x["shapes"] for x in sub]
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     ax.set_xlabel("training shapes (shapes:N)")
     ax.set_ylabel("accuracy (k-NN, embedded)")
     ax.set_title("joint-sequence against the number of training shapes")
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=120)
