@@ -163,3 +163,14 @@ def test_lerobots_own_loader_reads_both(recorded, tmp_path, make_data, write_sto
                 np.testing.assert_array_equal(
                     value.reshape(-1), want.astype(np.float32) if want.dtype == np.float64
                     else want)
+
+
+def test_record_refuses_a_folder_that_exists_and_keeps_it(tmp_path, capsys):
+    """`darkdrawer record` into an existing folder: a clear error, exit status 2, and what was
+    there is left as it was."""
+    from darkdrawer.cli import main
+
+    (tmp_path / "mine.txt").write_text("kept")
+    assert main(["record", "--p", "2", "--episodes", "1", "--out", str(tmp_path)]) == 2
+    assert "exists: give a new folder" in capsys.readouterr().err
+    assert [p.name for p in tmp_path.iterdir()] == ["mine.txt"]

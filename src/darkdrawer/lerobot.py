@@ -128,7 +128,7 @@ class LeRobotWriter:
         self.root = Path(root)
         if self.root.exists():
             if not overwrite:
-                raise FileExistsError(f"{self.root} exists; choose a new folder or overwrite")
+                raise FileExistsError(f"{self.root} exists: give a new folder, or remove it first")
             shutil.rmtree(self.root)
         self.fps, self.robot_type = int(fps), robot_type
         self.features = {**features, **_index_features()}
