@@ -39,8 +39,8 @@ from darkdrawer.options import IN_PROCESS, RunOptions
 from darkdrawer.progress import progress as progress_bar
 from darkdrawer.sim import render, routine, scene, simulate
 
-RECORDED = ("objects", "compartments", "target", "chosen", "success", "end", "cause")  # per
-# episode, in a recording's meta/darkdrawer.json
+# each recorded episode's decision keys, kept in the recording's meta/darkdrawer.json
+RECORDED = ("objects", "compartments", "target", "chosen", "success", "end", "cause")
 VIDEO_STRIDE = 8  # control steps per video frame: twice real time at render.VIDEO_FPS
 BARS = (150, 10, 120, 16)  # px: the distance chart's top, left, width, and each bar's height
 BAR_RGB = ((150, 150, 150), (60, 200, 90))  # the other compartments, the chosen one
