@@ -84,3 +84,29 @@ def test_image_is_non_blank_centred_and_hand_free(one_episode_each):
     alone = spec.compile()
     with render.ObjectImager(alone) as a, render.ObjectImager(scene.build_model(obj)) as b:
         np.testing.assert_array_equal(a.image(pose), b.image(pose))
+
+
+def test_batches_submitted_back_to_back_equal_each_run_alone():
+    controls = routine.controls(120)
+    models = [scene.build_model(OBJECTS[name]) for name in ("mug", "teapot", "mug")]
+    poses = [scene.random_poses(np.random.default_rng(k), 3) for k in range(3)]
+    with simulate.Rollouts(2) as pool:
+        running = [pool.submit(m, p, controls) for m, p in zip(models, poses, strict=True)]
+        queued = [future.result() for future in running]
+    for (state, touch), model, p in zip(queued, models, poses, strict=True):
+        alone_state, alone_touch = simulate.rollout_episodes(model, p, controls, 1)
+        np.testing.assert_array_equal(touch, alone_touch)
+        np.testing.assert_array_equal(state, alone_state)
+
+
+def test_an_imager_moved_between_objects_renders_each_as_a_fresh_one():
+    # mesh counts up and down: the context is rebuilt for more meshes, reused for fewer
+    names = ["egg", "teapot", "mug", "egg", "teapot"]
+    models = [scene.build_model(OBJECTS[n]) for n in names]
+    assert len({m.nmesh for m in models}) > 1
+    poses = scene.random_poses(np.random.default_rng(3), 3, "full")
+    with render.ObjectImager(models[0]) as moved:
+        for model in models:
+            moved.use(model)
+            with render.ObjectImager(model) as fresh:
+                np.testing.assert_array_equal(moved.images(poses), fresh.images(poses))

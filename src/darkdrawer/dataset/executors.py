@@ -18,6 +18,7 @@ from darkdrawer.dataset.simulators import (
     PerObject,
     WarpGroups,
     simulate_unit,
+    start_unit,
     unit_objects,
     unit_span,
 )
@@ -28,8 +29,9 @@ from darkdrawer.objects import ObjectSet
 
 def run_local(root: zarr.Group, cfg: GenerateConfig, objects: ObjectSet, units: np.ndarray,
               nthread: int, bar, device: str) -> dict[int, np.ndarray]:
-    """Simulate ``units`` here (mujoco.rollout's threads, or processes for the free scene)
-    while a writer thread renders and writes them; return each unit's episode-averaged touch
+    """Simulate ``units`` here (mujoco.rollout's threads, or processes for the free scene),
+    each unit's physics starting before the last one's is checked, while a writer thread
+    renders and writes them; return each unit's episode-averaged touch
     (k, 19) N."""
     n = len(objects.objects) * cfg.episodes_per_object
     by_index = dict(enumerate(objects.objects))
@@ -38,10 +40,19 @@ def run_local(root: zarr.Group, cfg: GenerateConfig, objects: ObjectSet, units: 
                  else PerObject(cfg, by_index, nthread, pool))
     writer = Writer(root, bar)
     writer.start()
+
+    def hand_over(unit: int, running) -> None:
+        writer.put((unit, unit_span(unit, cfg, n), running()))
+
     try:
-        for unit in units:
-            blocks = simulate_unit(int(unit), cfg, n, by_index, simulator)
-            writer.put((int(unit), unit_span(int(unit), cfg, n), blocks))
+        previous = None  # the unit whose physics runs while the next one starts
+        for unit in map(int, units):
+            running = start_unit(unit, cfg, n, by_index, simulator)
+            if previous is not None:
+                hand_over(*previous)
+            previous = unit, running
+        if previous is not None:
+            hand_over(*previous)
     finally:
         with stages.stage("drain"):
             writer.queue.put(None)

@@ -39,45 +39,66 @@ def episode_problems(touch: np.ndarray, state: np.ndarray, timestep: float,
             else "" for f, m, s in zip(finite, peak, steady, strict=True)]
 
 
-def _simulate_episodes(keys: list[tuple[int, int]], cfg: GenerateConfig,
-                       batch) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Simulate episodes given as (object, episode), re-simulating unstable ones with derived
-    seeds: touch (k, T, 19), poses (k, 4), seeds (k,), attempts (k,).
+def _simulate_episodes(keys: list[tuple[int, int]], cfg: GenerateConfig, batch):
+    """Start simulating episodes given as (object, episode); return a call that waits for them,
+    re-simulating unstable ones with derived seeds, and gives touch (k, T, 19), poses (k, 4),
+    seeds (k,) and attempts (k,).
 
-    ``batch(objects, seeds)`` simulates the episodes of those seeds, each of its object (k,):
-    touch (k, T, 19), the poses (k, 4) to store and whether each is usable (k,).
+    ``batch(objects, seeds)`` starts the episodes of those seeds, each of its object (k,), and
+    returns a call giving touch (k, T, 19), the poses (k, 4) to store and whether each is
+    usable (k,).
     """
     count = len(keys)
     attempts = np.zeros(count, np.uint8)
     seeds = np.zeros(count, np.uint64)
-    poses = np.zeros((count, 4))
-    touch = np.zeros((count, cfg.steps, len(hand.TOUCH_SENSORS)), np.float32)
     owner = np.array([obj for obj, _ in keys], np.int64)
-    todo = np.arange(count)
-    while len(todo):
+
+    def attempt(todo: np.ndarray):
         if attempts[todo].max() >= MAX_ATTEMPTS:
             raise StoreError(f"episodes {[keys[i] for i in todo]} (object, episode) stayed "
                              f"unstable after {MAX_ATTEMPTS} attempts")
-        for i in todo:
-            seeds[i] = episode_seed(cfg.seed, *keys[i], int(attempts[i]))
-        sensor, pose, ok = batch(owner[todo], seeds[todo])
-        with stages.stage("checks"):
-            touch[todo[ok]], poses[todo] = sensor[ok], pose
-        attempts[todo] += 1
-        todo = todo[~ok]
-    return touch, poses, seeds, attempts
+        with stages.stage("prepare"):
+            for i in todo:
+                seeds[i] = episode_seed(cfg.seed, *keys[i], int(attempts[i]))
+        return batch(owner[todo], seeds[todo])
+
+    first = attempt(np.arange(count)) if count else None
+
+    def finish():
+        touch = np.zeros((count, cfg.steps, len(hand.TOUCH_SENSORS)), np.float32)
+        poses = np.zeros((count, 4))
+        todo, pending = np.arange(count), first
+        while len(todo):
+            sensor, pose, ok = pending()
+            with stages.stage("checks"):
+                touch[todo[ok]], poses[todo] = sensor[ok], pose
+            attempts[todo] += 1
+            todo = todo[~ok]
+            if len(todo):
+                pending = attempt(todo)
+        return touch, poses, seeds, attempts
+    return finish
+
+
+def _done(result):
+    """A started batch that is already finished: the call giving ``result``."""
+    return lambda: result
 
 
 class PerObject:
     """A simulator on MuJoCo's C engine, one object at a time: the paper scene in ``nthread``
-    rollout threads (kept until close()), the free drawer's scene in ``pool``'s processes."""
+    rollout threads (kept until close()), the next object's episodes starting while the last
+    one's are checked; the free drawer's scene in ``pool``'s processes."""
 
     def __init__(self, cfg: GenerateConfig, objects: dict, nthread: int, pool):
         self.cfg, self.objects, self.pool = cfg, objects, pool
         self.controls = routine.controls(cfg.steps)
-        self.rollouts = simulate.Rollouts(nthread) if scene_mode(cfg.scene).clamped else None
+        self.rollouts = (simulate.Rollouts(nthread, timer=lambda: stages.stage("simulate"))
+                         if scene_mode(cfg.scene).clamped else None)
 
-    def __call__(self, obj_index: int, episodes: range):
+    def start(self, obj_index: int, episodes: range):
+        """Start ``episodes`` of object ``obj_index``; the call returned waits for them and
+        gives touch, poses, seeds and attempts."""
         cfg, obj = self.cfg, self.objects[obj_index]
         batch = (_fixed_batch(scene.build_model(obj), self.controls, cfg, self.rollouts)
                  if self.rollouts is not None else _free_batch(obj, cfg, self.pool))
@@ -97,15 +118,19 @@ def _poses(seeds: np.ndarray, rotation: str) -> np.ndarray:
 
 
 def _fixed_batch(model, controls, cfg: GenerateConfig, rollouts: simulate.Rollouts):
-    """The paper scene's episodes of ``model`` for given seeds, in mujoco.rollout's threads."""
+    """Start the paper scene's episodes of ``model`` for given seeds in mujoco.rollout's
+    threads."""
     def batch(seeds: np.ndarray):
-        with stages.stage("checks"):
+        with stages.stage("prepare"):
             poses = _poses(seeds, cfg.rotation)
-        with stages.stage("simulate"):
-            state, sensor = rollouts.run(model, poses, controls)
-        with stages.stage("checks"):
-            problems = episode_problems(sensor, state, model.opt.timestep, cfg.max_force)
-        return sensor, poses, np.array([p == "" for p in problems], bool)
+            running = rollouts.submit(model, poses, controls)
+
+        def finish():
+            state, sensor = running.result()
+            with stages.stage("checks"):
+                problems = episode_problems(sensor, state, model.opt.timestep, cfg.max_force)
+            return sensor, poses, np.array([p == "" for p in problems], bool)
+        return finish
     return batch
 
 
@@ -119,7 +144,7 @@ def _free_batch(obj, cfg: GenerateConfig, pool):
             touch, poses, stable = zip(*pool.map(_free_task, tasks), strict=True)
         touch = np.stack(touch)
         ok = np.array(stable) & (touch.max(axis=(1, 2), initial=0.0) <= cfg.max_force)
-        return touch, np.stack(poses), ok
+        return _done((touch, np.stack(poses), ok))
     return batch
 
 
@@ -167,7 +192,9 @@ class WarpGroups:
             group.append(k)
         return group
 
-    def __call__(self, obj_index: int, episodes: range):
+    def start(self, obj_index: int, episodes: range):
+        """``episodes`` of object ``obj_index`` (simulated now, with its group): the call
+        returned gives touch, poses, seeds and attempts."""
         cfg = self.cfg
         if obj_index not in self.cached:
             group = self._group(obj_index)
@@ -180,28 +207,40 @@ class WarpGroups:
                 with stages.stage("simulate"):
                     sensor, ok = warp_backend.rollout_touch_objects(
                         [self.objects[k] for k in group], kinds, poses, controls, self.device)
-                return sensor, poses, ok & (sensor.max(axis=(1, 2), initial=0.0)
-                                            <= cfg.max_force)
+                return _done((sensor, poses, ok & (sensor.max(axis=(1, 2), initial=0.0)
+                                                   <= cfg.max_force)))
 
-            arrays = _simulate_episodes(keys, cfg, batch)
+            arrays = _simulate_episodes(keys, cfg, batch)()
             owner = np.array([k for k, _ in keys])
             self.cached = {k: tuple(a[owner == k] for a in arrays) for k in group}
         rows = np.searchsorted(self.pending[obj_index], np.asarray(episodes))
-        return tuple(a[rows] for a in self.cached[obj_index])
+        return _done(tuple(a[rows] for a in self.cached[obj_index]))
+
+
+def start_unit(unit: int, cfg: GenerateConfig, n: int, objects: dict, simulator):
+    """Start simulating ``unit``; the call returned waits for it and gives its blocks (one per
+    object). ``objects`` maps index -> object, ``simulator.start(obj_index, episodes)`` starts
+    episodes and returns a call giving touch, poses, seeds and attempts."""
+    e = cfg.episodes_per_object
+    start, stop = unit_span(unit, cfg, n)
+    started = []
+    for obj_index in unit_objects(unit, cfg, n):
+        lo, hi = max(start, obj_index * e), min(stop, (obj_index + 1) * e)
+        started.append((obj_index, hi - lo, simulator.start(
+            obj_index, range(lo - obj_index * e, hi - obj_index * e))))
+
+    def finish() -> list[dict]:
+        blocks = []
+        for obj_index, count, running in started:
+            touch, poses, seeds, attempts = running()
+            model = scene.build_model(objects[obj_index])  # cached: the imager renders from it
+            blocks.append({"model": model, "touch": touch, "pose": poses, "seed": seeds,
+                           "attempts": attempts, "object": np.full(count, obj_index, np.int32)})
+        return blocks
+    return finish
 
 
 def simulate_unit(unit: int, cfg: GenerateConfig, n: int, objects: dict,
                   simulator) -> list[dict]:
-    """The simulated blocks (one per object) of ``unit``; ``objects`` maps index -> object,
-    ``simulator(obj_index, episodes)`` gives touch, poses, seeds and attempts."""
-    e = cfg.episodes_per_object
-    start, stop = unit_span(unit, cfg, n)
-    blocks = []
-    for obj_index in unit_objects(unit, cfg, n):
-        lo, hi = max(start, obj_index * e), min(stop, (obj_index + 1) * e)
-        touch, poses, seeds, attempts = simulator(obj_index,
-                                                  range(lo - obj_index * e, hi - obj_index * e))
-        model = scene.build_model(objects[obj_index])  # cached: the imager renders from it
-        blocks.append({"model": model, "touch": touch, "pose": poses, "seed": seeds,
-                       "attempts": attempts, "object": np.full(hi - lo, obj_index, np.int32)})
-    return blocks
+    """The simulated blocks (one per object) of ``unit``: start_unit's, waited for."""
+    return start_unit(unit, cfg, n, objects, simulator)()

@@ -1,10 +1,11 @@
 """Where generation's time goes: seconds per stage, summed only inside ``recording()``.
 
 Off (the default) a stage costs one check of a global; on, two perf_counter calls. Stages run in
-two threads beside each other (the physics in the main thread, rendering and writing in the
-writer's), so their sum may exceed the wall time; ``wait`` and ``drain`` are the main thread's
-time on the critical path that is not physics: waiting for the writer to take a unit, and the
-writer finishing after the last unit's physics.
+three threads beside each other (the physics in the rollout thread, ``prepare`` and ``checks``
+of the next and last batches in the main thread, rendering and writing in the writer's), so
+their sum may exceed the wall time, and the wall time less ``simulate`` is the physics' idle
+time; ``wait`` and ``drain`` are the main thread's waiting for the writer to take a unit, and
+the writer finishing after the last unit's physics.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import threading
 import time
 from contextlib import contextmanager
 
-STAGES = ("simulate", "checks", "render", "encode_write", "bookkeeping", "wait", "drain")
+STAGES = ("prepare", "simulate", "checks", "render", "encode_write", "bookkeeping", "wait", "drain")
 
 _seconds: dict[str, float] | None = None
 _lock = threading.Lock()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import os
 from pathlib import Path
 
@@ -69,6 +70,12 @@ class _Renderer:
         self.close()
 
 
+def _meshes_only(model: mujoco.MjModel) -> bool:
+    """Whether a GL context holds nothing of ``model`` but its meshes and model-wide settings
+    (no textures, height fields or skins)."""
+    return model.ntex == 0 and model.nhfield == 0 and model.nskin == 0
+
+
 class ObjectImager:
     """Renders the 64x64 grayscale image of the object alone from the fixed image camera, as
     mujoco.Renderer would; ``use`` moves it to another model in the same GL context (a GL
@@ -84,15 +91,26 @@ class ObjectImager:
         self.use(model)
 
     def use(self, model: mujoco.MjModel) -> None:
-        """Render ``model`` from now on (its meshes and textures uploaded to this context)."""
+        """Render ``model`` from now on (its meshes uploaded to this context)."""
         size = self._rect.width
         if size > min(model.vis.global_.offwidth, model.vis.global_.offheight):
             raise ValueError(f"image size {size} px exceeds the model's offscreen buffer")
         self._gl.make_current()
-        if self._context is not None:
-            self._context.free()
-        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._context)
+        if self._context is not None and _meshes_only(model) and model.nmesh <= self._meshes:
+            # the scene differs from the last one in its object's meshes alone: upload those
+            # into the context's mesh slots (a new context costs more than a unit's images)
+            for mesh in range(model.nmesh):
+                mujoco.mjr_uploadMesh(model, self._context, mesh)
+        else:
+            if self._context is not None:
+                self._context.free()
+            # the offscreen buffer only as large as the image: every render clears all of it,
+            # and the scene's own (sized for videos) costs more to clear than to draw into
+            small = copy.copy(model)
+            small.vis.global_.offwidth = small.vis.global_.offheight = size
+            self._context = mujoco.MjrContext(small, mujoco.mjtFontScale.mjFONTSCALE_150.value)
+            self._meshes = model.nmesh if _meshes_only(model) else -1
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._context)
         # room for every geom the object-only option can show (mujoco.Renderer's 10,000
         # cost ~17 ms of allocation per model, more than rendering a unit's images)
         self._scene = mujoco.MjvScene(model, maxgeom=model.ngeom + 1)

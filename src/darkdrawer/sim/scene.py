@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 from dataclasses import dataclass
 
@@ -141,6 +142,7 @@ def build_model(obj: ObjectModel, cfg: SceneConfig = SceneConfig()) -> mujoco.Mj
     return _MODELS.get((object_key(obj), cfg), lambda: build_spec(obj, cfg).compile())
 
 
+@functools.lru_cache(maxsize=4 * MODEL_CACHE_SIZE)  # an object is hashed by its parts' identity
 def object_key(obj: ObjectModel) -> str:
     """Content hash of one object's geometry: 16 hex digits."""
     h = hashlib.sha256(obj.name.encode())

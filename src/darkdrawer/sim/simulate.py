@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from concurrent.futures import Future, ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import mujoco
@@ -38,22 +40,27 @@ def initial_states(model: mujoco.MjModel, poses: np.ndarray) -> np.ndarray:
 
 class Rollouts:
     """mujoco.rollout's thread pool, its MjData and the tiled controls kept across batches, so
-    that a run of batches pays for them once; ``with`` or close() stops the threads."""
+    that a run of batches pays for them once; batches run one after another in a thread of
+    their own, so that the caller prepares the next while one runs (``submit``); ``with`` or
+    close() stops the threads."""
 
-    def __init__(self, nthread: int | None = None):
+    def __init__(self, nthread: int | None = None, timer=nullcontext):
         self.nthread = max(1, nthread or cores())
+        self._timer = timer  # a context manager factory around each batch's physics
         self._pool = rollout.Rollout(nthread=self.nthread)
+        self._runner = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rollout")
         self._model, self._datas = None, []
         self._controls, self._tiled = None, np.zeros((0, 0, 0))
 
-    def run(self, model: mujoco.MjModel, poses: np.ndarray,
-            controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Open-loop episodes: poses (B, 4), controls (T, nu) -> states (B, T, nstate), touch
-        (B, T, 19) float64, both new arrays (``controls`` must not change between calls)."""
+    def submit(self, model: mujoco.MjModel, poses: np.ndarray,
+               controls: np.ndarray) -> Future:
+        """Start open-loop episodes: poses (B, 4), controls (T, nu); the Future gives states
+        (B, T, nstate) and touch (B, T, 19) float64, both new arrays (``controls`` must not
+        change between calls; the batches run in the order submitted)."""
         count, steps = len(poses), len(controls)
         if controls.ndim != 2 or controls.shape[1] != model.nu:
             raise ValueError(f"controls must be (T, {model.nu}), got {controls.shape}")
-        if model is not self._model:
+        if model is not self._model:  # a running batch keeps its own list
             self._model = model
             self._datas = [mujoco.MjData(model) for _ in range(self.nthread)]
         if controls is not self._controls or len(self._tiled) < count:
@@ -63,16 +70,24 @@ class Rollouts:
         states = initial_states(model, poses)
         state = np.empty((count, steps, states.shape[1]))
         sensordata = np.empty((count, steps, model.nsensordata))
-        if count == 0:
+        datas, tiled = self._datas, self._tiled[:count]
+
+        def run() -> tuple[np.ndarray, np.ndarray]:
+            with self._timer():
+                if count:  # every shape and type is right by construction: no checks, no copies
+                    self._pool.rollout([model] * count, datas, states, tiled, nstep=steps,
+                                       skip_checks=True, state=state, sensordata=sensordata)
             return state, sensordata
-        # every shape and type is right by construction here: skip_checks spares the copies
-        self._pool.rollout([model] * count, self._datas,
-                           states, self._tiled[:count], nstep=steps, skip_checks=True,
-                           state=state, sensordata=sensordata)
-        return state, sensordata
+        return self._runner.submit(run)
+
+    def run(self, model: mujoco.MjModel, poses: np.ndarray,
+            controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``submit``'s episodes, waited for: states (B, T, nstate), touch (B, T, 19)."""
+        return self.submit(model, poses, controls).result()
 
     def close(self) -> None:
-        """Stop the threads."""
+        """Stop the threads (after the batches submitted)."""
+        self._runner.shutdown()
         self._pool.close()
 
     def __enter__(self):
