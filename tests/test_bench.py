@@ -70,7 +70,10 @@ def test_an_imager_moved_between_models_renders_what_a_fresh_one_does():
     from darkdrawer.objects import load_object_set
     from darkdrawer.sim import render, scene
 
-    models = [scene.build_model(o) for o in load_object_set("default").objects[:3]]
+    # mesh counts up (a new context) and down (the meshes uploaded into the one there)
+    objects = load_object_set("default")
+    models = [scene.build_model(objects[n]) for n in ("egg", "teapot", "mug")]
+    assert [m.nmesh for m in models] == sorted({m.nmesh for m in models})
     poses = scene.random_poses(np.random.default_rng(2), 3, "full")
     fresh = []
     for model in models:

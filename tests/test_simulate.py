@@ -99,14 +99,16 @@ def test_batches_submitted_back_to_back_equal_each_run_alone():
         np.testing.assert_array_equal(state, alone_state)
 
 
-def test_an_imager_moved_between_objects_renders_each_as_a_fresh_one():
-    # mesh counts up and down: the context is rebuilt for more meshes, reused for fewer
-    names = ["egg", "teapot", "mug", "egg", "teapot"]
-    models = [scene.build_model(OBJECTS[n]) for n in names]
-    assert len({m.nmesh for m in models}) > 1
-    poses = scene.random_poses(np.random.default_rng(3), 3, "full")
-    with render.ObjectImager(models[0]) as moved:
-        for model in models:
-            moved.use(model)
-            with render.ObjectImager(model) as fresh:
-                np.testing.assert_array_equal(moved.images(poses), fresh.images(poses))
+def test_object_images_are_the_same_from_any_thread_and_any_call_order():
+    from concurrent.futures import ThreadPoolExecutor
+
+    models = [scene.build_model(OBJECTS[n]) for n in ("mug", "egg", "mug")]
+    poses = scene.random_poses(np.random.default_rng(4), 2, "full")
+    here = [simulate.object_images(m, poses) for m in models]
+    with ThreadPoolExecutor(1) as other:
+        there = other.submit(lambda: [simulate.object_images(m, poses) for m in models]).result()
+    with render.ObjectImager(models[0]) as fresh:
+        np.testing.assert_array_equal(here[0], fresh.images(poses))
+    for a, b in zip(here, there, strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(here[0], here[2])

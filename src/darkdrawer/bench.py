@@ -123,9 +123,20 @@ def _env_rates(env, steps: int, seed: int, blocks: int = 10) -> tuple[np.ndarray
     return np.array(env_rate), np.array(physics_rate)
 
 
-def bench_envs(steps: int = 5000, seed: int = 0) -> dict:
+def _reset_ms(env, resets: int, seed: int) -> float:
+    """The median milliseconds of ``resets`` seeded resets of ``env``."""
+    times = []
+    for k in range(resets):
+        start = time.perf_counter()
+        env.reset(seed=seed + k)
+        times.append(time.perf_counter() - start)
+    return round(1e3 * float(np.median(times)), 2)
+
+
+def bench_envs(steps: int = 5000, seed: int = 0, resets: int = 10) -> dict:
     """Each Gymnasium env's steps/s with random actions against its physics alone, one core:
-    medians of alternating blocks, and the ratio's median, min and max over the blocks."""
+    medians of alternating blocks, and the ratio's median, min and max over the blocks; and
+    the median time of a reset (a new episode: its scene built, its query image drawn)."""
     from darkdrawer.envs import DrawerRetrievalEnv, ExploreEnv  # noqa: PLC0415 - gymnasium
 
     out = {}
@@ -133,10 +144,12 @@ def bench_envs(steps: int = 5000, seed: int = 0) -> dict:
                       ("drawer_clamped", DrawerRetrievalEnv(p=3)),
                       ("drawer_free", DrawerRetrievalEnv(p=3, mode="free"))):
         rate, physics = _env_rates(env, steps, seed)
+        reset_ms = _reset_ms(env, resets, seed)
         env.close()
         out.update({f"env_{name}_steps_per_s": round(float(np.median(rate))),
                     f"env_{name}_physics_steps_per_s": round(float(np.median(physics))),
-                    **spread(f"env_{name}_over_physics", rate / physics)})
+                    **spread(f"env_{name}_over_physics", rate / physics),
+                    f"env_{name}_reset_ms": reset_ms})
     return out
 
 

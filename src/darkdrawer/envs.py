@@ -130,5 +130,4 @@ class ExploreEnv(gym.Env):
 
 def simulate_image(model: mujoco.MjModel, pose: np.ndarray) -> np.ndarray:
     """The dataset's 64x64 grayscale image of the scene's object in ``pose`` (4,)."""
-    with render.ObjectImager(model) as imager:
-        return imager.image(pose)
+    return render.thread_imager(model).image(pose)

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import atexit
 import copy
 import os
+import threading
 from pathlib import Path
 
 import mujoco
@@ -161,6 +163,31 @@ class ObjectImager:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+_IMAGERS: dict[int, ObjectImager] = {}  # thread id -> its imager, closed at exit
+
+
+def thread_imager(model: mujoco.MjModel) -> ObjectImager:
+    """This thread's ObjectImager, moved to ``model``: kept for the process's life, since a new
+    GL context and its first render cost more than a handful of images (an env's reset)."""
+    imager = _IMAGERS.get(threading.get_ident())
+    if imager is None:
+        imager = ObjectImager(model)
+        if not _IMAGERS:  # after the GL backend's own exit handler: run before it
+            atexit.register(_close_imagers)
+        _IMAGERS[threading.get_ident()] = imager
+    elif model is not imager.model:
+        imager.use(model)
+    return imager
+
+
+def _close_imagers() -> None:
+    """Close the exiting thread's imager (another thread's context may still be current
+    there: the process's end frees it)."""
+    imager = _IMAGERS.pop(threading.get_ident(), None)
+    if imager is not None:
+        imager.close()
 
 
 class FigureRenderer(_Renderer):

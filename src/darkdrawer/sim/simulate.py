@@ -13,7 +13,7 @@ from mujoco import rollout
 from darkdrawer.objects import ObjectModel
 from darkdrawer.processes import cores
 from darkdrawer.sim import routine, scene
-from darkdrawer.sim.render import ObjectImager
+from darkdrawer.sim.render import thread_imager
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
@@ -124,9 +124,9 @@ def touch_loop(model: mujoco.MjModel, poses: np.ndarray, controls: np.ndarray) -
 
 
 def object_images(model: mujoco.MjModel, poses: np.ndarray) -> np.ndarray:
-    """Grayscale images of the object alone in each pose (B, 4): (B, 64, 64) uint8."""
-    with ObjectImager(model) as imager:
-        return imager.images(poses)
+    """Grayscale images of the object alone in each pose (B, 4): (B, 64, 64) uint8 (this
+    thread's imager: render.thread_imager)."""
+    return thread_imager(model).images(poses)
 
 
 def run_episodes(obj: ObjectModel, poses: np.ndarray, steps: int = routine.DEFAULT_STEPS,
