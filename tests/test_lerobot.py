@@ -116,6 +116,25 @@ def test_export_holds_every_stored_episode(tmp_path, make_data, write_store):
         export_store(store, out, progress=False)
 
 
+def test_an_overwrite_replaces_a_dataset_only_once_the_new_one_is_whole(tmp_path, make_data,
+                                                                       write_store):
+    """``--overwrite`` interrupted mid-write leaves the old dataset as it was; finished, the new
+    one is in its place and nothing else is left beside it."""
+    small, large = tmp_path / "small.zarr", tmp_path / "large.zarr"
+    write_store(small, make_data(n_objects=2, n_train=1, episodes=1, steps=20))
+    write_store(large, make_data(n_objects=3, n_train=2, episodes=2, steps=20))
+    out = export_store(small, tmp_path / "lr", progress=False)
+    before = lerobot.read_frames(out)
+    interrupted = lerobot.LeRobotWriter(out, lerobot.FPS, lerobot.exploration_features(
+        load_episodes(large).sensor_names, None, 64), overwrite=True)
+    del interrupted  # never closed: a run stopped before its end
+    after = lerobot.read_frames(out)
+    assert all(np.array_equal(before[k], after[k]) for k in before)
+    export_store(large, out, overwrite=True, progress=False)
+    assert len(lerobot.read_frames(out)["episode_index"]) == 6 * 20
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["large.zarr", "lr", "small.zarr"]
+
+
 def test_aggregated_stats_equal_the_stats_of_all_frames():
     """Episode statistics combined (count, min, max, mean, std) equal those of all frames."""
     rng = np.random.default_rng(0)
@@ -174,3 +193,19 @@ def test_record_refuses_a_folder_that_exists_and_keeps_it(tmp_path, capsys):
     assert main(["record", "--p", "2", "--episodes", "1", "--out", str(tmp_path)]) == 2
     assert "exists: give a new folder" in capsys.readouterr().err
     assert [p.name for p in tmp_path.iterdir()] == ["mine.txt"]
+
+
+def test_without_pyarrow_export_says_which_extra_to_install(tmp_path, make_data, write_store,
+                                                           monkeypatch, capsys):
+    """The core does not depend on pyarrow: without it, export fails with the install line
+    (exit status 2) and writes nothing."""
+    from darkdrawer.cli import main
+
+    store = tmp_path / "s.zarr"
+    write_store(store, make_data(n_objects=2, n_train=1, episodes=1, steps=20))
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow: ImportError
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    out = tmp_path / "lr"
+    assert main(["export", str(store), "--format", "lerobot", "--out", str(out)]) == 2
+    assert "pip install darkdrawer[lerobot]" in capsys.readouterr().err
+    assert not out.exists()

@@ -120,16 +120,21 @@ def aggregate_stats(per_episode: list[dict[str, np.ndarray]]) -> dict[str, np.nd
 
 class LeRobotWriter:
     """A LeRobotDataset v3.0 written episode by episode into ``root`` (which must not exist,
-    unless ``overwrite``), at ``fps`` frames a second, with ``features`` (name -> Feature)."""
+    unless ``overwrite``), at ``fps`` frames a second, with ``features`` (name -> Feature).
+
+    It writes into a hidden sibling folder that close() moves into place, so that a folder
+    being replaced stays whole until the new one is: an interrupted run loses nothing."""
 
     def __init__(self, root, fps: int, features: dict[str, Feature], *,
                  robot_type: str = "darkdrawer-mpl-hand", overwrite: bool = False):
         self.pa, self.pq = _pyarrow()
-        self.root = Path(root)
-        if self.root.exists():
-            if not overwrite:
-                raise FileExistsError(f"{self.root} exists: give a new folder, or remove it first")
+        self.final = Path(root)
+        if self.final.exists() and not overwrite:
+            raise FileExistsError(f"{self.final} exists: give a new folder, or remove it first")
+        self.root = self.final.with_name(f".{self.final.name}.partial")
+        if self.root.exists():  # an interrupted run's
             shutil.rmtree(self.root)
+        self.root.mkdir(parents=True)
         self.fps, self.robot_type = int(fps), robot_type
         self.features = {**features, **_index_features()}
         self.tasks: dict[str, int] = {}
@@ -219,7 +224,8 @@ class LeRobotWriter:
         return {"chunk_index": self._file // CHUNKS_SIZE, "file_index": self._file % CHUNKS_SIZE}
 
     def close(self, about: dict[str, Any] | None = None) -> Path:
-        """Write the metadata (``about``, JSON-ready, into meta/darkdrawer.json): the folder."""
+        """Write the metadata (``about``, JSON-ready, into meta/darkdrawer.json) and move the
+        dataset into place (replacing what was there): the folder."""
         if self._writer is not None:
             self._writer.close()
         if not self.episodes:
@@ -257,7 +263,16 @@ class LeRobotWriter:
             "features": {k: f.to_json() for k, f in self.features.items()}}))
         (meta / "darkdrawer.json").write_text(dumps_json({**(about or {}),
                                                           "episodes": self.extra}))
-        return self.root
+        old = self.final.with_name(f".{self.final.name}.old")
+        if self.final.exists():
+            if old.exists():
+                shutil.rmtree(old)
+            self.final.rename(old)
+        self.root.rename(self.final)
+        if old.exists():
+            shutil.rmtree(old)
+        self.root = self.final
+        return self.final
 
 
 def read_frames(root) -> dict[str, np.ndarray]:
@@ -281,16 +296,21 @@ def read_frames(root) -> dict[str, np.ndarray]:
     return out
 
 
+def _named(dtype: str, names: Iterable[str]) -> Feature:
+    """A vector feature of one value per name."""
+    names = tuple(names)
+    return Feature(dtype, (len(names),), names)
+
+
 def drawer_features(image_size: int) -> dict[str, Feature]:
     """The features of a drawer demonstration: the query image, the 19 touch forces (N), the
     hand's 25 joint and slide positions (rad, m), the 16 actuator targets (float64, as the
     agent applied them, so that a recording replays bit for bit), and after the step its
     reward, whether the episode ended, and whether it ended in success."""
     return {"observation.images.query": Feature("image", (image_size, image_size, 3)),
-            "observation.touch": Feature("float32", (len(hand.TOUCH_SENSORS),),
-                                         hand.TOUCH_SENSORS),
-            "observation.state": Feature("float32", (len(QPOS_NAMES),), QPOS_NAMES),
-            "action": Feature("float64", (len(ACTION_NAMES),), ACTION_NAMES),
+            "observation.touch": _named("float32", hand.TOUCH_SENSORS),
+            "observation.state": _named("float32", QPOS_NAMES),
+            "action": _named("float64", ACTION_NAMES),
             "next.reward": Feature("float32", (1,)), "next.done": Feature("bool", (1,)),
             "next.success": Feature("bool", (1,))}
 
@@ -316,12 +336,11 @@ def exploration_features(sensor_names: Iterable[str], action_names: Iterable[str
     """The features of an exploration episode: the object's image in the episode's pose, the
     19 touch forces (N), the routine's 16 actuator targets (when the scene has one routine),
     and the object's index (meta/darkdrawer.json names them)."""
-    sensor_names = tuple(sensor_names)
     out = {"observation.images.object": Feature("image", (image_size, image_size, 3)),
-           "observation.touch": Feature("float32", (len(sensor_names),), sensor_names),
+           "observation.touch": _named("float32", sensor_names),
            "object_index": Feature("int64", (1,))}
     if action_names is not None:
-        out["action"] = Feature("float64", (len(tuple(action_names)),), tuple(action_names))
+        out["action"] = _named("float64", action_names)
     return out
 
 

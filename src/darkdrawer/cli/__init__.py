@@ -45,7 +45,8 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except BrokenPipeError:  # output piped into e.g. `head`
         return 0
-    except (ValueError, KeyError, FileNotFoundError, FileExistsError, RuntimeError) as err:
+    except (ValueError, KeyError, FileNotFoundError, FileExistsError, RuntimeError,
+            ImportError) as err:  # ImportError: an optional extra, named with its install line
         message = err.args[0] if isinstance(err, KeyError) and err.args else err
         print(f"darkdrawer {args.command}: error: {message}", file=sys.stderr)
         return 2
