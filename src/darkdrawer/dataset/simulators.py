@@ -1,8 +1,9 @@
 """Simulating a store's episodes: per object on MuJoCo's C engine, or batched on MuJoCo Warp.
 
-A simulator maps (object index, episodes) to touch (k, T, 19) N, poses (k, 4), seeds (k,) and
-attempts (k,); each episode's pose comes from its seed (episode_seed), an unstable episode is
-simulated again with the next derived seed. The clamped mode's scene (the paper's, ``fixed``)
+A simulator's ``start(object index, episodes)`` starts them and returns a call giving touch
+(k, T, 19) N, poses (k, 4), seeds (k,) and attempts (k,), so that the next unit's physics runs
+while the last one's are checked; each episode's pose comes from its seed (episode_seed), an
+unstable episode is simulated again with the next derived seed. The clamped mode's scene (the paper's, ``fixed``)
 runs in mujoco.rollout's threads, the free drawer's (``drawer-free``) in processes.
 """
 
