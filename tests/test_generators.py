@@ -10,12 +10,15 @@ from darkdrawer.objects.types import MAX_PARTS
 from darkdrawer.sim import scene
 
 SHAPES = load_object_set("shapes:24")
+SOLIDS = load_object_set("solids:24")
 
 
-def test_every_generator_draws_valid_convex_parts_of_the_set_sizes():
-    families = {o.family for o in SHAPES.objects}
-    assert families == {f"shape_{name}" for name in gen.GENERATORS}
-    for obj in SHAPES.objects:
+@pytest.mark.parametrize("shapes", [SHAPES, SOLIDS], ids=["shapes", "solids"])
+def test_every_generator_draws_valid_convex_parts_of_the_set_sizes(shapes):
+    family = gen.FAMILIES[shapes.name.partition(":")[0]]
+    assert {o.family for o in shapes.objects} == {f"{family.prefix}_{name}"
+                                                   for name in family.generators}
+    for obj in shapes.objects:
         assert 1 <= len(obj.parts) <= MAX_PARTS
         extent = np.ptp(np.vstack([p.vertices for p in obj.parts]), axis=0).max()
         assert gen.SIZE_RANGE_CM[0] * 0.01 - 1e-9 <= extent <= gen.SIZE_RANGE_CM[1] * 0.01 + 1e-9
@@ -33,19 +36,45 @@ def test_a_unions_parts_hang_together():
                        for j, (low, top) in enumerate(boxes) if j != i), obj.name
 
 
-def test_shapes_are_seeded_and_sets_are_prefixes():
-    again = gen.shapes_set.__wrapped__(24)  # built anew, not from the cache
-    assert [o.content_hash for o in again.objects] == [o.content_hash for o in SHAPES.objects]
-    assert load_object_set("shapes:8").objects == SHAPES.objects[:8]
-    val = load_object_set("shapes-val:8")
-    assert {o.split for o in val.objects} == {"novel"} and {o.split for o in SHAPES.objects} == {
+@pytest.mark.parametrize("shapes", [SHAPES, SOLIDS], ids=["shapes", "solids"])
+def test_shapes_are_seeded_and_sets_are_prefixes(shapes):
+    family = shapes.name.partition(":")[0]
+    again = gen.shapes_set.__wrapped__(24, family)  # built anew, not from the cache
+    assert [o.content_hash for o in again.objects] == [o.content_hash for o in shapes.objects]
+    assert load_object_set(f"{family}:8").objects == shapes.objects[:8]
+    val = load_object_set(f"{family}-val:8")
+    assert {o.split for o in val.objects} == {"novel"} and {o.split for o in shapes.objects} == {
         "train"}
-    assert not {o.content_hash for o in val.objects} & {o.content_hash for o in SHAPES.objects}
+    assert not {o.content_hash for o in val.objects} & {o.content_hash for o in shapes.objects}
+
+
+def test_the_two_families_draw_different_shapes():
+    assert not {o.content_hash for o in SHAPES.objects} & {o.content_hash for o in SOLIDS.objects}
+
+
+def test_solids_are_cut_exactly_into_their_parts_and_holes_are_holes():
+    """A solid's parts do not reach into each other (points well inside one part lie in no
+    other), and a vessel or a holed block is concave: its parts fill less than their hull."""
+    from scipy.spatial import Delaunay
+
+    rng = np.random.default_rng(0)
+    for obj in SOLIDS.objects:
+        cells = [Delaunay(p.vertices) for p in obj.parts]
+        for i, part in enumerate(obj.parts):
+            centre = part.vertices.mean(axis=0)
+            inside = rng.dirichlet(np.ones(len(part.vertices)), 200) @ part.vertices
+            inside = centre + 0.95 * (inside - centre)
+            for j, cell in enumerate(cells):
+                assert j == i or (cell.find_simplex(inside) < 0).all(), (obj.name, i, j)
+        if obj.family in ("solid_vessel", "solid_holed"):
+            volume = sum(trimesh.Trimesh(p.vertices, p.faces).volume for p in obj.parts)
+            hull = trimesh.Trimesh(np.vstack([p.vertices for p in obj.parts])).convex_hull
+            assert volume < 0.97 * hull.volume, obj.name
 
 
 def test_no_shape_is_a_test_objects():
     novel = {o.content_hash for o in load_object_set("default").objects}
-    assert not novel & {o.content_hash for o in SHAPES.objects}
+    assert not novel & {o.content_hash for o in SHAPES.objects + SOLIDS.objects}
 
 
 def test_a_shape_is_explored_like_any_object():
@@ -54,7 +83,8 @@ def test_a_shape_is_explored_like_any_object():
 
 
 def test_bad_shape_set_names_fail_clearly():
-    for bad in ("shapes:0", "shapes:x", f"shapes:{gen.MAX_COUNT + 1}", "shapes-val:0"):
+    for bad in ("shapes:0", "shapes:x", f"shapes:{gen.MAX_COUNT + 1}", "shapes-val:0",
+                "solids:0", "solids-val:x"):
         with pytest.raises(ValueError, match="whole number"):
             load_object_set(bad)
 

@@ -3,8 +3,9 @@
 A simulator's ``start(object index, episodes)`` starts them and returns a call giving touch
 (k, T, 19) N, poses (k, 4), seeds (k,) and attempts (k,), so that the next unit's physics runs
 while the last one's are checked; each episode's pose comes from its seed (episode_seed), an
-unstable episode is simulated again with the next derived seed. The clamped mode's scene (the paper's, ``fixed``)
-runs in mujoco.rollout's threads, the free drawer's (``drawer-free``) in processes.
+unstable episode is simulated again with the next derived seed. The clamped mode's scene (the
+paper's, ``fixed``) runs in mujoco.rollout's threads, the free drawer's (``drawer-free``) in
+processes.
 """
 
 from __future__ import annotations

@@ -1,11 +1,12 @@
 """Shapes nobody designed: random generators beyond the hand-written families.
 
-The set "shapes:N" holds N training shapes, "shapes-val:V" V validation shapes (all "novel";
-indices from VAL_START on, beyond any training set). Shape i comes from the generator
-GENERATORS[i % len] with an RNG seeded by (SEED, i), so a set is a prefix of every larger
-one; each is scaled so that its largest extent is its drawn size (4.5-11.5 cm, as the
-procedural set). Every part is convex (its hull), so every shape is a union of valid convex
-parts by construction. The generators:
+Two families of generators, each with its sets: "shapes:N" holds N training shapes of the
+first, "shapes-val:V" V validation shapes (all "novel"; indices from VAL_START on, beyond any
+training set), and "solids:N" / "solids-val:V" those of the second. Shape i of a family comes
+from its generator i % len with an RNG seeded by (SEED, i) ("shapes") or (SEED, 1, i)
+("solids"), so a set is a prefix of every larger one; each is scaled so that its largest
+extent is its drawn size (4.5-11.5 cm, as the procedural set). Every part is convex (its hull),
+so every shape is a union of valid convex parts by construction. The "shapes" generators:
 
 - ``union``: 2 to 6 primitives (boxes, ellipsoids, cylinders, cones, convex superquadrics),
   each of random proportions, placed so that each touches or overlaps one placed before it,
@@ -15,6 +16,17 @@ parts by construction. The generators:
 - ``plate``: a thin flat part (a random convex polygon, 4-10% as thick as wide), alone or
   with one or two lugs or ribs on it;
 - ``rods``: 2 to 4 thin rods (capsules) joined end to end or crossing, bent at random.
+
+The "solids" generators (concave bodies, cut into convex parts exactly):
+
+- ``lathe``: a surface of revolution of a random profile (3 to 7 radii up its height), one
+  frustum per profile segment;
+- ``vessel``: a hollow revolved wall (a cavity: a cup, a bowl, or without a floor a tube
+  with a hole through it), as convex wall segments;
+- ``extrusion``: a random star-shaped (in general concave) polygon extruded, thin to thick,
+  one prism per triangle from its centre;
+- ``holed``: a block with a hole cut through it (a CSG difference), rectangular or round and
+  anywhere inside it, as the convex pieces around the hole.
 
 None of them is drawn from a test source (the default set, pybullet's meshes), and no shape
 equals a default novel object's (tests/test_generators.py checks the geometry hashes).
@@ -30,7 +42,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from darkdrawer.objects.shapes import CM, box, chain, ellipsoid, ring
+from darkdrawer.objects.shapes import CM, box, chain, ellipsoid, polar, prism, ring, shell, stack
 from darkdrawer.objects.types import MAX_PARTS, ObjectModel, ObjectSet, convex_hull, make_object
 
 SEED = 20261217  # shape i draws from np.random.default_rng([SEED, i])
@@ -142,18 +154,88 @@ GENERATORS: dict[str, Generator] = {"union": union, "superquadric": one_superqua
                                     "plate": plate, "rods": rods}
 
 
+def lathe(rng: np.random.Generator) -> list[np.ndarray]:
+    """A surface of revolution: 3 to 7 radii (0.2-1) up a height of 0.4-2.5, one frustum a
+    segment."""
+    k = int(rng.integers(3, 8))
+    z = np.sort(rng.uniform(0, 1, k))
+    z = (z - z[0]) / max(z[-1] - z[0], 1e-9) * rng.uniform(0.4, 2.5)  # from 0 to the height
+    return stack(list(zip(z, rng.uniform(0.2, 1.0, k), strict=True)), 16)
+
+
+def vessel(rng: np.random.Generator) -> list[np.ndarray]:
+    """A hollow revolved wall (radius 1 at the bottom, 0.5-1.5 at the top, 8-20 % thick), with
+    a floor (a cup or a bowl) or without (a tube with a hole through)."""
+    height, top, thick = rng.uniform(0.3, 2.0), rng.uniform(0.5, 1.5), rng.uniform(0.08, 0.2)
+    parts = shell((0.0, 1.0), (height, top), thick, n=8)
+    if rng.uniform() < 0.7:  # the floor: the octagon inside the wall's eight segments
+        parts.append(np.vstack([ring(1.0 - thick, z, 8) for z in (0.0, thick)]))
+    return parts
+
+
+def extrusion(rng: np.random.Generator) -> list[np.ndarray]:
+    """A random star-shaped polygon (5-9 corners at radii 0.3-1) extruded 0.1-1.5 thick, one
+    prism per triangle from the centre, turned at random."""
+    k = int(rng.integers(5, 10))  # corners about evenly round: no gap of half a turn
+    angles = (np.arange(k) + rng.uniform(-0.35, 0.35, k)) * 2 * np.pi / k
+    corners = np.column_stack([np.cos(angles), np.sin(angles)]) * rng.uniform(0.3, 1.0, (k, 1))
+    thick = rng.uniform(0.1, 1.5)
+    turn = _rotation(rng)
+    return [prism([(0.0, 0.0), corners[i], corners[(i + 1) % k]], 0.0, thick) @ turn.T
+            for i in range(k)]
+
+
+def holed(rng: np.random.Generator) -> list[np.ndarray]:
+    """A block (1 x 0.4-1 x 0.2-1) with a hole through it along z: rectangular (the four
+    pieces around it) or round (eight pieces of a cylinder around a round hole)."""
+    if rng.uniform() < 0.5:
+        w, d, h = 1.0, *rng.uniform([0.4, 0.2], [1.0, 1.0])
+        hw, hd = rng.uniform(0.2, 0.7) * w, rng.uniform(0.2, 0.7) * d
+        cx = rng.uniform(-(w - hw) / 2 + 0.05, (w - hw) / 2 - 0.05)
+        cy = rng.uniform(-(d - hd) / 2 + 0.05, (d - hd) / 2 - 0.05)
+        x0, x1, y0, y1 = cx - hw / 2, cx + hw / 2, cy - hd / 2, cy + hd / 2
+        pieces = [((-w / 2, x0), (-d / 2, d / 2)), ((x1, w / 2), (-d / 2, d / 2)),
+                  ((x0, x1), (-d / 2, y0)), ((x0, x1), (y1, d / 2))]
+        return [box([b - a, t - u, h], [(a + b) / 2, (u + t) / 2, 0.0])
+                for (a, b), (u, t) in pieces]
+    hole, height = rng.uniform(0.2, 0.7), rng.uniform(0.2, 1.2)
+    return [prism(np.vstack([polar(1.0, [45 * k, 45 * k + 45]),
+                             polar(hole, [45 * k + 45, 45 * k])]), 0.0, height)
+            for k in range(8)]
+
+
+SOLIDS: dict[str, Generator] = {"lathe": lathe, "vessel": vessel, "extrusion": extrusion,
+                                "holed": holed}
+
+
+@dataclasses.dataclass(frozen=True)
+class Family:
+    """A family of generators: its sets' name, its shapes' name prefix, its seed's key."""
+
+    name: str
+    prefix: str
+    generators: dict[str, Generator]
+    key: tuple[int, ...]  # shape i draws from np.random.default_rng([SEED, *key, i])
+
+
+FAMILIES = {f.name: f for f in (Family("shapes", "shape", GENERATORS, ()),
+                                Family("solids", "solid", SOLIDS, (1,)))}
+
+
 @functools.lru_cache(maxsize=1024)
-def generated_shape(index: int) -> ObjectModel:
-    """Shape number ``index`` (0-based; VAL_START on: validation), from RNG (SEED, index)."""
+def generated_shape(index: int, family: str = "shapes") -> ObjectModel:
+    """Shape number ``index`` (0-based; VAL_START on: validation) of ``family`` (FAMILIES),
+    from RNG (SEED, *its key, index)."""
     if not 0 <= index < VAL_START + MAX_VAL_COUNT:
         raise ValueError(f"shape index must be in 0..{VAL_START + MAX_VAL_COUNT - 1}, "
                          f"not {index}")
-    name, generate = list(GENERATORS.items())[index % len(GENERATORS)]
-    rng = np.random.default_rng([SEED, index])
+    fam = FAMILIES[family]
+    name, generate = list(fam.generators.items())[index % len(fam.generators)]
+    rng = np.random.default_rng([SEED, *fam.key, index])
     size = rng.uniform(*SIZE_RANGE_CM)  # cm
     point_sets = [np.asarray(p, float) for p in generate(rng)][:MAX_PARTS]
     scale = size * CM / float(np.ptp(np.vstack(point_sets), axis=0).max())
-    return make_object(f"shape_{name}_{index:05d}", "train", f"shape_{name}",
+    return make_object(f"{fam.prefix}_{name}_{index:05d}", "train", f"{fam.prefix}_{name}",
                        [convex_hull(p * scale) for p in point_sets])
 
 
@@ -165,25 +247,29 @@ def _count(text: str, name: str, most: int) -> int:
 
 
 @functools.lru_cache(maxsize=8)
-def shapes_set(count: int) -> ObjectSet:
-    """"shapes:count": the first ``count`` training shapes."""
+def shapes_set(count: int, family: str = "shapes") -> ObjectSet:
+    """"shapes:count" (or "solids:count"): the first ``count`` training shapes of ``family``."""
     if isinstance(count, bool) or not isinstance(count, numbers.Integral):
         raise ValueError(f"shape count must be a whole number, not {count!r}")
-    return ObjectSet(f"shapes:{count}", tuple(generated_shape(i) for i in range(count)))
+    return ObjectSet(f"{family}:{count}", tuple(generated_shape(i, family) for i in range(count)))
 
 
 @functools.lru_cache(maxsize=4)
-def shapes_validation_set(count: int) -> ObjectSet:
-    """"shapes-val:count": validation shapes VAL_START.., all "novel"."""
-    return ObjectSet(f"shapes-val:{count}", tuple(
-        dataclasses.replace(generated_shape(VAL_START + i), split="novel") for i in range(count)))
+def shapes_validation_set(count: int, family: str = "shapes") -> ObjectSet:
+    """"shapes-val:count" (or "solids-val:count"): validation shapes VAL_START.., all
+    "novel"."""
+    return ObjectSet(f"{family}-val:{count}", tuple(
+        dataclasses.replace(generated_shape(VAL_START + i, family), split="novel")
+        for i in range(count)))
 
 
 def load_shapes(name: str) -> ObjectSet:
-    """The set named "shapes:N" or "shapes-val:V"."""
+    """The set named "shapes:N", "shapes-val:V", "solids:N" or "solids-val:V"."""
     head, _, tail = name.partition(":")
-    if head == "shapes" and tail:
-        return shapes_set(_count(tail, name, MAX_COUNT))
-    if head == "shapes-val" and tail:
-        return shapes_validation_set(_count(tail, name, MAX_VAL_COUNT))
-    raise ValueError(f"bad object set name {name!r}; use 'shapes:N' or 'shapes-val:V'")
+    family, val = head.removesuffix("-val"), head.endswith("-val")
+    if family in FAMILIES and tail:
+        if val:
+            return shapes_validation_set(_count(tail, name, MAX_VAL_COUNT), family)
+        return shapes_set(_count(tail, name, MAX_COUNT), family)
+    raise ValueError(f"bad object set name {name!r}; use 'shapes:N', 'shapes-val:V', "
+                     "'solids:N' or 'solids-val:V'")

@@ -25,7 +25,8 @@ def _validation_set(name: str = "procedural-val") -> ObjectSet:
 
 
 def _shapes_set(name: str) -> ObjectSet:
-    """"shapes:N" or "shapes-val:V": the random generators' shapes (generators.py)."""
+    """"shapes:N", "solids:N" or their "-val:V" sets: the random generators' shapes
+    (generators.py)."""
     from darkdrawer.objects.generators import load_shapes
 
     return load_shapes(name)
@@ -61,9 +62,9 @@ def load_object_set(name: str = "default", *, on_error: str = "raise", decompose
                     cache_dir: Path | None = None, target_size: float = TARGET_SIZE,
                     split: str = "novel", up: str = "auto",
                     workers: int | None = None) -> ObjectSet:
-    """Object set by name: "default", "procedural[:N][:all]", "shapes:N", "folder:PATH", or
-    several joined by "+" (union_of) (target_size m; coacd in ``workers`` processes, None: all
-    cores)."""
+    """Object set by name: "default", "procedural[:N][:all]", "shapes:N", "solids:N",
+    "folder:PATH", or several joined by "+" (union_of) (target_size m; coacd in ``workers``
+    processes, None: all cores)."""
     check_folder_options(on_error=on_error, decompose=decompose, split=split, up=up)
     if "+" in name and not name.startswith(FOLDER_PREFIX):
         return union_of([load_object_set(part) for part in name.split("+")], name)
@@ -73,12 +74,13 @@ def load_object_set(name: str = "default", *, on_error: str = "raise", decompose
         return _procedural_set(name)
     if name.startswith("procedural-val:"):
         return _validation_set(name)
-    if name.startswith(("shapes:", "shapes-val:")):
+    if name.startswith(("shapes:", "shapes-val:", "solids:", "solids-val:")):
         return _shapes_set(name)
     if not name.startswith(FOLDER_PREFIX):
         raise ValueError(f"unknown object set {name!r}; valid: "
                          f"{', '.join(map(repr, OBJECT_SETS))}, 'procedural:N[:all]', "
-                         "'procedural-val:V', 'shapes:N', 'shapes-val:V', 'folder:PATH'")
+                         "'procedural-val:V', 'shapes:N', 'shapes-val:V', 'solids:N', "
+                         "'solids-val:V', 'folder:PATH'")
     return load_folder_set(Path(name[len(FOLDER_PREFIX):]), name=name, on_error=on_error,
                            decompose=decompose, cache_dir=cache_dir, target_size=target_size,
                            split=split, up=up, workers=workers)
