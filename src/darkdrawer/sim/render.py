@@ -165,29 +165,21 @@ class ObjectImager:
         self.close()
 
 
-_IMAGERS: dict[int, ObjectImager] = {}  # thread id -> its imager, closed at exit
+_THREAD = threading.local()  # each thread's imager (a GL context is used where it was made)
 
 
 def thread_imager(model: mujoco.MjModel) -> ObjectImager:
-    """This thread's ObjectImager, moved to ``model``: kept for the process's life, since a new
-    GL context and its first render cost more than a handful of images (an env's reset)."""
-    imager = _IMAGERS.get(threading.get_ident())
+    """This thread's ObjectImager, moved to ``model``: kept for the thread's life (the main
+    thread's closed at exit), since a new GL context and its first render cost more than a
+    handful of images (an env's reset)."""
+    imager = getattr(_THREAD, "imager", None)
     if imager is None:
-        imager = ObjectImager(model)
-        if not _IMAGERS:  # after the GL backend's own exit handler: run before it
-            atexit.register(_close_imagers)
-        _IMAGERS[threading.get_ident()] = imager
+        imager = _THREAD.imager = ObjectImager(model)
+        if threading.current_thread() is threading.main_thread():
+            atexit.register(imager.close)  # after the GL backend's own handler: runs first
     elif model is not imager.model:
         imager.use(model)
     return imager
-
-
-def _close_imagers() -> None:
-    """Close the exiting thread's imager (another thread's context may still be current
-    there: the process's end frees it)."""
-    imager = _IMAGERS.pop(threading.get_ident(), None)
-    if imager is not None:
-        imager.close()
 
 
 class FigureRenderer(_Renderer):
