@@ -2,6 +2,7 @@
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -177,3 +178,24 @@ def test_table3_per_trial_draws(run_dir, data):
         assert row["touch_to_touch"] == [1.0, 0.0]  # 14 objects, chance 0.07: all right
     with pytest.raises(ValueError, match="novel objects"):
         tables.table3(spaces, counts, ps=(15,), progress=False)
+
+
+def test_table2s_f2s_trained_in_worker_processes_are_those_trained_here(data):
+    """Table 2 trains its f2s in parallel processes: each has the weights an f2 trained in
+    this process for the same length has (one thread each, the same seed)."""
+    from darkdrawer.methods import paper
+
+    splits = paper_splits(data, seed=0)
+    cfg = replace(paper.TrainConfig(), f2_epochs=3)
+    result, histories = paper.table2(data, splits, cfg, (1, 10, 100), progress=False)
+    assert result["steps"] == {"1": 1, "10": 10, "100": 20}
+    for steps in (1, 10, 20):
+        here, hist = paper.train_f2(data, splits["train"], splits["val"], cfg, steps=steps,
+                                    progress=False)
+        timing = {"seconds", "epoch_seconds"}  # all else: the losses of every epoch, bit for bit
+        assert ({k: v for k, v in histories[f"f2_L{steps}"].items() if k not in timing}
+                == {k: v for k, v in hist.items() if k not in timing})
+        guess = paper.predict_classes(here, data.mean_touch(steps)[splits["test"]])
+        labels = paper.class_labels(data, splits["test"])
+        length = {1: "1", 10: "10", 20: "100"}[steps]
+        assert result["accuracy"][length] == float((guess == labels).mean())

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from darkdrawer import processes
 from darkdrawer.dataset.store import EpisodeData
 from darkdrawer.methods.base import Description, Method, Model, mean_touch
 from darkdrawer.methods.checkpoint import build_network
@@ -32,6 +33,7 @@ from darkdrawer.methods.protocol import (
     train_object_ids,
 )
 from darkdrawer.methods.training import fit, torch_settings
+from darkdrawer.progress import progress as progress_bar
 
 F2_THREADS = 1  # f2 is tiny: one thread is faster, and immune to oversubscribed cores
 
@@ -86,22 +88,43 @@ def train_f1(data: EpisodeData, idx_train: np.ndarray, idx_val: np.ndarray, cfg:
 def train_f2(data: EpisodeData, idx_train: np.ndarray, idx_val: np.ndarray, cfg: TrainConfig,
              steps: int | None = None, progress: bool = True) -> tuple[nn.Module, dict]:
     """Train f2 on touch averaged over the first ``steps`` steps -> train object; model, history."""
+    return _fit_f2(_f2_inputs(data, idx_train, idx_val, steps), cfg, steps, progress)
+
+
+def _f2_inputs(data: EpisodeData, idx_train: np.ndarray, idx_val: np.ndarray,
+               steps: int | None) -> tuple:
+    """What f2 trains on: mean touch (n, 19) and class labels (n,) of the train and validation
+    episodes, the number of classes and the steps averaged over."""
     touch = data.mean_touch(steps)
-    y_train = torch.from_numpy(class_labels(data, idx_train))
-    y_val = torch.from_numpy(class_labels(data, idx_val))
+    return (touch[idx_train], class_labels(data, idx_train), touch[idx_val],
+            class_labels(data, idx_val), len(train_object_ids(data)),
+            steps if steps is not None else int(data.touch.shape[1]))
+
+
+def _fit_f2(inputs: tuple, cfg: TrainConfig, steps: int | None,
+            progress: bool) -> tuple[nn.Module, dict]:
+    """f2 trained on ``inputs`` (_f2_inputs) on F2_THREADS threads: model, history."""
+    x_train, y_train, x_val, y_val, n_classes, n_steps = inputs
     with torch_settings(F2_THREADS):
         torch.manual_seed(cfg.seed)
-        model = F2(F2Config(n_touch=touch.shape[1], n_classes=len(train_object_ids(data))))
-        model.fit_normalisation(touch[idx_train])
-        hist = fit(model, torch.from_numpy(touch[idx_train]), y_train,
-                    torch.from_numpy(touch[idx_val]), y_val,
-                    loss_fn=nn.functional.cross_entropy, prepare=lambda x: x,
-                    epochs=cfg.f2_epochs, batch_size=cfg.f2_batch_size,
-                    patience=cfg.f2_patience, seed=cfg.seed, lr=cfg.lr,
-                    desc="f2" if steps is None else f"f2 ({steps} steps)", progress=progress,
-                    accuracy=True, eval_batch_size=cfg.eval_batch_size)
-    hist["steps"] = steps if steps is not None else int(data.touch.shape[1])
+        model = F2(F2Config(n_touch=x_train.shape[1], n_classes=n_classes))
+        model.fit_normalisation(x_train)
+        hist = fit(model, torch.from_numpy(x_train), torch.from_numpy(y_train),
+                   torch.from_numpy(x_val), torch.from_numpy(y_val),
+                   loss_fn=nn.functional.cross_entropy, prepare=lambda x: x,
+                   epochs=cfg.f2_epochs, batch_size=cfg.f2_batch_size,
+                   patience=cfg.f2_patience, seed=cfg.seed, lr=cfg.lr,
+                   desc="f2" if steps is None else f"f2 ({steps} steps)", progress=progress,
+                   accuracy=True, eval_batch_size=cfg.eval_batch_size)
+    hist["steps"] = n_steps
     return model, hist
+
+
+def _f2_task(task: tuple) -> tuple[dict, dict]:
+    """One of Table 2's f2s in a worker process: its weights and history."""
+    inputs, cfg, steps = task
+    model, hist = _fit_f2(inputs, cfg, steps, progress=False)
+    return model.state_dict(), hist
 
 
 @torch.no_grad()
@@ -137,12 +160,21 @@ def table2(data: EpisodeData, splits: dict[str, np.ndarray], cfg: TrainConfig,
     """One f2 per length L (clipped to T) -> test accuracies by str(L), and histories."""
     n_steps = int(data.touch.shape[1])
     models = dict(trained or {})
+    todo = sorted({min(int(length), n_steps) for length in lengths} - set(models))
+    # each f2 on one thread in a process of its own (the same weights as here, in parallel)
+    tasks = [(_f2_inputs(data, splits["train"], splits["val"], steps), cfg, steps)
+             for steps in todo]
     accuracy, histories, used = {}, {}, {}
+    with processes.pool(min(len(todo), processes.cores())) as workers, \
+            progress_bar(len(todo), "table 2", "f2", enabled=progress and bool(todo)) as bar:
+        for (inputs, _, steps), (state, hist) in zip(tasks, workers.map(_f2_task, tasks),
+                                                     strict=True):
+            models[steps] = F2(F2Config(n_touch=inputs[0].shape[1], n_classes=inputs[4]))
+            models[steps].load_state_dict(state)
+            histories[f"f2_L{steps}"] = hist
+            bar.update(1)
     for length in lengths:
         steps = min(int(length), n_steps)
-        if steps not in models:
-            models[steps], histories[f"f2_L{steps}"] = train_f2(
-                data, splits["train"], splits["val"], cfg, steps=steps, progress=progress)
         labels = class_labels(data, splits["test"])
         guess = predict_classes(models[steps], data.mean_touch(steps)[splits["test"]])
         accuracy[str(length)] = float((guess == labels).mean())
