@@ -3,7 +3,7 @@
 import shutil
 import subprocess
 import sys
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -45,7 +45,10 @@ def test_store_is_plain_zarr_with_schema(reference):
     assert attrs["complete"] and attrs["schema_version"] == dataset.SCHEMA_VERSION
     assert attrs["sensor_names"] == list(hand.TOUCH_SENSORS)
     assert attrs["object_set"]["names"] == load_object_set("default").names
-    assert attrs["config"] == asdict(SMALL)
+    # the paper's routine is left out of the recorded config: the same bytes as before it had
+    # a name; the routine's own entry names it
+    assert attrs["config"] == {k: v for k, v in asdict(SMALL).items() if k != "routine"}
+    assert attrs["routine"]["name"] == "palpate-grasp" == load_episodes(reference).routine
     data = load_episodes(reference)
     raw = _arrays(reference)
     for name in ("touch", "image", "pose", "seed"):
@@ -203,7 +206,10 @@ def test_bad_config_is_refused(tmp_path):
                        (GenerateConfig(steps=3), "steps"),
                        (GenerateConfig(scene="floating"), "scene"),
                        (GenerateConfig(unit_size=0), "unit_size"),
-                       (GenerateConfig(max_force=0.0), "max_force")):
+                       (GenerateConfig(max_force=0.0), "max_force"),
+                       (GenerateConfig(routine="spiral"), "routine"),
+                       (GenerateConfig(routine="palpate-grasp-turns", scene="drawer-free"),
+                        "routine")):
         with pytest.raises(ValueError, match=f"^{field} must be"):
             generate(bad, tmp_path / "bad.zarr", show_progress=False)
     assert not Path(tmp_path / "bad.zarr").exists()
@@ -414,3 +420,34 @@ def test_inspect_grid_shows_each_objects_first_images_in_its_row(reference, tmp_
     for i in (0, 12, 24):
         np.testing.assert_array_equal(grid[64 * i:64 * (i + 1)],
                                       np.concatenate(list(images[i * e:(i + 1) * e]), axis=1))
+
+
+def test_a_named_routine_is_recorded_and_explored_with(reference, tmp_path):
+    """A store of another routine names it, and its episodes are the same episodes (the same
+    seeds, so the same poses) touched the same way until the routines part, then otherwise;
+    its export carries that routine's actions, and the drawer refuses what is trained on it."""
+    from darkdrawer.dataset.export import export_store
+    from darkdrawer.drawer.mode import CLAMPED
+    from darkdrawer.lerobot import read_frames
+    from darkdrawer.sim import routine
+
+    turns = replace(SMALL, routine="palpate-grasp-turns")
+    path = generate(turns, tmp_path / "turns.zarr", RunOptions(workers=2), show_progress=False)
+    attrs = zarr.open_group(str(path), mode="r").attrs
+    assert attrs["config"]["routine"] == attrs["routine"]["name"] == "palpate-grasp-turns"
+    assert attrs["routine"]["phases"] == [list(b) for b in routine.phase_bounds(
+        40, routine.named(turns.routine))]
+    paper, other = load_episodes(reference), load_episodes(path)
+    assert other.routine == "palpate-grasp-turns"
+    np.testing.assert_array_equal(paper.pose, other.pose)
+    start = dict((n, a) for n, a, _ in attrs["routine"]["phases"])["grasp_pronate"]
+    np.testing.assert_array_equal(routine.controls(40)[:start],
+                                  routine.controls(40, routine.named(turns.routine))[:start])
+    np.testing.assert_array_equal(paper.touch[:, :start], other.touch[:, :start])
+    assert not np.array_equal(paper.touch[:, start:], other.touch[:, start:])
+    frames = read_frames(export_store(path, tmp_path / "lr", progress=False))
+    np.testing.assert_array_equal(frames["action"][:40],
+                                  routine.controls(40, routine.named(turns.routine)))
+    assert "palpate-grasp-turns" in CLAMPED.mismatch({"scene": "fixed",
+                                                      "routine": "palpate-grasp-turns"})
+    assert CLAMPED.mismatch({"scene": "fixed", "routine": "palpate-grasp"}) is None

@@ -141,7 +141,7 @@ def cmd_generate(args) -> int:
     cfg = GenerateConfig(object_set=_set_name(args), episodes_per_object=args.episodes_per_object,
                          steps=args.steps, seed=args.seed, rotation=args.rotation,
                          unit_size=args.unit_size, decompose=args.decompose, scene=args.scene,
-                         backend=args.backend)
+                         backend=args.backend, routine=args.routine)
     out = generate(cfg, args.out, _run_options(args), overwrite=args.overwrite,
                    repair=args.repair)
     print(f"wrote {out}")
@@ -151,6 +151,7 @@ def cmd_generate(args) -> int:
 def _generate_arguments(p: argparse.ArgumentParser) -> None:
     from darkdrawer.dataset.config import GenerateConfig
     from darkdrawer.dataset.generation import SCENES
+    from darkdrawer.sim import routine
 
     _add_set(p)
     p.add_argument("--episodes-per-object", type=int, default=GenerateConfig.episodes_per_object,
@@ -163,6 +164,10 @@ def _generate_arguments(p: argparse.ArgumentParser) -> None:
                    help="fixed: the paper's (the object on a ball joint, the hand at home); "
                         "drawer-free: the free drawer's (the object resting free in a "
                         "compartment, found and explored as in `retrieve --mode free`)")
+    p.add_argument("--routine", choices=routine.ROUTINES, default=GenerateConfig.routine,
+                   help="the exploration routine: the paper's (the default, the one the "
+                        "drawer's agent explores with), or palpate-grasp-turns (six grasp "
+                        "rotations for its three; datasets and Table 3 only)")
     p.add_argument("--out", required=True,
                    help="the store: a folder (data/default.zarr) or a URL (s3://bucket/x.zarr, "
                         "gs://..., file://...)")

@@ -26,6 +26,7 @@ class GenerateConfig:
     decompose: str = "auto"  # how a folder set's meshes become convex parts (auto|coacd|none)
     scene: str = CLAMPED.data_scene  # a Mode's data_scene (SCENES): "fixed" or "drawer-free"
     backend: str = "c"  # the physics: "c" (mujoco.rollout) or "warp" (MuJoCo Warp, batched)
+    routine: str = routine.ROUTINE_NAME  # the exploration routine (routine.ROUTINES)
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
@@ -42,6 +43,12 @@ class GenerateConfig:
         check_folder_options(decompose=self.decompose)
         clamped = scene_mode(self.scene).clamped  # a bad scene: ValueError
         warp_backend.check_backend(self.backend)
+        if self.routine not in routine.ROUTINES:
+            raise ValueError(f"routine must be one of {', '.join(map(repr, routine.ROUTINES))}, "
+                             f"got {self.routine!r}")
+        if self.routine != routine.ROUTINE_NAME and not clamped:
+            raise ValueError(f"routine must be {routine.ROUTINE_NAME!r} in the free drawer's "
+                             "scene (its agent explores with the paper's routine)")
         if self.backend == "warp" and not clamped:
             raise ValueError("the warp backend simulates the fixed scene only (the free "
                              "drawer's agent steps in Python)")

@@ -19,7 +19,7 @@ def export_store(path, out, *, overwrite: bool = False, verify: bool = True,
     data = load_episodes(path, verify=verify)
     steps = int(data.touch.shape[1])
     fixed = data.scene == CLAMPED.data_scene  # one routine for every episode: its actions
-    controls = routine.controls(steps) if fixed else None
+    controls = routine.controls(steps, routine.named(data.routine)) if fixed else None
     writer = lerobot.LeRobotWriter(out, lerobot.FPS, lerobot.exploration_features(
         data.sensor_names, lerobot.ACTION_NAMES if fixed else None, data.image.shape[1]),
         overwrite=overwrite)

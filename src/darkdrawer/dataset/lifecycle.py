@@ -24,13 +24,22 @@ from darkdrawer.sim import hand, routine, scene
 from darkdrawer.sim.render import IMAGE_SIZE
 
 
+def _config_attrs(cfg: GenerateConfig) -> dict:
+    """The config as the store records it: the paper's routine left out, so that a store of it
+    is the same, to the byte, as one written before routines had names."""
+    config = asdict(cfg)
+    if config["routine"] == routine.ROUTINE_NAME:
+        del config["routine"]
+    return config
+
+
 def _store_attrs(cfg: GenerateConfig, objects: ObjectSet) -> dict:
     return {
         "schema": SCHEMA,
         "schema_version": SCHEMA_VERSION,
         "package_version": darkdrawer.__version__,
         "mujoco_version": mujoco.__version__,
-        "config": asdict(cfg),
+        "config": _config_attrs(cfg),
         "object_set": {
             "name": objects.name,
             "names": objects.names,
@@ -42,8 +51,8 @@ def _store_attrs(cfg: GenerateConfig, objects: ObjectSet) -> dict:
         "sensor_names": list(hand.TOUCH_SENSORS),
         "hand_hash": hand.hand_hash(),
         "hand_version": hand.HAND_VERSION,
-        "routine": {"name": routine.ROUTINE_NAME, "version": routine.ROUTINE_VERSION,
-                    "phases": routine.phase_bounds(cfg.steps)},
+        "routine": {"name": cfg.routine, "version": routine.ROUTINES[cfg.routine][1],
+                    "phases": routine.phase_bounds(cfg.steps, routine.named(cfg.routine))},
         "timestep_s": scene.TIMESTEP,
         "scene": cfg.scene,
         "backend": cfg.backend,

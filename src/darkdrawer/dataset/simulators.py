@@ -94,7 +94,7 @@ class PerObject:
 
     def __init__(self, cfg: GenerateConfig, objects: dict, nthread: int, pool):
         self.cfg, self.objects, self.pool = cfg, objects, pool
-        self.controls = routine.controls(cfg.steps)
+        self.controls = routine.controls(cfg.steps, routine.named(cfg.routine))
         self.rollouts = (simulate.Rollouts(nthread, timer=lambda: stages.stage("simulate"))
                          if scene_mode(cfg.scene).clamped else None)
 
@@ -201,7 +201,7 @@ class WarpGroups:
         if obj_index not in self.cached:
             group = self._group(obj_index)
             keys = [(k, ep) for k in group for ep in self.pending[k]]
-            controls = routine.controls(cfg.steps)
+            controls = routine.controls(cfg.steps, routine.named(cfg.routine))
 
             def batch(owners: np.ndarray, seeds: np.ndarray):
                 poses = _poses(seeds, cfg.rotation)

@@ -27,6 +27,7 @@ import zarr
 
 from darkdrawer.dataset import integrity, location
 from darkdrawer.dataset.location import StoreError
+from darkdrawer.sim.routine import ROUTINE_NAME
 
 SCHEMA = "darkdrawer-episodes"
 SCHEMA_VERSION = 1
@@ -48,6 +49,7 @@ class EpisodeData:
     pose: np.ndarray | None = None  # (N, 4) quaternion (w, x, y, z)
     seed: np.ndarray | None = None  # (N,) uint64, each episode's pose seed: its identity
     scene: str = "fixed"  # the exploration scene the episodes come from: a drawer Mode's data_scene
+    routine: str = ROUTINE_NAME  # the exploration routine (sim.routine.ROUTINES)
     object_hashes: tuple[str, ...] | None = None  # geometry hash per object; None: older store
 
     def __len__(self) -> int:
@@ -124,5 +126,6 @@ def load_episodes(path, verify: bool = True) -> EpisodeData:
         pose=root["pose"][:],
         seed=root["seed"][:],
         scene=attrs.get("scene", "fixed"),  # stores from before the free drawer: the fixed one
+        routine=attrs.get("routine", {}).get("name", ROUTINE_NAME),
         object_hashes=tuple(objset["object_hashes"]) if "object_hashes" in objset else None,
     )

@@ -160,6 +160,7 @@ def checkpoint_meta(data: EpisodeData, record: dict[str, Any] | None = None,
         "sensor_names": list(data.sensor_names),
         "hand_hash": data.hand_hash,
         "scene": data.scene,
+        "routine": data.routine,
         "f2_classes": [data.object_names[i] for i in ids],
         **extra,
     }

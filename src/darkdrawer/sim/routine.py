@@ -27,7 +27,7 @@ import numpy as np
 
 from darkdrawer.sim import hand
 
-ROUTINE_NAME = "palpate-grasp"
+ROUTINE_NAME = "palpate-grasp"  # the paper's routine: the default, and the drawer agent's
 ROUTINE_VERSION = 1
 DEFAULT_STEPS = 500
 RAMP = 0.6  # fraction of each phase spent moving to its pose; the rest holds it
@@ -83,6 +83,35 @@ ROUTINE = (
     Keyframe("release", 4, _hover()),
     Keyframe("home_2", 2),
 )
+
+
+def _turns(routine: tuple[Keyframe, ...]) -> tuple[Keyframe, ...]:
+    """``routine`` with its three grasp rotations replaced by six of half the time each (the
+    wrist turned and flexed both ways, by half and all of the paper's angles and beyond):
+    every other phase keeps its steps."""
+    grip = {"slide_z": Z_GRASP, **CLOSED, **OPPOSED}
+    turns = tuple(Keyframe(name, 3, {**grip, joint: angle}) for name, joint, angle in (
+        ("grasp_pronate", "wrist_PRO", 0.5), ("grasp_pronate_far", "wrist_PRO", 1.0),
+        ("grasp_supinate", "wrist_PRO", -0.5), ("grasp_supinate_far", "wrist_PRO", -1.0),
+        ("grasp_flex", "wrist_FLEX", 0.4), ("grasp_extend", "wrist_FLEX", -0.4)))
+    names = [k.name for k in routine]
+    first = names.index("grasp_pronate")
+    return routine[:first] + turns + routine[first + 3:]
+
+
+# Named routines a dataset may be explored with (GenerateConfig.routine; the store records the
+# name, version and phases): name -> (keyframes, version).
+ROUTINES: dict[str, tuple[tuple[Keyframe, ...], int]] = {
+    ROUTINE_NAME: (ROUTINE, ROUTINE_VERSION),
+    "palpate-grasp-turns": (_turns(ROUTINE), 1),
+}
+
+
+def named(name: str) -> tuple[Keyframe, ...]:
+    """The keyframes of the routine called ``name`` (ROUTINES); a ValueError naming the others."""
+    if name not in ROUTINES:
+        raise ValueError(f"unknown routine {name!r}; valid: {', '.join(map(repr, ROUTINES))}")
+    return ROUTINES[name][0]
 
 
 def pose_vector(pose: dict[str, float]) -> np.ndarray:
