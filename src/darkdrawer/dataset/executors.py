@@ -22,9 +22,10 @@ from darkdrawer.dataset.simulators import (
     unit_objects,
     unit_span,
 )
-from darkdrawer.dataset.writer import Imagers, Opened, Writer, mark_done, write_unit
+from darkdrawer.dataset.writer import Opened, Writer, mark_done, write_unit
 from darkdrawer.drawer.mode import scene_mode
 from darkdrawer.objects import ObjectSet
+from darkdrawer.sim.render import Imagers
 
 
 def run_local(root: zarr.Group, cfg: GenerateConfig, objects: ObjectSet, units: np.ndarray,

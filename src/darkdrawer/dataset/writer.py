@@ -17,29 +17,7 @@ from zarr.core.sync import sync
 from darkdrawer.dataset import integrity, stages
 from darkdrawer.dataset.lifecycle import mean_touch
 from darkdrawer.dataset.store import ARRAYS
-from darkdrawer.sim.render import ObjectImager
-
-
-class Imagers:
-    """One ObjectImager, moved to each new model (its GL context lives in the thread using it)."""
-
-    def __init__(self):
-        self.imager = None
-
-    def images(self, model, poses: np.ndarray) -> np.ndarray:
-        """Object images of ``model`` in ``poses`` (k, 4): (k, 64, 64) uint8."""
-        if self.imager is None:
-            self.imager = ObjectImager(model)
-        elif model is not self.imager.model:
-            self.imager.use(model)
-        return self.imager.images(poses)
-
-    def close(self) -> None:
-        """Release the imager's GL context."""
-        if self.imager is not None:
-            self.imager.close()
-        self.imager = None
-
+from darkdrawer.sim.render import Imagers
 
 EVERY_CHUNK = {"array.write_empty_chunks": True}  # every chunk a key, zeros too
 

@@ -165,20 +165,46 @@ class ObjectImager:
         self.close()
 
 
-_THREAD = threading.local()  # each thread's imager (a GL context is used where it was made)
+class Imagers:
+    """One ObjectImager, made on first use and moved to each new model (its GL context lives in
+    the thread using it); close() frees it."""
+
+    def __init__(self):
+        self.imager = None
+
+    def imager_for(self, model: mujoco.MjModel) -> ObjectImager:
+        """The imager, moved to ``model``."""
+        if self.imager is None:
+            self.imager = ObjectImager(model)
+        elif model is not self.imager.model:
+            self.imager.use(model)
+        return self.imager
+
+    def images(self, model: mujoco.MjModel, poses: np.ndarray) -> np.ndarray:
+        """Object images of ``model`` in ``poses`` (k, 4): (k, 64, 64) uint8."""
+        return self.imager_for(model).images(poses)
+
+    def close(self) -> None:
+        """Release the imager's GL context."""
+        if self.imager is not None:
+            self.imager.close()
+        self.imager = None
+
+
+_THREAD = threading.local()  # each thread's Imagers (a GL context is used where it was made)
 
 
 def thread_imager(model: mujoco.MjModel) -> ObjectImager:
     """This thread's ObjectImager, moved to ``model``: kept for the thread's life (the main
     thread's closed at exit), since a new GL context and its first render cost more than a
     handful of images (an env's reset)."""
-    imager = getattr(_THREAD, "imager", None)
-    if imager is None:
-        imager = _THREAD.imager = ObjectImager(model)
-        if threading.current_thread() is threading.main_thread():
-            atexit.register(imager.close)  # after the GL backend's own handler: runs first
-    elif model is not imager.model:
-        imager.use(model)
+    imagers = getattr(_THREAD, "imagers", None)
+    fresh = imagers is None
+    if fresh:
+        imagers = _THREAD.imagers = Imagers()
+    imager = imagers.imager_for(model)
+    if fresh and threading.current_thread() is threading.main_thread():
+        atexit.register(imagers.close)  # after the GL backend's own handler: runs before it
     return imager
 
 
