@@ -43,9 +43,7 @@ class GenerateConfig:
         check_folder_options(decompose=self.decompose)
         clamped = scene_mode(self.scene).clamped  # a bad scene: ValueError
         warp_backend.check_backend(self.backend)
-        if self.routine not in routine.ROUTINES:
-            raise ValueError(f"routine must be one of {', '.join(map(repr, routine.ROUTINES))}, "
-                             f"got {self.routine!r}")
+        routine.named(self.routine)  # an unknown name: ValueError
         if self.routine != routine.ROUTINE_NAME and not clamped:
             raise ValueError(f"routine must be {routine.ROUTINE_NAME!r} in the free drawer's "
                              "scene (its agent explores with the paper's routine)")

@@ -63,6 +63,10 @@ def _tap(**pose: float) -> dict[str, float]:
     return {"slide_z": Z_HOVER, "slide_y": Y_TAP, **pose}
 
 
+def _grip(**pose: float) -> dict[str, float]:
+    return {"slide_z": Z_GRASP, **pose, **CLOSED, **OPPOSED}
+
+
 ROUTINE = (
     Keyframe("home", 2),
     Keyframe("palm_press", 9, {"slide_z": Z_PRESS}),
@@ -76,10 +80,10 @@ ROUTINE = (
     Keyframe("tap_ring_pinky", 5, _tap(ring_MCP=TAP, pinky_MCP=TAP)),
     Keyframe("tap_thumb", 5, _hover(**OPPOSED)),
     Keyframe("open", 3, _hover()),
-    Keyframe("grasp", 10, {"slide_z": Z_GRASP, **CLOSED, **OPPOSED}),
-    Keyframe("grasp_pronate", 6, {"slide_z": Z_GRASP, "wrist_PRO": 0.5, **CLOSED, **OPPOSED}),
-    Keyframe("grasp_supinate", 6, {"slide_z": Z_GRASP, "wrist_PRO": -0.5, **CLOSED, **OPPOSED}),
-    Keyframe("grasp_flex", 6, {"slide_z": Z_GRASP, "wrist_FLEX": 0.4, **CLOSED, **OPPOSED}),
+    Keyframe("grasp", 10, _grip()),
+    Keyframe("grasp_pronate", 6, _grip(wrist_PRO=0.5)),
+    Keyframe("grasp_supinate", 6, _grip(wrist_PRO=-0.5)),
+    Keyframe("grasp_flex", 6, _grip(wrist_FLEX=0.4)),
     Keyframe("release", 4, _hover()),
     Keyframe("home_2", 2),
 )
@@ -89,8 +93,7 @@ def _turns(routine: tuple[Keyframe, ...]) -> tuple[Keyframe, ...]:
     """``routine`` with its three grasp rotations replaced by six of half the time each (the
     wrist turned and flexed both ways, by half and all of the paper's angles and beyond):
     every other phase keeps its steps."""
-    grip = {"slide_z": Z_GRASP, **CLOSED, **OPPOSED}
-    turns = tuple(Keyframe(name, 3, {**grip, joint: angle}) for name, joint, angle in (
+    turns = tuple(Keyframe(name, 3, _grip(**{joint: angle})) for name, joint, angle in (
         ("grasp_pronate", "wrist_PRO", 0.5), ("grasp_pronate_far", "wrist_PRO", 1.0),
         ("grasp_supinate", "wrist_PRO", -0.5), ("grasp_supinate_far", "wrist_PRO", -1.0),
         ("grasp_flex", "wrist_FLEX", 0.4), ("grasp_extend", "wrist_FLEX", -0.4)))
@@ -110,7 +113,8 @@ ROUTINES: dict[str, tuple[tuple[Keyframe, ...], int]] = {
 def named(name: str) -> tuple[Keyframe, ...]:
     """The keyframes of the routine called ``name`` (ROUTINES); a ValueError naming the others."""
     if name not in ROUTINES:
-        raise ValueError(f"unknown routine {name!r}; valid: {', '.join(map(repr, ROUTINES))}")
+        raise ValueError(f"routine must be one of {', '.join(map(repr, ROUTINES))}, "
+                         f"got {name!r}")
     return ROUTINES[name][0]
 
 
