@@ -120,11 +120,10 @@ def _fit_f2(inputs: tuple, cfg: TrainConfig, steps: int | None,
     return model, hist
 
 
-def _f2_task(task: tuple) -> tuple[dict, dict]:
-    """One of Table 2's f2s in a worker process: its weights and history."""
+def _f2_task(task: tuple) -> tuple[nn.Module, dict]:
+    """One of Table 2's f2s trained in a worker process: model, history."""
     inputs, cfg, steps = task
-    model, hist = _fit_f2(inputs, cfg, steps, progress=False)
-    return model.state_dict(), hist
+    return _fit_f2(inputs, cfg, steps, progress=False)
 
 
 @torch.no_grad()
@@ -167,11 +166,8 @@ def table2(data: EpisodeData, splits: dict[str, np.ndarray], cfg: TrainConfig,
     accuracy, histories, used = {}, {}, {}
     with processes.pool(min(len(todo), processes.cores())) as workers, \
             progress_bar(len(todo), "table 2", "f2", enabled=progress and bool(todo)) as bar:
-        for (inputs, _, steps), (state, hist) in zip(tasks, workers.map(_f2_task, tasks),
-                                                     strict=True):
-            models[steps] = F2(F2Config(n_touch=inputs[0].shape[1], n_classes=inputs[4]))
-            models[steps].load_state_dict(state)
-            histories[f"f2_L{steps}"] = hist
+        for steps, (model, hist) in zip(todo, workers.map(_f2_task, tasks), strict=True):
+            models[steps], histories[f"f2_L{steps}"] = model, hist
             bar.update(1)
     for length in lengths:
         steps = min(int(length), n_steps)
