@@ -42,7 +42,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from darkdrawer.objects.shapes import CM, box, chain, ellipsoid, polar, prism, ring, shell, stack
+from darkdrawer.objects.shapes import CM, box, chain, ellipsoid, nut, prism, ring, shell, stack
 from darkdrawer.objects.types import MAX_PARTS, ObjectModel, ObjectSet, convex_hull, make_object
 
 SEED = 20261217  # shape i draws from np.random.default_rng([SEED, i])
@@ -199,9 +199,7 @@ def holed(rng: np.random.Generator) -> list[np.ndarray]:
         return [box([b - a, t - u, h], [(a + b) / 2, (u + t) / 2, 0.0])
                 for (a, b), (u, t) in pieces]
     hole, height = rng.uniform(0.2, 0.7), rng.uniform(0.2, 1.2)
-    return [prism(np.vstack([polar(1.0, [45 * k, 45 * k + 45]),
-                             polar(hole, [45 * k + 45, 45 * k])]), 0.0, height)
-            for k in range(8)]
+    return nut(1.0, hole, height, sides=8)
 
 
 SOLIDS: dict[str, Generator] = {"lathe": lathe, "vessel": vessel, "extrusion": extrusion,

@@ -82,10 +82,12 @@ def star(r_out: float, r_in: float, thick: float) -> list[np.ndarray]:
                                        for k in range(5)]
 
 
-def nut(r_corner: float, r_hole: float, height: float) -> list[np.ndarray]:
-    """Hexagonal prism with a round hole, as six convex segments."""
-    return [prism(np.vstack([polar(r_corner, [60 * k, 60 * k + 60]),
-                             polar(r_hole, [60 * k, 60 * k + 60])]), 0, height) for k in range(6)]
+def nut(r_corner: float, r_hole: float, height: float, sides: int = 6) -> list[np.ndarray]:
+    """A prism of ``sides`` sides (hexagonal) with a round hole, as one convex segment a side."""
+    step = 360 / sides
+    return [prism(np.vstack([polar(r_corner, [step * k, step * (k + 1)]),
+                             polar(r_hole, [step * k, step * (k + 1)])]), 0, height)
+            for k in range(sides)]
 
 
 def egg(r_big: float, r_small: float, r_side: float) -> np.ndarray:
