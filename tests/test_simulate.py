@@ -107,8 +107,7 @@ def test_object_images_are_the_same_from_any_thread_and_any_call_order():
     here = [simulate.object_images(m, poses) for m in models]
     with ThreadPoolExecutor(1) as other:
         there = other.submit(lambda: [simulate.object_images(m, poses) for m in models]).result()
-    with render.ObjectImager(models[0]) as fresh:
-        np.testing.assert_array_equal(here[0], fresh.images(poses))
-    for a, b in zip(here, there, strict=True):
+    for model, a, b in zip(models, here, there, strict=True):
+        with render.ObjectImager(model) as fresh:
+            np.testing.assert_array_equal(a, fresh.images(poses))
         np.testing.assert_array_equal(a, b)
-    np.testing.assert_array_equal(here[0], here[2])
