@@ -197,9 +197,8 @@ class ReferenceStep:
         env, self.steps = self.env, self.steps + 1
         unstable = lambda: bool(env.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)  # noqa: E731
         if isinstance(env, envs.ExploreEnv):
-            ctrl = np.clip(np.asarray(action, np.float64), self.space.low.astype(np.float64),
-                           self.space.high.astype(np.float64))
-            env.data.ctrl[:] = ctrl
+            env.data.ctrl[:] = np.clip(np.asarray(action, np.float64),
+                                       *env.model.actuator_ctrlrange.T)
             mujoco.mj_step(env.model, env.data)
             obs = self._hand(env.data, env.model)
             info = {k: np.copy(v) if isinstance(v, np.ndarray) else v
@@ -325,6 +324,17 @@ def test_scripted_retrievals_equal_the_plain_reference(mode):
             agent.retrieve(drawer.Found(truth["compartments"][1 - t if wrong else t], None))
         reward, terminated, _ = env.outcomes[0]
         assert terminated and reward == float(not wrong)
+
+
+def test_explore_actions_beyond_the_ctrlrange_act_as_clipped_ones():
+    """Every actuator is ctrllimited, so MuJoCo clamps its target: actions up to three ranges
+    beyond the ctrlrange give the episode of the same actions clipped to it, step for step."""
+    wild, tame = envs.ExploreEnv(obj="mug"), envs.ExploreEnv(obj="mug")
+    wild.reset(seed=0)
+    tame.reset(seed=0)
+    lo, hi = tame.model.actuator_ctrlrange.T
+    for action in lo + np.random.default_rng(0).uniform(-3, 4, (100, 16)) * (hi - lo):
+        assert _identical(wild.step(action), tame.step(np.clip(action, lo, hi)))
 
 
 def _scribble(*dicts) -> None:

@@ -59,8 +59,6 @@ class ExploreEnv(gym.Env):
                                               "qpos": observe.qpos_space(slide)})
         self.model = scene.build_model(self.pool[obj or self.pool.names[0]])
         self.action_space = observe.action_space(self.model)
-        self._low = self.action_space.low.astype(np.float64)
-        self._high = self.action_space.high.astype(np.float64)
         self._qlow, self._qhigh = (self.observation_space["qpos"].low,
                                    self.observation_space["qpos"].high)
         self.data: mujoco.MjData | None = None
@@ -79,8 +77,7 @@ class ExploreEnv(gym.Env):
         self._qpos = observe.hand_qpos_index(self.model)
         pose = scene.random_poses(self.np_random, 1, self.rotation)[0]
         self.data = scene.initial_state(self.model, pose)
-        self._io = observe.HandIO(self.data, self._qpos, (self._low, self._high),
-                           (self._qlow, self._qhigh))
+        self._io = observe.HandIO(self.data, self._qpos, (self._qlow, self._qhigh))
         self._t = 0
         self._info_now = {"object": obj.name, "label": label, "pose": pose}
         if self.image:
@@ -94,17 +91,16 @@ class ExploreEnv(gym.Env):
         """Apply the 16 actuator targets for one control step (0.01 s)."""
         if self.data is None:
             raise RuntimeError("call reset() before step()")
-        self._io.act(action)
+        self._io.ctrl[:] = action  # MuJoCo clamps each target to its ctrlrange (observe.py)
         mujoco.mj_step(self.model, self.data)
         self._t += 1
-        obs = self._obs()
-        info = self._info(self._t)
+        obs, info = self._obs(), self._info(self._t)
         reward = float(self.reward_fn(obs, info)) if self.reward_fn is not None else 0.0
-        return obs, reward, False, bool(self._t >= self.steps or info["unstable"]), info
+        return obs, reward, False, info["unstable"] or self._t >= self.steps, info
 
     def _info(self, steps: int) -> dict:
-        info = {**self._info_now, "steps": steps, "unstable": self._io.unstable()}
-        info["pose"] = info["pose"].copy()  # arrays copied: the caller's to change
+        info = {**self._info_now, "steps": steps, "unstable": self._io.unstable(),
+                "pose": self._info_now["pose"].copy()}  # arrays copied: the caller's to change
         if self.image:
             info["image"] = info["image"].copy()
         return info

@@ -150,8 +150,8 @@ class DrawerRetrievalEnv(gym.Env):
             self._renderer.close()
             self._renderer = None
         bounds = drawer.model.actuator_ctrlrange.T  # the actuators' own (float64) range
-        self._io = observe.HandIO(data, observe.hand_qpos_index(drawer.model),
-                                  (bounds[0].copy(), bounds[1].copy()), self._qbounds)
+        self._io = observe.HandIO(data, observe.hand_qpos_index(drawer.model), self._qbounds,
+                                  (bounds[0].copy(), bounds[1].copy()))
         self._slide_z = int(drawer.slide_qpos[2])
         target = trial.target
         self._others = [j for j in range(len(trial.objects)) if j != target]

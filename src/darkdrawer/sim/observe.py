@@ -3,6 +3,9 @@
 Both envs (darkdrawer.envs, drawer/env.py) act by the 16 actuator targets and observe the 19
 touch forces (N) and ``qpos``: the hand's 22 joint angles then its 3 slides (m, relative to
 home), clipped to the joint ranges padded by QPOS_MARGIN, float32, in new arrays each step.
+An action outside the ctrlrange needs no clipping for the physics: every hand actuator is
+ctrllimited (sim/hand.py), so MuJoCo clamps its target; code that reads ``data.ctrl`` back
+clips it (HandIO.act).
 """
 
 from __future__ import annotations
@@ -46,15 +49,17 @@ def hand_qpos_index(model: mujoco.MjModel) -> np.ndarray:
 class HandIO:
     """An episode's actions in and observations out, through live views of its MjData."""
 
-    def __init__(self, data: mujoco.MjData, index: np.ndarray, bounds: tuple, qbounds: tuple):
+    def __init__(self, data: mujoco.MjData, index: np.ndarray, qbounds: tuple,
+                 bounds: tuple | None = None):
         self.ctrl, self.qpos, self.touch = data.ctrl, data.qpos, data.sensordata
         self.bad = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]  # its .number: live too
-        self.index, (self.low, self.high), (self.qlow, self.qhigh) = index, bounds, qbounds
+        self.index, (self.qlow, self.qhigh), self.bounds = index, qbounds, bounds
 
     def act(self, action) -> np.ndarray:
-        """``data.ctrl`` (16,) set to ``action`` (16,) clipped to the bounds, in place."""
+        """``data.ctrl`` (16,) set to ``action`` (16,) clipped to ``bounds``, in place: for
+        code that reads the targets back (the drawer's clamp rule)."""
         self.ctrl[:] = action
-        return self.ctrl.clip(self.low, self.high, out=self.ctrl)
+        return self.ctrl.clip(*self.bounds, out=self.ctrl)
 
     def unstable(self) -> bool:
         """scene.unstable(data): MuJoCo has reset the data for a bad acceleration."""
