@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from darkdrawer import stats
 from darkdrawer.evaluation import retrieval as rt
 
 
@@ -123,9 +124,9 @@ def test_the_interval_brackets_the_point_and_is_fixed_by_its_seed():
 
 
 def test_a_draw_counts_each_object_as_often_as_it_was_drawn():
-    draws = rt.object_draws(6, n_boot=50, seed=1)
+    draws = stats.object_draws(6, n_boot=50, seed=1)
     assert draws.shape == (50, 6) and (draws.sum(axis=1) == 6).all()
-    assert (rt.object_draws(6, n_boot=50, seed=1) == draws).all()
+    assert (stats.object_draws(6, n_boot=50, seed=1) == draws).all()
     values = np.array([0.1, 0.5, 0.2, 0.9, 0.4, 0.3, 0.8])
     codes = np.array([0, 0, 1, 2, 2, 2, 3])
     weights = np.array([[2, 0, 1, 1], [0, 4, 0, 0]])

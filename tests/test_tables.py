@@ -96,6 +96,25 @@ def test_two_objects_that_coincide_are_confused_at_the_derived_rate():
         assert max(row["per_object"]["s"][:2]) < 1.0
 
 
+def test_the_interval_resamples_the_target_objects():
+    """Perfect features: every object set scores 1, the interval is [1, 1]. Objects 5-9 share
+    one embedding, 0-4 are apart: a target among 5-9 is right at p = 2 with probability
+    1 - (4/9)(1/2), the others always, so which objects are drawn moves the score (the bootstrap's
+    sd, over Binomial(10, 1/2) confusable objects: 0.035) far more than which queries are asked
+    (the trials' spread): the interval holds the point and is many times wider than that spread."""
+    n, counts = 10, np.full(10, 20)
+    objects = np.repeat(np.arange(n), counts)
+    perfect = one_hot(objects, n)
+    for row in run((perfect, perfect), counts).values():
+        assert row["interval"]["s"] == [1.0, 1.0]
+        assert row["interval"]["level"] == 0.95 and row["interval"]["resampled"] == "target objects"
+    merged = one_hot(np.minimum(objects, 5), n)
+    row = run((merged, merged), counts)["2"]
+    (low, high), (acc, spread) = row["interval"]["s"], row["s"]
+    assert acc == pytest.approx(1 - 0.5 * (4 / 9) / 2, abs=0.01)
+    assert low < acc < high and 0.09 < high - low < 0.3 and high - low > 20 * spread
+
+
 def test_each_space_is_scored_on_the_same_draws_alone():
     """Spaces in one call (raw and embedded, say) see the same draws and do not mix: each
     space's row equals that space run alone, the perfect one 1.0 beside the blind one."""

@@ -20,6 +20,10 @@ def _pm(pair: Any) -> str:
     return f"{100 * pair[0]:.1f} ± {100 * pair[1]:.1f}%"
 
 
+def _span(pair: Any) -> str:
+    return f"[{100 * pair[0]:.1f}, {100 * pair[1]:.1f}]%" if pair else "-"
+
+
 def _rows(results: dict[str, Any]) -> dict[str, list[list[str]]]:
     """Each table as rows of strings, header first."""
     k = (len(results.get("confusion", {}).get("classes", []))
@@ -38,7 +42,8 @@ def _rows(results: dict[str, Any]) -> dict[str, list[list[str]]]:
                    [f"chance (1/K, K={k} / 11)", f"{1 / k:.2f}", f"{paper_chance:.2f}"]],
         "table2": [["Episode length", "steps used", "this run", "paper"]],
         "table3": [["# objects", "raw (this run)", "raw (paper)", "embedded (this run)",
-                    "embedded (paper)", "embedded, one object set per trial", "chance"]],
+                    "embedded: 95 % over object sets", "embedded (paper)",
+                    "embedded, one object set per trial", "touch query (ceiling)", "chance"]],
     }
     steps = results.get("table2_steps", {})
     if "table2" not in results:  # an embedding method: no Table 2
@@ -54,8 +59,11 @@ def _rows(results: dict[str, Any]) -> dict[str, list[list[str]]]:
     for p, row in results["table3"].items():
         paper = PAPER["table3"].get(p, {})
         tables["table3"].append([p, _pm(row["raw"]), _pm(paper["raw"]) if paper else "-",
-                                 _pm(row["embedded"]), _pm(paper["embedded"]) if paper else "-",
+                                 _pm(row["embedded"]),
+                                 _span(row.get("interval", {}).get("embedded")),
+                                 _pm(paper["embedded"]) if paper else "-",
                                  _pm(per_set[p]["embedded"]) if p in per_set else "-",
+                                 _pm(row["touch_to_touch"]) if "touch_to_touch" in row else "-",
                                  _pct(row["chance"])])
     return tables
 
@@ -269,6 +277,7 @@ def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
             "",
         ]
     space_note = about.get("table3", "")
+    draws = next(iter(results["table3"].values())).get("interval", {}).get("draws", "?")
     lines += [
         f"## {TITLES['table3']}",
         "",
@@ -277,15 +286,12 @@ def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
         f"Mean ± std (ddof 0) over {protocol.get('n_trials', '?')} trials of "
         f"{protocol.get('n_queries', '?')} queries; draw = `{protocol.get('draw', '?')}` "
         "(`query`: new objects and templates for every query, the paper's wording; `trial`: one "
-        f"draw per trial). {space_note}",
+        f"draw per trial). The interval over object sets resamples the target objects ({draws} "
+        "draws; the distractors stay drawn from the whole pool). Touch query: true touch as the "
+        "query instead of the image, on the same draws: what a perfect image side would reach. "
+        f"{space_note}",
         "",
     ]
-    ceiling = {p: row["touch_to_touch"] for p, row in results["table3"].items()
-               if "touch_to_touch" in row}
-    if ceiling:
-        lines += ["Touch queries instead of images (the same draws; what a perfect image "
-                  "encoder would reach): " + ", ".join(f"p={p}: {_pm(v)}"
-                                                       for p, v in ceiling.items()) + ".", ""]
     retrieval = results.get("retrieval")
     if retrieval:
         gallery, boot = retrieval["gallery"], retrieval[DIRECTIONS[0]]["interval"]

@@ -39,9 +39,10 @@ from typing import Any
 
 import numpy as np
 
+from darkdrawer import stats
+from darkdrawer.stats import LEVEL, N_BOOT
+
 KS = (1, 5)  # Recall@K reported
-N_BOOT = 1000  # bootstrap draws over objects
-LEVEL = 0.95  # the interval's coverage
 DIRECTIONS = ("image_to_touch", "touch_to_image")
 METRICS = ("euclidean", "cosine")
 BLOCK = 1 << 20  # distances per block of queries (bounds memory for large galleries)
@@ -132,21 +133,12 @@ def per_query(queries: np.ndarray, gallery: np.ndarray, query_labels: np.ndarray
     return {"ap": ap, **{f"recall@{k}": h for k, h in hits.items()}}
 
 
-def object_draws(n_objects: int, n_boot: int = N_BOOT, seed: int = 0) -> np.ndarray:
-    """Bootstrap draws over objects (n_boot, n_objects) int64: copies of each object drawn."""
-    picks = np.random.default_rng([seed, 26]).integers(0, n_objects, size=(n_boot, n_objects))
-    counts = np.zeros((n_boot, n_objects), np.int64)
-    np.add.at(counts, (np.arange(n_boot)[:, None], picks), 1)
-    return counts
-
-
 def bootstrap(values: np.ndarray, codes: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """Mean of per-query values (Q,) of objects ``codes`` (Q,) in 0..L-1 in each draw (B,), the
     queries of object o counted weights[b, o] times (weights (B, L))."""
     n_objects = weights.shape[1]
-    w = np.asarray(weights, dtype=np.float64)
-    asked = w @ np.bincount(codes, minlength=n_objects)
-    return w @ np.bincount(codes, weights=values, minlength=n_objects) / asked
+    return stats.object_bootstrap(np.bincount(codes, weights=values, minlength=n_objects),
+                                  np.bincount(codes, minlength=n_objects), weights)
 
 
 def retrieval(queries: np.ndarray, gallery: np.ndarray, query_labels: np.ndarray,
@@ -159,11 +151,9 @@ def retrieval(queries: np.ndarray, gallery: np.ndarray, query_labels: np.ndarray
     each = per_query(queries, gallery, query_labels, gallery_labels, ks=ks, metric=metric)
     got = {"map": each.pop("ap"), **each}
     codes = np.unique(np.asarray(query_labels), return_inverse=True)[1].ravel()
-    weights = object_draws(int(codes.max()) + 1, n_boot, seed)
-    tail = 100 * (1 - LEVEL) / 2
-    interval: dict[str, Any] = {
-        name: [float(x) for x in np.percentile(bootstrap(v, codes, weights), [tail, 100 - tail])]
-        for name, v in got.items()}
+    weights = stats.object_draws(int(codes.max()) + 1, n_boot, seed)
+    interval: dict[str, Any] = {name: stats.percentile_interval(bootstrap(v, codes, weights))
+                                for name, v in got.items()}
     return {
         **{name: float(v.mean()) for name, v in got.items()},
         "chance": chance(query_labels, gallery_labels, ks),

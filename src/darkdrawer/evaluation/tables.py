@@ -9,12 +9,18 @@ default); the paper's standard deviations (0.5-0.8 points) are those of 5000 ind
 queries, sqrt(a(1-a)/5000), which supports that reading. ``draw="trial"`` keeps one subset
 and one set of templates for all queries of a trial; its spread then measures how hard the
 drawn subsets are and is much larger.
+
+Each row's ``interval`` is a bootstrap over the target objects (stats.object_draws: the
+novel objects asked for, resampled with replacement, each drawn object's queries counted as
+often as it was drawn; the distractors stay drawn from the whole pool), the 95 % interval
+over object sets that docs/protocol.md gives for retrieval.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from darkdrawer import stats
 from darkdrawer.methods.protocol import PAPER_P
 from darkdrawer.progress import progress_bar
 
@@ -120,6 +126,10 @@ def table3(spaces: dict[str, tuple[np.ndarray, np.ndarray]], counts: np.ndarray,
                     hits[name] += np.bincount(wanted, weights=right, minlength=len(counts))
             for name in scores:
                 scores[name].append(correct[name] / n_queries)
+        seen = asked > 0  # the objects asked for (all but with few trials of draw="trial")
+        weights = stats.object_draws(int(seen.sum()), stats.N_BOOT, seed)
+        interval = {name: stats.percentile_interval(
+            stats.object_bootstrap(h[seen], asked[seen], weights)) for name, h in hits.items()}
         results[str(p)] = {
             **{name: [float(np.mean(v)), float(np.std(v))] for name, v in scores.items()},
             "chance": 1.0 / p,
@@ -127,6 +137,8 @@ def table3(spaces: dict[str, tuple[np.ndarray, np.ndarray]], counts: np.ndarray,
             "per_object": {name: [float(x / a) if a else None  # None: no query asked for it
                                   for x, a in zip(h, asked, strict=True)]
                            for name, h in hits.items()},
+            "interval": {**interval, "level": stats.LEVEL, "draws": stats.N_BOOT,
+                         "resampled": "target objects"},
         }
     return results
 
