@@ -11,9 +11,12 @@ from darkdrawer.sim import scene
 
 SHAPES = load_object_set("shapes:24")
 SOLIDS = load_object_set("solids:24")
+BLOBS = load_object_set("blobs:24")
+FAMILIES = pytest.mark.parametrize("shapes", [SHAPES, SOLIDS, BLOBS],
+                                   ids=["shapes", "solids", "blobs"])
 
 
-@pytest.mark.parametrize("shapes", [SHAPES, SOLIDS], ids=["shapes", "solids"])
+@FAMILIES
 def test_every_generator_draws_valid_convex_parts_of_the_set_sizes(shapes):
     family = gen.FAMILIES[shapes.name.partition(":")[0]]
     assert {o.family for o in shapes.objects} == {f"{family.prefix}_{name}"
@@ -36,7 +39,7 @@ def test_a_unions_parts_hang_together():
                        for j, (low, top) in enumerate(boxes) if j != i), obj.name
 
 
-@pytest.mark.parametrize("shapes", [SHAPES, SOLIDS], ids=["shapes", "solids"])
+@FAMILIES
 def test_shapes_are_seeded_and_sets_are_prefixes(shapes):
     family = shapes.name.partition(":")[0]
     again = gen.shapes_set.__wrapped__(24, family)  # built anew, not from the cache
@@ -48,8 +51,37 @@ def test_shapes_are_seeded_and_sets_are_prefixes(shapes):
     assert not {o.content_hash for o in val.objects} & {o.content_hash for o in shapes.objects}
 
 
-def test_the_two_families_draw_different_shapes():
-    assert not {o.content_hash for o in SHAPES.objects} & {o.content_hash for o in SOLIDS.objects}
+def test_the_families_draw_different_shapes_and_the_registry_knows_each():
+    from darkdrawer.objects import registry
+
+    hashes = [{o.content_hash for o in f.objects} for f in (SHAPES, SOLIDS, BLOBS)]
+    assert sum(map(len, hashes)) == len(set().union(*hashes))
+    assert tuple(gen.FAMILIES) == registry.SHAPE_FAMILIES
+
+
+def test_a_clusters_lumps_grow_into_each_other_and_bumps_stand_out():
+    """Each lump of a cluster reaches inside another (a point of it lies in another's hull),
+    so the blob is one body, as a rule creased where lumps meet (its parts fill less than
+    their hull); a lump's bumps only push out (radius >= 1 everywhere, > 1.1 somewhere)."""
+    from scipy.spatial import Delaunay
+
+    rng, filled = np.random.default_rng(0), []
+    for obj in (o for o in BLOBS.objects if o.family == "blob_cluster"):
+        cells = [Delaunay(p.vertices) for p in obj.parts]
+        assert len(obj.parts) >= 2
+        for i, part in enumerate(obj.parts):
+            assert any((cells[j].find_simplex(part.vertices) >= 0).any()
+                       for j in range(len(cells)) if j != i), obj.name
+        points = np.vstack([p.vertices for p in obj.parts])
+        samples = rng.uniform(points.min(axis=0), points.max(axis=0), (20000, 3))
+        in_parts = np.any([cell.find_simplex(samples) >= 0 for cell in cells], axis=0)
+        in_hull = Delaunay(points).find_simplex(samples) >= 0
+        filled.append(in_parts.sum() / in_hull.sum())
+    assert np.median(filled) < 0.95  # creased: the lumps' union fills less than its hull
+    plain, bumpy = gen.SPHERE, gen._lump(rng, np.ones(3))  # noqa: SLF001
+    radius = np.linalg.norm(bumpy, axis=1)
+    assert np.allclose(np.linalg.norm(plain, axis=1), 1) and radius.min() >= 1 - 1e-12
+    assert radius.max() > 1.1
 
 
 def test_solids_are_cut_exactly_into_their_parts_and_holes_are_holes():
@@ -74,7 +106,7 @@ def test_solids_are_cut_exactly_into_their_parts_and_holes_are_holes():
 
 def test_no_shape_is_a_test_objects():
     novel = {o.content_hash for o in load_object_set("default").objects}
-    assert not novel & {o.content_hash for o in SHAPES.objects + SOLIDS.objects}
+    assert not novel & {o.content_hash for o in SHAPES.objects + SOLIDS.objects + BLOBS.objects}
 
 
 def test_a_shape_is_explored_like_any_object():
@@ -84,7 +116,7 @@ def test_a_shape_is_explored_like_any_object():
 
 def test_bad_shape_set_names_fail_clearly():
     for bad in ("shapes:0", "shapes:x", f"shapes:{gen.MAX_COUNT + 1}", "shapes-val:0",
-                "solids:0", "solids-val:x"):
+                "solids:0", "solids-val:x", "blobs:0", "blobs-val:x"):
         with pytest.raises(ValueError, match="whole number"):
             load_object_set(bad)
 

@@ -43,8 +43,8 @@ def _add_set(p, default: str | None = "default") -> None:
     """The --set and --count options."""
     p.add_argument("--set", default=default,
                    help="'default', 'default:same-size', 'procedural[:N][:all]', "
-                        "'procedural-val:V', 'shapes:N', 'shapes-val:V', 'solids:N', "
-                        "'solids-val:V' or 'folder:PATH'"
+                        "'procedural-val:V', 'shapes:N', 'solids:N', 'blobs:N' (each also "
+                        "FAMILY-val:V) or 'folder:PATH'"
                         + (" (default: default)" if default is None else ""))
     p.add_argument("--count", type=int, default=None,
                    help="number of procedural train objects (with --set procedural)")

@@ -1,10 +1,11 @@
 """Shapes nobody designed: random generators beyond the hand-written families.
 
-Two families of generators, each with its sets: "shapes:N" holds N training shapes of the
+Three families of generators, each with its sets: "shapes:N" holds N training shapes of the
 first, "shapes-val:V" V validation shapes (all "novel"; indices from VAL_START on, beyond any
-training set), and "solids:N" / "solids-val:V" those of the second. Shape i of a family comes
-from its generator i % len with an RNG seeded by (SEED, i) ("shapes") or (SEED, 1, i)
-("solids"), so a set is a prefix of every larger one; each is scaled so that its largest
+training set), "solids:N" / "solids-val:V" those of the second and "blobs:N" / "blobs-val:V"
+those of the third. Shape i of a family comes from its generator i % len with an RNG seeded
+by (SEED, i) ("shapes"), (SEED, 1, i) ("solids") or (SEED, 2, i) ("blobs"), so a set is a
+prefix of every larger one; each is scaled so that its largest
 extent is its drawn size (4.5-11.5 cm, as the procedural set). Every part is convex (its hull),
 so every shape is a union of valid convex parts by construction. The "shapes" generators:
 
@@ -27,6 +28,11 @@ The "solids" generators (concave bodies, cut into convex parts exactly):
   one prism per triangle from its centre;
 - ``holed``: a block with a hole cut through it (a CSG difference), rectangular or round and
   anywhere inside it, as the convex pieces around the hole.
+
+The "blobs" generators (noise-displaced bodies):
+
+- ``lump``: one ellipsoid pushed out by 2 to 5 smooth random bumps (its hull: convex, lumpy);
+- ``cluster``: 2 to 5 such lumps grown into each other, creased where they meet.
 
 None of them is drawn from a test source (the default set, pybullet's meshes), and no shape
 equals a default novel object's (tests/test_generators.py checks the geometry hashes).
@@ -205,6 +211,40 @@ def holed(rng: np.random.Generator) -> list[np.ndarray]:
 SOLIDS: dict[str, Generator] = {"lathe": lathe, "vessel": vessel, "extrusion": extrusion,
                                 "holed": holed}
 
+SPHERE = ellipsoid((1.0, 1.0, 1.0))  # unit directions (162, 3): a lump's mesh before its bumps
+
+
+def _lump(rng: np.random.Generator, radii) -> np.ndarray:
+    """An ellipsoid of semi-axes ``radii`` (3,) pushed out along its directions by 2 to 5
+    smooth random bumps (each 0.1-0.6 of the radius high, 0.3-0.8 rad wide): (162, 3)."""
+    k = int(rng.integers(2, 6))
+    tops = rng.normal(size=(k, 3))
+    tops /= np.linalg.norm(tops, axis=1, keepdims=True)
+    height, width = rng.uniform(0.1, 0.6, k), rng.uniform(0.3, 0.8, k)
+    reach = np.linalg.norm(SPHERE[:, None] - tops[None], axis=2) / width  # (162, k)
+    return SPHERE * (1 + (height * np.exp(-reach ** 2)).sum(axis=1))[:, None] * radii
+
+
+def lump(rng: np.random.Generator) -> list[np.ndarray]:
+    """One lumpy body: an ellipsoid (1 : 0.4-1 : 0.4-1) with random bumps, turned at random."""
+    radii = rng.permutation([1.0, *rng.uniform(0.4, 1.0, 2)])
+    return [_lump(rng, radii) @ _rotation(rng).T]
+
+
+def cluster(rng: np.random.Generator) -> list[np.ndarray]:
+    """2 to 5 lumps (semi-axes 0.3-0.8) grown into each other: each centred 60-100 % of the
+    way from a placed lump's centre to a point on its surface, so the blob has creases."""
+    parts = [_lump(rng, rng.uniform(0.3, 0.8, 3)) @ _rotation(rng).T]
+    for _ in range(int(rng.integers(1, 5))):
+        anchor = parts[rng.integers(len(parts))]
+        centre = anchor.mean(axis=0)
+        centre = centre + (anchor[rng.integers(len(anchor))] - centre) * rng.uniform(0.6, 1.0)
+        parts.append(_lump(rng, rng.uniform(0.3, 0.8, 3)) @ _rotation(rng).T + centre)
+    return parts
+
+
+BLOBS: dict[str, Generator] = {"lump": lump, "cluster": cluster}
+
 
 @dataclasses.dataclass(frozen=True)
 class Family:
@@ -217,7 +257,8 @@ class Family:
 
 
 FAMILIES = {f.name: f for f in (Family("shapes", "shape", GENERATORS, ()),
-                                Family("solids", "solid", SOLIDS, (1,)))}
+                                Family("solids", "solid", SOLIDS, (1,)),
+                                Family("blobs", "blob", BLOBS, (2,)))}
 
 
 @functools.lru_cache(maxsize=1024)
@@ -262,12 +303,13 @@ def shapes_validation_set(count: int, family: str = "shapes") -> ObjectSet:
 
 
 def load_shapes(name: str) -> ObjectSet:
-    """The set named "shapes:N", "shapes-val:V", "solids:N" or "solids-val:V"."""
+    """The set named "FAMILY:N" or "FAMILY-val:V", FAMILY one of FAMILIES (shapes, solids,
+    blobs)."""
     head, _, tail = name.partition(":")
     family, val = head.removesuffix("-val"), head.endswith("-val")
     if family in FAMILIES and tail:
         if val:
             return shapes_validation_set(_count(tail, name, MAX_VAL_COUNT), family)
         return shapes_set(_count(tail, name, MAX_COUNT), family)
-    raise ValueError(f"bad object set name {name!r}; use 'shapes:N', 'shapes-val:V', "
-                     "'solids:N' or 'solids-val:V'")
+    raise ValueError(f"bad object set name {name!r}; use "
+                     + ", ".join(f"'{f}:N', '{f}-val:V'" for f in FAMILIES))

@@ -24,9 +24,13 @@ def _validation_set(name: str = "procedural-val") -> ObjectSet:
     return load_validation(name)
 
 
+SHAPE_FAMILIES = ("shapes", "solids", "blobs")  # generators.FAMILIES, named without importing it
+SHAPE_PREFIXES = tuple(f"{f}{val}:" for f in SHAPE_FAMILIES for val in ("", "-val"))
+
+
 def _shapes_set(name: str) -> ObjectSet:
-    """"shapes:N", "solids:N" or their "-val:V" sets: the random generators' shapes
-    (generators.py)."""
+    """"shapes:N", "solids:N", "blobs:N" or their "-val:V" sets: the random generators'
+    shapes (generators.py)."""
     from darkdrawer.objects.generators import load_shapes
 
     return load_shapes(name)
@@ -63,8 +67,8 @@ def load_object_set(name: str = "default", *, on_error: str = "raise", decompose
                     split: str = "novel", up: str = "auto",
                     workers: int | None = None) -> ObjectSet:
     """Object set by name: "default", "procedural[:N][:all]", "shapes:N", "solids:N",
-    "folder:PATH", or several joined by "+" (union_of) (target_size m; coacd in ``workers``
-    processes, None: all cores)."""
+    "blobs:N", "folder:PATH", or several joined by "+" (union_of) (target_size m; coacd in
+    ``workers`` processes, None: all cores)."""
     check_folder_options(on_error=on_error, decompose=decompose, split=split, up=up)
     if "+" in name and not name.startswith(FOLDER_PREFIX):
         return union_of([load_object_set(part) for part in name.split("+")], name)
@@ -74,13 +78,14 @@ def load_object_set(name: str = "default", *, on_error: str = "raise", decompose
         return _procedural_set(name)
     if name.startswith("procedural-val:"):
         return _validation_set(name)
-    if name.startswith(("shapes:", "shapes-val:", "solids:", "solids-val:")):
+    if name.startswith(SHAPE_PREFIXES):
         return _shapes_set(name)
     if not name.startswith(FOLDER_PREFIX):
         raise ValueError(f"unknown object set {name!r}; valid: "
                          f"{', '.join(map(repr, OBJECT_SETS))}, 'procedural:N[:all]', "
-                         "'procedural-val:V', 'shapes:N', 'shapes-val:V', 'solids:N', "
-                         "'solids-val:V', 'folder:PATH'")
+                         "'procedural-val:V', "
+                         + "".join(f"'{prefix}{'V' if '-val' in prefix else 'N'}', "
+                                   for prefix in SHAPE_PREFIXES) + "'folder:PATH'")
     return load_folder_set(Path(name[len(FOLDER_PREFIX):]), name=name, on_error=on_error,
                            decompose=decompose, cache_dir=cache_dir, target_size=target_size,
                            split=split, up=up, workers=workers)
