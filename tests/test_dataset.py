@@ -425,9 +425,9 @@ def test_inspect_grid_shows_each_objects_first_images_in_its_row(reference, tmp_
 def test_a_named_routine_is_recorded_and_explored_with(reference, tmp_path):
     """A store of another routine names it, and its episodes are the same episodes (the same
     seeds, so the same poses) touched the same way until the routines part, then otherwise;
-    its export carries that routine's actions, and the drawer refuses what is trained on it."""
+    its export carries that routine's actions (the drawer's agent explores with it:
+    tests/test_methods.py)."""
     from darkdrawer.dataset.export import export_store
-    from darkdrawer.drawer.mode import CLAMPED
     from darkdrawer.lerobot import read_frames
     from darkdrawer.sim import routine
 
@@ -448,6 +448,3 @@ def test_a_named_routine_is_recorded_and_explored_with(reference, tmp_path):
     frames = read_frames(export_store(path, tmp_path / "lr", progress=False))
     np.testing.assert_array_equal(frames["action"][:40],
                                   routine.controls(40, routine.named(turns.routine)))
-    assert "palpate-grasp-turns" in CLAMPED.mismatch({"scene": "fixed",
-                                                      "routine": "palpate-grasp-turns"})
-    assert CLAMPED.mismatch({"scene": "fixed", "routine": "palpate-grasp"}) is None

@@ -404,3 +404,40 @@ def test_settings_are_chosen_on_validation_objects_then_tested_once(tmp_path, da
     with pytest.raises(ValueError, match="holds test objects"):  # the test is never the judge
         run_method(fast("joint", epochs=1), data, tmp_path / "again", ONE, progress=False,
                    select_on=make_data(episodes=8))  # the test's novel objects, by hash
+
+
+def test_the_drawer_agent_explores_with_the_routine_its_checkpoint_records(tmp_path, data,
+                                                                          splits):
+    """A model trained on touch of another routine records it; the drawer's agent (and the
+    touch-query ceiling's other exploration) explores with it: the targets it plays at a dock
+    are that routine's, moved to the dock."""
+    import mujoco
+
+    from darkdrawer import drawer
+    from darkdrawer.drawer.retrieval import Recorded, TouchQuery, explored_with
+    from darkdrawer.objects import load_object_set
+    from darkdrawer.sim import routine, scene
+
+    turns = dataclasses.replace(data, routine="palpate-grasp-turns")
+    image_enc, touch_enc, _ = train("contrastive", turns, splits, epochs=1)
+    save_checkpoint(tmp_path, "contrastive", image_enc, touch_enc, checkpoint_meta(turns))
+    model = load_model(tmp_path)
+    assert model.checkpoint["routine"] == "palpate-grasp-turns"
+    assert explored_with(TouchQuery(model, turns.touch[0])) == explored_with(model)
+    assert drawer.get_mode("clamped").mismatch(model.checkpoint) is None
+    d = drawer.Drawer([load_object_set("default")["mug"]], [0],
+                      scene.random_poses(np.random.default_rng(0), 1))
+    state = mujoco.MjData(d.model)
+    d.reset(state)
+    env, obs = drawer.DrawerRetrievalEnv.around(d, state)
+    played = []
+    agent = drawer.Agent(drawer.Hand(Recorded(env, obs, played), obs), steps=40,
+                         explore=explored_with(model))
+    dock = agent.dock(0)
+    start = len(played)
+    agent.routine_at(dock)
+    want = routine.controls(40, routine.named("palpate-grasp-turns"))
+    want[:, drawer.SLIDES] += dock
+    np.testing.assert_array_equal(np.array([t[2] for t in played[start:]]),
+                                  np.clip(want, *d.model.actuator_ctrlrange.T))
+    assert not np.array_equal(want[:, :-3], routine.controls(40)[:, :-3])

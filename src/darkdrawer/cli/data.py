@@ -165,9 +165,9 @@ def _generate_arguments(p: argparse.ArgumentParser) -> None:
                         "drawer-free: the free drawer's (the object resting free in a "
                         "compartment, found and explored as in `retrieve --mode free`)")
     p.add_argument("--routine", choices=routine.ROUTINES, default=GenerateConfig.routine,
-                   help="the exploration routine: the paper's (the default, the one the "
-                        "drawer's agent explores with), or palpate-grasp-turns (six grasp "
-                        "rotations for its three; datasets and Table 3 only)")
+                   help="the exploration routine: the paper's (the default), or "
+                        "palpate-grasp-turns (six grasp rotations for its three; a model trained "
+                        "on it explores the drawer with it; the fixed scene only)")
     p.add_argument("--out", required=True,
                    help="the store: a folder (data/default.zarr) or a URL (s3://bucket/x.zarr, "
                         "gs://..., file://...)")

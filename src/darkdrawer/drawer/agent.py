@@ -208,8 +208,10 @@ class Agent:
 
     def __init__(self, body: Hand, cfg: DrawerConfig | None = None,
                  grasps: dict | None = None,
-                 steps: int = routine.DEFAULT_STEPS):
-        self.hand, self.cfg, self.steps = body, cfg or DrawerConfig(), steps
+                 steps: int = routine.DEFAULT_STEPS, explore: str = routine.ROUTINE_NAME):
+        self.hand, self.cfg = body, cfg or DrawerConfig()
+        # the exploration routine's targets (steps, 16) about home: ``explore`` names it
+        self.routine = routine.controls(steps, routine.named(explore))
         self.mode_grasp = self.cfg.mode.grasp_of(grasps)  # grasps: mode (or name) -> grasp
         self.cur = rest_pose()
         self.found: list[Found] = []  # what search has felt so far
@@ -279,7 +281,7 @@ class Agent:
 
     def routine_at(self, dock: np.ndarray) -> np.ndarray:
         """Run the exploration routine about ``dock`` (3,) m slide targets: its touch (T, 19) N."""
-        ctrl = routine.controls(self.steps)
+        ctrl = self.routine.copy()
         ctrl[:, SLIDES] += dock
         return self.play(ctrl, record=True)
 

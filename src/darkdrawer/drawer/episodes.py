@@ -42,9 +42,11 @@ def draw_placement(rng: np.random.Generator, rotation: str = "z") -> tuple[np.nd
 
 
 def free_episode(obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
-                 steps: int = routine.DEFAULT_STEPS) -> tuple[np.ndarray, np.ndarray, bool]:
-    """One free-mode episode: touch (steps, 19) float32 N, the pose (4,) at the routine's
-    start, and whether the simulation stayed stable."""
+                 steps: int = routine.DEFAULT_STEPS, explore: str = routine.ROUTINE_NAME
+                 ) -> tuple[np.ndarray, np.ndarray, bool]:
+    """One free-mode episode, explored with the routine named ``explore``: touch (steps, 19)
+    float32 N, the pose (4,) at the routine's start, and whether the simulation stayed
+    stable."""
     drawer = _drawer(obj)
     data = mujoco.MjData(drawer.model)
     qpos = drawer.model.qpos0.copy()
@@ -52,7 +54,7 @@ def free_episode(obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
     qpos[drawer.free_quat[0]] = pose
     drawer.reset(data, qpos)
     env, obs = DrawerRetrievalEnv.around(drawer, data)  # no target: the episode only runs
-    agent = Agent(Hand(env, obs), drawer.cfg, steps=steps)
+    agent = Agent(Hand(env, obs), drawer.cfg, steps=steps, explore=explore)
     agent.locate(EPISODE_COMPARTMENT)
     start = data.xquat[drawer.bodies[0]].copy()  # the label's pose: the harness's, not the agent's
     touch = agent.explore_free(EPISODE_COMPARTMENT)

@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 
 from darkdrawer.drawer.grasping import FreeGrasp, Grasp
-from darkdrawer.sim import routine
 
 # Each mode's grasp, chosen by ``source`` on training objects only (never the novel ones);
 # ``confirm_success``: its success over the 48 fresh confirmation placements of the search.
@@ -90,12 +89,9 @@ class Mode:
 
     def mismatch(self, checkpoint: dict | None) -> str | None:
         """Why a checkpoint (its metadata: the store scene it was trained on, ``fixed`` when it
-        names none) does not fit this mode's exploration; None when it fits."""
+        names none) does not fit this mode's exploration; None when it fits. Its routine
+        always fits: the agent explores with the one it records (retrieval.explored_with)."""
         trained = (checkpoint or {}).get("scene", CLAMPED.data_scene)
-        explored = (checkpoint or {}).get("routine", routine.ROUTINE_NAME)
-        if explored != routine.ROUTINE_NAME:
-            return (f"the checkpoint was trained on touch of the {explored!r} routine; the "
-                    f"drawer's agent explores with {routine.ROUTINE_NAME!r}")
         if trained == self.data_scene:
             return None
         return (f"the checkpoint was trained on the {trained!r} scene; the {self.name} mode "

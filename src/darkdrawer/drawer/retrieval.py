@@ -89,6 +89,7 @@ class TouchQuery:
 
     def __init__(self, identifier: Identifier, touch: np.ndarray):
         self.identifier, self.touch = identifier, np.asarray(touch, np.float32)[None]
+        self.checkpoint = getattr(identifier, "checkpoint", None)  # its metadata, if any
 
     def embed_query(self, images: np.ndarray) -> np.ndarray:
         """The target's other exploration, embedded: (B, 64, 64) -> (B, D)."""
@@ -100,14 +101,22 @@ class TouchQuery:
 
 
 def other_exploration(obj: ObjectModel, cfg: DrawerConfig, rng: np.random.Generator,
-                      steps: int = routine.DEFAULT_STEPS) -> np.ndarray:
-    """An exploration of ``obj`` as the mode's dataset explores it, in a fresh random pose
-    (free: and placement): touch (steps, 19) float32 N."""
+                      steps: int = routine.DEFAULT_STEPS,
+                      explore: str = routine.ROUTINE_NAME) -> np.ndarray:
+    """An exploration of ``obj`` with the routine named ``explore``, as the mode's dataset
+    explores it, in a fresh random pose (free: and placement): touch (steps, 19) float32 N."""
     if cfg.mode.clamped:
-        return simulate.run_episodes(obj, scene.random_poses(rng, 1), steps, 1).touch[0]
+        return simulate.run_episodes(obj, scene.random_poses(rng, 1), steps, 1,
+                                     explore=explore).touch[0]
     from darkdrawer.drawer.episodes import draw_placement, free_episode  # noqa: PLC0415
 
-    return free_episode(obj, *draw_placement(rng), steps)[0]
+    return free_episode(obj, *draw_placement(rng), steps, explore)[0]
+
+
+def explored_with(identifier) -> str:
+    """The routine an identifier's touch was explored with: a learned model's checkpoint
+    records it (its training store's); the paper's routine otherwise."""
+    return (getattr(identifier, "checkpoint", None) or {}).get("routine", routine.ROUTINE_NAME)
 
 
 class Recorded:
@@ -154,7 +163,8 @@ def run_trial(objects, trial: Trial, query: np.ndarray | None, identifier: Ident
     if frames is not None:
         frames.append(env.render())
     body = env if transitions is None else Recorded(env, obs, transitions)
-    agent = Agent(Hand(body, obs, None if frames is None else on_step), cfg, grasps, steps)
+    agent = Agent(Hand(body, obs, None if frames is None else on_step), cfg, grasps, steps,
+                  explored_with(identifier))
     pick, distances = None, {}
     with contextlib.suppress(EpisodeOver):
         pick, distances = decide(agent, identifier, recheck)
@@ -252,7 +262,7 @@ def _problem(pool, identifier, trial: Trial, touch_seed: list[int] | None, cfg, 
         return identifier
     obj = pool[trial.objects[trial.target]]
     return TouchQuery(identifier, other_exploration(obj, cfg, np.random.default_rng(touch_seed),
-                                                    steps))
+                                                    steps, explored_with(identifier)))
 
 
 def _worker_trial(args) -> tuple[dict, list | None]:
@@ -362,7 +372,8 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     result = {
         "object_set": objects.name, "split": split, "p": p, "mode": cfg.mode.name,
         "query": "touch" if touch_query else "image",
-        "trials": trials, "seed": seed, "steps": steps, "chance": 1.0 / p, "workers": workers,
+        "trials": trials, "seed": seed, "steps": steps, "routine": explored_with(identifier),
+        "chance": 1.0 / p, "workers": workers,
         "executor": executor,
         "grasps": {cfg.mode.name: cfg.mode.grasp_of(grasps).to_json()},
         "recheck": cfg.mode.recheck if recheck is None else recheck,

@@ -131,8 +131,11 @@ def object_images(model: mujoco.MjModel, poses: np.ndarray) -> np.ndarray:
 
 def run_episodes(obj: ObjectModel, poses: np.ndarray, steps: int = routine.DEFAULT_STEPS,
                  nthread: int | None = None,
-                 cfg: scene.SceneConfig = scene.SceneConfig()) -> Episodes:
-    """Explore ``obj`` once per pose (B, 4) with the routine: touch, image and pose per episode."""
+                 cfg: scene.SceneConfig = scene.SceneConfig(),
+                 explore: str = routine.ROUTINE_NAME) -> Episodes:
+    """Explore ``obj`` once per pose (B, 4) with the routine named ``explore``: touch, image
+    and pose per episode."""
     model = scene.build_model(obj, cfg)
-    touch = touch_rollout(model, poses, routine.controls(steps), nthread)
+    touch = touch_rollout(model, poses, routine.controls(steps, routine.named(explore)),
+                          nthread)
     return Episodes(touch=touch, image=object_images(model, poses), pose=np.asarray(poses))
