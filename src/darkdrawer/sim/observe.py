@@ -56,10 +56,12 @@ class HandIO:
         self.index, (self.qlow, self.qhigh), self.bounds = index, qbounds, bounds
 
     def act(self, action) -> np.ndarray:
-        """``data.ctrl`` (16,) set to ``action`` (16,) clipped to ``bounds``, in place: for
-        code that reads the targets back (the drawer's clamp rule)."""
+        """``data.ctrl`` (16,) set to ``action`` (16,), clipped to ``bounds`` when given (for
+        code that reads the targets back: the drawer's clamp rule); MuJoCo clamps it anyway."""
         self.ctrl[:] = action
-        return self.ctrl.clip(*self.bounds, out=self.ctrl)
+        if self.bounds is not None:
+            self.ctrl.clip(*self.bounds, out=self.ctrl)
+        return self.ctrl
 
     def unstable(self) -> bool:
         """scene.unstable(data): MuJoCo has reset the data for a bad acceleration."""
