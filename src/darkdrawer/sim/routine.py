@@ -27,7 +27,7 @@ import numpy as np
 
 from darkdrawer.sim import hand
 
-ROUTINE_NAME = "palpate-grasp"  # the paper's routine: the default, and the drawer agent's
+ROUTINE_NAME = "palpate-grasp"  # the paper's routine, the default (the drawer: its checkpoint's)
 ROUTINE_VERSION = 1
 DEFAULT_STEPS = 500
 RAMP = 0.6  # fraction of each phase spent moving to its pose; the rest holds it
