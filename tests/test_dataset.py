@@ -9,11 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zarr
+from zarr.codecs import GzipCodec
 
-from darkdrawer.dataset import integrity, location
+from darkdrawer.dataset import integrity, location, writer
 from darkdrawer.dataset import store as dataset
 from darkdrawer.dataset.config import GenerateConfig
 from darkdrawer.dataset.generation import episode_problems, generate
+from darkdrawer.dataset.lifecycle import open_for_writing
 from darkdrawer.dataset.store import StoreError, load_episodes
 from darkdrawer.dataset.validate import inspect_store
 from darkdrawer.objects import load_object_set
@@ -60,6 +62,28 @@ def test_store_is_plain_zarr_with_schema(reference):
                               "mean_touch_std": mean.std(0).tolist(),
                               "mean_touch_max": mean.max(0).tolist(),
                               "touched_fraction": (mean > 1e-6).mean(0).tolist()}
+
+
+def test_generation_writes_each_chunk_as_zarr_would(tmp_path):
+    """Generation encodes its chunks itself: each is byte for byte what zarr stores for the
+    same values, in a full chunk and in an edge chunk, so that a store reads with zarr alone
+    and its checksums digest what zarr would have written."""
+    cfg = replace(SMALL, episodes_per_object=1, unit_size=3)  # 25 episodes: the last chunk 1
+    root = open_for_writing(tmp_path / "s.zarr", cfg, load_object_set("default"), False)
+    opened, rng = writer.Opened(root), np.random.default_rng(0)
+    for name in writer.WRITTEN:
+        arr = root[name]
+        for unit in (0, arr.cdata_shape[0] - 1):
+            rows = slice(unit * arr.chunks[0], min((unit + 1) * arr.chunks[0], arr.shape[0]))
+            shape = (rows.stop - rows.start, *arr.shape[1:])
+            values = (np.ones(shape, bool) if arr.dtype == bool else  # never the fill value:
+                      (1 + rng.random(shape) * 200).astype(arr.dtype))  # zarr writes them
+            arr[rows] = values
+            assert integrity.read_chunk(arr, unit) == opened.codecs[name].encode(values), name
+    other = zarr.open_group(str(tmp_path / "gzip.zarr"), mode="w", zarr_format=3)
+    other.create_array("touch", shape=(4,), dtype="float32", compressors=GzipCodec())
+    with pytest.raises(StoreError, match="touch: chunks encoded as .*Gzip"):
+        writer.ChunkCodec(other["touch"])
 
 
 def test_worker_count_invariance(reference, tmp_path):

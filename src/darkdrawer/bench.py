@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import resource
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -212,10 +213,11 @@ def bench_vector_envs(num_envs: int = 2, steps: int = 1000, seed: int = 0,
 
 
 def _timed_generate(cfg: GenerateConfig, out: Path, options: RunOptions) -> float:
-    """Seconds ``generate`` takes to write ``cfg`` into ``out`` as ``options`` say (replacing
-    what is there)."""
+    """Seconds ``generate`` takes to write ``cfg`` into ``out`` as ``options`` say (what is
+    there removed first, untimed: the time is generation's, not a deletion's)."""
+    shutil.rmtree(out, ignore_errors=True)
     start = time.perf_counter()
-    generate(cfg, out, options, show_progress=False, overwrite=True)
+    generate(cfg, out, options, show_progress=False)
     return time.perf_counter() - start
 
 

@@ -77,7 +77,7 @@ def _ray_unit(task: tuple) -> tuple[int, int, np.ndarray, np.ndarray]:
     try:
         blocks = simulate_unit(unit, cfg, n, objects, simulator)
         span = unit_span(unit, cfg, n)
-        return unit, span[1] - span[0], *write_unit(opened, unit, span, blocks, imagers)
+        return unit, span[1] - span[0], *write_unit(opened, unit, blocks, imagers)
     finally:
         simulator.close()
         imagers.close()

@@ -10,48 +10,102 @@ import asyncio
 import queue
 import threading
 
+import numcodecs
 import numpy as np
 import zarr
+from zarr.codecs import BloscCodec, BytesCodec, ZstdCodec
+from zarr.core.buffer import default_buffer_prototype
 from zarr.core.sync import sync
 
 from darkdrawer.dataset import integrity, stages
 from darkdrawer.dataset.lifecycle import mean_touch
+from darkdrawer.dataset.location import StoreError
 from darkdrawer.dataset.store import ARRAYS
 from darkdrawer.sim.render import Imagers
 
-EVERY_CHUNK = {"array.write_empty_chunks": True}  # every chunk a key, zeros too
+SHUFFLES = {"noshuffle": numcodecs.Blosc.NOSHUFFLE, "shuffle": numcodecs.Blosc.SHUFFLE,
+            "bitshuffle": numcodecs.Blosc.BITSHUFFLE}  # zarr's Blosc shuffle -> numcodecs'
+WRITTEN = (*ARRAYS, integrity.CHECKSUM, "done")  # the arrays whose chunks generation writes
+
+
+def _compressor(codec):
+    """numcodecs' twin of a zarr compressor codec (Blosc or Zstd, the layout's), or None."""
+    match codec:
+        case BloscCodec():
+            return numcodecs.Blosc(cname=codec.cname.value, clevel=codec.clevel,
+                                   shuffle=SHUFFLES[codec.shuffle.value],
+                                   blocksize=codec.blocksize, typesize=codec.typesize)
+        case ZstdCodec():
+            return numcodecs.Zstd(level=codec.level, checksum=codec.checksum)
+    return None
+
+
+class ChunkCodec:
+    """One array's chunk encoding, zarr's own (its bytes, little-endian, through its Blosc or
+    Zstd codec; an edge chunk padded with the fill value), so that a unit's chunks are encoded
+    once, written and digested from the same bytes, without zarr's indexing or a read back."""
+
+    def __init__(self, arr: zarr.Array):
+        meta = arr.metadata
+        match meta.codecs:
+            case (BytesCodec(), codec) if (compressor := _compressor(codec)) is not None:
+                self.compressor = compressor
+            case codecs:
+                raise StoreError(f"{arr.path}: chunks encoded as {codecs}, not this layout's "
+                                 "bytes then one compressor; regenerate the store with "
+                                 "--overwrite")
+        self.shape, self.fill = meta.chunk_grid.chunk_shape, meta.fill_value
+        self.dtype = arr.dtype.newbyteorder("<")
+
+    def encode(self, values) -> bytes:
+        """The stored bytes of a chunk holding ``values`` (the chunk's shape; fewer rows in an
+        edge chunk)."""
+        values = np.asarray(values, self.dtype)
+        if values.shape != self.shape:
+            full = np.full(self.shape, self.fill, self.dtype)
+            full[:len(values)] = values
+            values = full
+        return bytes(self.compressor.encode(np.ascontiguousarray(values)))
 
 
 class Opened:
-    """A store's arrays, each opened once (an opening reads and parses its metadata, ~1 ms)."""
+    """A store's arrays, each opened once (an opening reads and parses its metadata, ~1 ms),
+    with the ChunkCodec of each array generation writes."""
 
     def __init__(self, root: zarr.Group):
-        with zarr.config.set(EVERY_CHUNK):
-            self.arrays = {name: root[name] for name in (*ARRAYS, integrity.CHECKSUM, "done")}
+        self.arrays = {name: root[name] for name in WRITTEN}
+        self.codecs = {name: ChunkCodec(self.arrays[name]) for name in WRITTEN}
 
     def __getitem__(self, name: str) -> zarr.Array:
         return self.arrays[name]
 
+    def write(self, unit: int, encoded: dict[str, bytes]) -> None:
+        """Store each array's encoded chunk ``unit`` (name -> bytes), in one trip to zarr's
+        loop."""
+        prototype = default_buffer_prototype()
 
-def write_unit(store: Opened, unit: int, span: tuple[int, int], blocks: list[dict],
+        async def write_all():
+            await asyncio.gather(*(
+                (self[name].store_path / integrity.chunk_key(self[name], unit)).set(
+                    prototype.buffer.from_bytes(raw)) for name, raw in encoded.items()))
+        sync(write_all())
+
+
+def write_unit(store: Opened, unit: int, blocks: list[dict],
                imagers: Imagers) -> tuple[np.ndarray, np.ndarray]:
-    """Render ``unit``'s images, write its chunks (whole chunks it owns, nothing else) and
-    return their checksums (len(ARRAYS),) uint64 and its episode-averaged touch (k, 19) N."""
+    """Render ``unit``'s images, write its chunks (chunk ``unit`` of each array: the whole
+    chunks it owns, nothing else) and return their checksums (len(ARRAYS),) uint64 and its
+    episode-averaged touch (k, 19) N."""
     with stages.stage("render"):
         images = [imagers.images(b["model"], b["pose"]) for b in blocks]
     with stages.stage("bookkeeping"):
-        arrays = {k: _joined([b[k] for b in blocks]) for k in ARRAYS if k != "image"}
-        arrays["image"] = _joined(images)
-    rows = slice(*span)
-
-    async def write_all():  # the arrays' chunks encoded and written concurrently
-        await asyncio.gather(*(store[name].async_array.setitem(rows, values)
-                               for name, values in arrays.items()))
-
-    with stages.stage("encode_write"), zarr.config.set(EVERY_CHUNK):
-        sync(write_all())
+        arrays = {k: _joined(images if k == "image" else [b[k] for b in blocks]) for k in ARRAYS}
+    with stages.stage("encode_write"):
+        encoded = {name: store.codecs[name].encode(values) for name, values in arrays.items()}
+        store.write(unit, encoded)
     with stages.stage("bookkeeping"):
-        return integrity.unit_checksums(store, unit, ARRAYS), mean_touch(arrays["touch"])
+        sums = np.array([integrity.digest(encoded[name]) for name in ARRAYS], np.uint64)
+        return sums, mean_touch(arrays["touch"])
 
 
 def _joined(parts: list[np.ndarray]) -> np.ndarray:
@@ -62,8 +116,8 @@ def _joined(parts: list[np.ndarray]) -> np.ndarray:
 def mark_done(store: Opened, unit: int, sums: np.ndarray) -> None:
     """Record a unit's checksums, then mark it done (the driver's write, after the unit's)."""
     with stages.stage("bookkeeping"):
-        store[integrity.CHECKSUM][unit] = sums
-        store["done"][unit] = True
+        for name, values in ((integrity.CHECKSUM, [sums]), ("done", [True])):
+            store.write(unit, {name: store.codecs[name].encode(values)})
 
 
 class Writer(threading.Thread):
@@ -84,7 +138,7 @@ class Writer(threading.Thread):
         try:
             while (item := self.queue.get()) is not None:
                 unit, span, blocks = item
-                sums, self.means[unit] = write_unit(self.store, unit, span, blocks, imagers)
+                sums, self.means[unit] = write_unit(self.store, unit, blocks, imagers)
                 mark_done(self.store, unit, sums)
                 self.bar.update(span[1] - span[0])
         except BaseException as err:  # noqa: BLE001 - handed to the main thread
