@@ -46,12 +46,6 @@ def hand_qpos_index(model: mujoco.MjModel) -> np.ndarray:
                      + tuple(s for s, _ in hand.SLIDES)])
 
 
-def _clip(x: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """``x`` clipped to [low, high] in place, as ``x.clip(low, high, out=x)`` (NaN stays NaN)
-    by two ufuncs, without clip's Python wrapper (a microsecond a call, every step)."""
-    return np.minimum(np.maximum(x, low, out=x), high, out=x)
-
-
 class HandIO:
     """An episode's actions in and observations out, through live views of its MjData."""
 
@@ -66,7 +60,7 @@ class HandIO:
         code that reads the targets back: the drawer's clamp rule); MuJoCo clamps it anyway."""
         self.ctrl[:] = action
         if self.bounds is not None:
-            _clip(self.ctrl, *self.bounds)
+            self.ctrl.clip(*self.bounds, out=self.ctrl)
         return self.ctrl
 
     def unstable(self) -> bool:
@@ -77,4 +71,4 @@ class HandIO:
         """Touch (19,) N and qpos ``index`` (25,) clipped to the qpos bounds, float32, in new
         arrays: what a step returns is the caller's to keep."""
         qpos = self.qpos.take(self.index).astype(np.float32)
-        return self.touch.astype(np.float32), _clip(qpos, self.qlow, self.qhigh)
+        return self.touch.astype(np.float32), qpos.clip(self.qlow, self.qhigh, out=qpos)
