@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 from darkdrawer import drawer
+from darkdrawer.drawer.layout import SLIDE_Z
+from darkdrawer.drawer.scene import FINGER_MCP, LIFT_INTENT
 from darkdrawer.objects import ObjectSet, load_object_set
 from darkdrawer.options import RunOptions
 from darkdrawer.sim import hand, render, routine, scene, simulate
@@ -65,6 +67,23 @@ def test_every_compartment_is_searched_and_empty_ones_are_felt_empty(mode):
         agent.retrieve(f)  # every compartment's grasp stays reachable
     assert drawer.path_order([5, 0, 3, 2]) == [0, 2, 5, 3]
     assert len(set(map(tuple, drawer.compartment_centres()))) == drawer.MAX_OBJECTS
+
+
+def test_the_clamp_rule_reads_the_targets_as_mujoco_applies_them():
+    """A grip that lifts hands a held object back even when a finger's target lies beyond
+    its ctrlrange: MuJoCo clamps the target, and the clamp rule reads it clamped."""
+    d = drawer.Drawer([OBJECTS["can"]], [0], scene.random_poses(np.random.default_rng(0), 1))
+    data = mujoco.MjData(d.model)
+    d.reset(data)
+    drawer.Agent(hand_in(d, data)).dock(0)
+    assert d.state[0] == drawer.HOLDING
+    lo, hi = d.model.actuator_ctrlrange.T
+    ctrl = data.ctrl.copy()
+    ctrl[FINGER_MCP] = hi[FINGER_MCP]
+    ctrl[FINGER_MCP[-1]] = lo[FINGER_MCP[-1]] - 10.0  # acts as lo: the grip's mean stays >= 1
+    ctrl[SLIDE_Z] += 2 * LIFT_INTENT
+    d.step(data, ctrl)
+    assert d.state[0] == drawer.OFF  # released: the object is the hand's
 
 
 def test_clamped_exploration_reproduces_the_dataset():

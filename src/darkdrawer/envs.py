@@ -91,7 +91,7 @@ class ExploreEnv(gym.Env):
         """Apply the 16 actuator targets for one control step (0.01 s)."""
         if self.data is None:
             raise RuntimeError("call reset() before step()")
-        self._io.act(action)  # no bounds: MuJoCo clamps each target to its ctrlrange
+        self._io.act(action)
         mujoco.mj_step(self.model, self.data)
         self._t += 1
         obs, info = self._obs(), self._info(self._t)

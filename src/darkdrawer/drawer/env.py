@@ -149,9 +149,7 @@ class DrawerRetrievalEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-        bounds = drawer.model.actuator_ctrlrange.T  # the actuators' own (float64) range
-        self._io = observe.HandIO(data, observe.hand_qpos_index(drawer.model), self._qbounds,
-                                  (bounds[0].copy(), bounds[1].copy()))
+        self._io = observe.HandIO(data, observe.hand_qpos_index(drawer.model), self._qbounds)
         self._slide_z = int(drawer.slide_qpos[2])
         target = trial.target
         self._others = [j for j in range(len(trial.objects)) if j != target]
@@ -168,7 +166,7 @@ class DrawerRetrievalEnv(gym.Env):
         if self.drawer is None:
             raise RuntimeError("call reset() before step()")
         d, data = self.drawer, self.data
-        d.step(data, self._io.act(action))
+        d.step(data, action)  # MuJoCo clamps each target to its ctrlrange; so does the rule
         self._steps += 1
         unstable = self._io.unstable()
         success = failed = False

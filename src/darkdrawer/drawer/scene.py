@@ -210,6 +210,7 @@ class Drawer:
         self.slide_qpos = np.array([m.jnt_qposadr[m.joint(s).id] for s, _ in hand.SLIDES])
         self.hand_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in hand.JOINT_NAMES])
         self._slide_z_qpos = m.jnt_qposadr[m.joint("slide_z").id]
+        self._ctrl_range = m.actuator_ctrlrange.T.copy()  # (2, nu) the targets' low and high
         self.home = hand_home()
         self.clamp_points = np.stack([clamp_point(c, cfg) for c in self.compartments])
         self._dock_mounts = self.clamp_points + HOME_OFFSET  # (p, 3) m, mount at each dock
@@ -315,14 +316,15 @@ class Drawer:
             return  # every clamp off and the hand away from every dock: nothing to do
         offset = self.mount(data) - self._dock_mounts  # (p, 3) m
         dxy = np.hypot(offset[:, 0], offset[:, 1])
-        gripping = data.ctrl[FINGER_MCP].mean() >= GRIP_CTRL
+        ctrl = data.ctrl.clip(*self._ctrl_range)  # the targets as MuJoCo applies them
+        gripping = ctrl[FINGER_MCP].mean() >= GRIP_CTRL
         docked = (dxy < DOCK_TOL[0]) & (np.abs(offset[:, 2]) < DOCK_TOL[1]) & (not gripping)
         near = (offset[:, 2] <= LEAVE_HEIGHT) & (dxy < min(PITCH) / 2)
         busy = np.flatnonzero(docked | (self.state != OFF))
         self._busy = bool(len(busy))
         if not self._busy:
             return
-        lifting = gripping and data.ctrl[SLIDE_Z] - data.qpos[self._slide_z_qpos] >= LIFT_INTENT
+        lifting = gripping and ctrl[SLIDE_Z] - data.qpos[self._slide_z_qpos] >= LIFT_INTENT
         step = 1.0 / RAISE_STEPS
         for i in busy:
             state = self.state[i]

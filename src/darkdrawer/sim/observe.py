@@ -5,7 +5,7 @@ touch forces (N) and ``qpos``: the hand's 22 joint angles then its 3 slides (m, 
 home), clipped to the joint ranges padded by QPOS_MARGIN, float32, in new arrays each step.
 An action outside the ctrlrange needs no clipping for the physics: every hand actuator is
 ctrllimited (sim/hand.py), so MuJoCo clamps its target; code that reads ``data.ctrl`` back
-clips it (HandIO.act).
+clips what it reads (the drawer's clamp rule).
 """
 
 from __future__ import annotations
@@ -49,19 +49,15 @@ def hand_qpos_index(model: mujoco.MjModel) -> np.ndarray:
 class HandIO:
     """An episode's actions in and observations out, through live views of its MjData."""
 
-    def __init__(self, data: mujoco.MjData, index: np.ndarray, qbounds: tuple,
-                 bounds: tuple | None = None):
+    def __init__(self, data: mujoco.MjData, index: np.ndarray, qbounds: tuple):
         self.ctrl, self.qpos, self.touch = data.ctrl, data.qpos, data.sensordata
         self.bad = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]  # its .number: live too
-        self.index, (self.qlow, self.qhigh), self.bounds = index, qbounds, bounds
+        self.index, (self.qlow, self.qhigh) = index, qbounds
 
-    def act(self, action) -> np.ndarray:
-        """``data.ctrl`` (16,) set to ``action`` (16,), clipped to ``bounds`` when given (for
-        code that reads the targets back: the drawer's clamp rule); MuJoCo clamps it anyway."""
+    def act(self, action) -> None:
+        """``data.ctrl`` (16,) set to ``action`` (16,) as given: every hand actuator is
+        ctrllimited, so MuJoCo clamps each target to its ctrlrange."""
         self.ctrl[:] = action
-        if self.bounds is not None:
-            self.ctrl.clip(*self.bounds, out=self.ctrl)
-        return self.ctrl
 
     def unstable(self) -> bool:
         """scene.unstable(data): MuJoCo has reset the data for a bad acceleration."""
