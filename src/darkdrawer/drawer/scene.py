@@ -28,6 +28,8 @@ rule (``Drawer.update_clamps``, after every step) is the only place clamps chang
   LIFT_INTENT above the mount) hands the object back and lets go at once: it is the hand's.
   The exploration routine never commands such a lift while gripping.
 
+The rule reads the actuator targets as MuJoCo applies them, clipped to their ctrlrange.
+
 Success tests: an object is ``lifted`` when it is held by the hand, unclamped, its lowest point
 above OUT_HEIGHT; it is ``in_drawer`` while clamped or inside the walls below the rim.
 
