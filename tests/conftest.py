@@ -69,7 +69,8 @@ def write_episodes(path, data: EpisodeData):
     root.create_array("done", shape=(units,), dtype="bool", fill_value=True)
     integrity.create(root, units, tuple(arrays))
     for unit in range(units):
-        root[integrity.CHECKSUM][unit] = integrity.unit_checksums(root, unit, tuple(arrays))
+        root[integrity.CHECKSUM][unit] = [integrity.digest(integrity.read_chunk(root[name], unit))
+                                          for name in arrays]
     root.attrs.update({"schema": store.SCHEMA, "complete": True, "sensor_names":
                        list(data.sensor_names), "hand_hash": data.hand_hash,
                        "object_set": {"name": path.stem, "names": list(data.object_names),

@@ -11,7 +11,6 @@ names from the flags alone.
 
 from __future__ import annotations
 
-import asyncio
 import hashlib
 
 import numpy as np
@@ -30,15 +29,8 @@ def chunk_key(arr: zarr.Array, unit: int) -> str:
 
 def read_chunk(arr: zarr.Array, unit: int) -> bytes | None:
     """The stored (encoded) bytes of ``arr``'s chunk of ``unit``; None when it is missing."""
-    return read_chunks([arr], unit)[0]
-
-
-def read_chunks(arrays: list[zarr.Array], unit: int) -> list[bytes | None]:
-    """``read_chunk`` of each array, fetched concurrently in one trip to zarr's loop."""
-    async def fetch():
-        return await asyncio.gather(*((arr.store_path / chunk_key(arr, unit)).get(
-            prototype=default_buffer_prototype()) for arr in arrays))
-    return [None if b is None else b.to_bytes() for b in sync(fetch())]
+    raw = sync((arr.store_path / chunk_key(arr, unit)).get(prototype=default_buffer_prototype()))
+    return None if raw is None else raw.to_bytes()
 
 
 def digest(raw: bytes) -> np.uint64:
@@ -51,17 +43,6 @@ def create(root: zarr.Group, units: int, names: tuple[str, ...]) -> None:
     root.create_array(CHECKSUM, shape=(units, len(names)), dtype="uint64",
                       chunks=(1, len(names)), fill_value=0)
     root[CHECKSUM].attrs["columns"] = list(names)
-
-
-def unit_checksums(root: zarr.Group, unit: int, names: tuple[str, ...]) -> np.ndarray:
-    """Digests of ``unit``'s chunks of the arrays ``names`` as now stored: (len(names),) uint64."""
-    sums = np.zeros(len(names), np.uint64)
-    for i, (name, raw) in enumerate(zip(names, read_chunks([root[n] for n in names], unit),
-                                        strict=True)):
-        if raw is None:
-            raise OSError(f"{name}: the chunk of unit {unit} was written but is not in the store")
-        sums[i] = digest(raw)
-    return sums
 
 
 def units_text(units) -> str:
