@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?= runs/demo
 
-.PHONY: demo test docs bench clean
+.PHONY: demo test test-heavy test-rounding docs bench clean
 
 # The venv: torch is installed first, pinned, so that the project's own torch range is met by
 # the local CPU build instead of a multi-GB CUDA download.
@@ -30,6 +30,16 @@ test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
 	$(VENV)/bin/python -m pytest
+
+# The few end-to-end checks too slow for `make test` (MuJoCo Warp's kernels, Ray's failures):
+# .ci/run runs them after it; docs/testing.md names each.
+test-heavy: $(STAMP)
+	$(VENV)/bin/python -m pytest -m heavy
+
+# The tests whose figures follow the processor's rounding, under kernels capped at AVX: a pin
+# that holds on one processor only fails here, not on a user's machine.
+test-rounding: $(STAMP)
+	bash scripts/capped-kernels.sh $(VENV)/bin/python -m pytest -m rounding
 
 # The manual (docs/, mkdocs.yml) served with live reload at http://127.0.0.1:8000.
 docs: $(STAMP)

@@ -79,6 +79,7 @@ def write_episodes(path, data: EpisodeData):
     if data.object_hashes is not None:
         root.attrs["object_set"] = {**root.attrs["object_set"],
                                     "object_hashes": list(data.object_hashes)}
+    integrity.seal(root)
     return path
 
 

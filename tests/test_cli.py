@@ -79,16 +79,36 @@ def test_unknown_object_is_a_clear_error(tmp_path, capsys):
     assert "spaceship" in err and "mug" in err
 
 
+def exit_status(argv: list[str]) -> int:
+    """The command's exit status, argparse's refusals (SystemExit) included."""
+    try:
+        return main(argv)
+    except SystemExit as err:
+        return err.code
+
+
 @pytest.mark.parametrize(("argv", "message"), [
-    (["probe", "--episodes", "1"], "darkdrawer probe: error: the probe needs at least 2 episodes"),
+    (["probe", "--episodes", "1"], "darkdrawer probe: error: argument --episodes: must be >= 2"),
     (["objects", "--set", "nosuchset"],
      "darkdrawer objects: error: unknown object set 'nosuchset'; valid: 'default'"),
+    (["objects", "--set", "folder:"], "darkdrawer objects: error: 'folder:' needs a path"),
     (["generate", "--episodes-per-object", "0", "--out", "x.zarr"],
-     "darkdrawer generate: error: episodes_per_object must be >= 1, got 0"),
+     "darkdrawer generate: error: argument --episodes-per-object: must be >= 1, got 0"),
+    (["generate", "--seed", "-1", "--out", "x.zarr"],
+     "darkdrawer generate: error: argument --seed: must be >= 0, got -1"),
+    (["generate", "--seed", "two", "--out", "x.zarr"],
+     "darkdrawer generate: error: argument --seed: expected an integer, got 'two'"),
+    (["record", "--episodes", "0", "--out", "x"],
+     "darkdrawer record: error: argument --episodes: must be >= 1, got 0"),
+    (["retrieve", "--p", "1"], "darkdrawer retrieve: error: argument --p: must be >= 2, got 1"),
 ])
-def test_bad_values_are_clear_errors(argv, message, capsys):
-    assert main(argv) == 2
+def test_bad_values_are_clear_errors_naming_the_option(argv, message, capsys, tmp_path,
+                                                        monkeypatch):
+    """A bad value is one line naming its option, and nothing is created."""
+    monkeypatch.chdir(tmp_path)
+    assert exit_status(argv) == 2
     assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_objects_out_draws_each_objects_collision_parts(tmp_path, capsys, monkeypatch):

@@ -70,6 +70,7 @@ def test_ray_store_equals_the_local_one_byte_for_byte(cluster, local_store, tmp_
     _assert_same(local_store, out)
 
 
+@pytest.mark.heavy
 def test_a_worker_killed_mid_unit_is_retried(cluster, local_store, tmp_path):
     out = tmp_path / "killed-worker.zarr"
     errors = []
@@ -96,6 +97,7 @@ def _catch(errors, fn, *args, **kwargs):
         errors.append(err)
 
 
+@pytest.mark.heavy
 def test_a_killed_driver_resumes(cluster, local_store, tmp_path, kill_generate):
     out = tmp_path / "killed-driver.zarr"
     cmd = [sys.executable, "-m", "darkdrawer.cli", "generate", "--episodes-per-object", "4",
@@ -112,6 +114,7 @@ def test_a_memory_store_is_refused_for_ray_workers(cluster):
         generate(CFG, "memory://ray/x.zarr", RAY, show_progress=False)
 
 
+@pytest.mark.heavy
 def test_drawer_trials_on_ray_decide_as_local_ones(cluster):
     from darkdrawer.drawer import retrieve
     from darkdrawer.objects import load_object_set
@@ -163,6 +166,7 @@ def _scaler():
     return scale
 
 
+@pytest.mark.heavy
 def test_a_task_is_rerun_up_to_the_cap_then_refused(cluster, tmp_path):
     """A worker killed once is retried to the right result; one killed on every run is run
     1 + TASK_RETRIES times and then refused (Ray's WorkerCrashedError), not retried for ever."""
@@ -186,6 +190,7 @@ def test_a_task_that_raises_is_not_retried_and_keeps_its_type(cluster, tmp_path)
     assert _runs(tmp_path / "bad") == 1
 
 
+@pytest.mark.heavy
 def test_a_pool_actor_killed_mid_map_restarts_with_its_initializer(cluster, tmp_path):
     """RayPool: a killed actor restarts (its initializer runs again: the result is scaled) and
     the map keeps its order; an item that kills every actor is refused after the cap."""

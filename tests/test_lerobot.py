@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from darkdrawer import drawer, lerobot
+from darkdrawer.artefacts import OutputError
 from darkdrawer.dataset.export import export_store
 from darkdrawer.dataset.store import load_episodes
 from darkdrawer.drawer.trial import query_images, sample_trial, split_objects
@@ -112,7 +113,7 @@ def test_export_holds_every_stored_episode(tmp_path, make_data, write_store):
     np.testing.assert_array_equal(frames["observation.images.object"][::steps], data.image)
     np.testing.assert_array_equal(frames["object_index"][::steps, 0], data.object)
     np.testing.assert_array_equal(frames["action"][:steps], routine.controls(steps))
-    with pytest.raises(FileExistsError):
+    with pytest.raises(OutputError, match="a LeRobot dataset is already there"):
         export_store(store, out, progress=False)
 
 
@@ -191,7 +192,7 @@ def test_record_refuses_a_folder_that_exists_and_keeps_it(tmp_path, capsys):
 
     (tmp_path / "mine.txt").write_text("kept")
     assert main(["record", "--p", "2", "--episodes", "1", "--out", str(tmp_path)]) == 2
-    assert "exists: give a new folder" in capsys.readouterr().err
+    assert "exists and is not a LeRobot dataset" in capsys.readouterr().err
     assert [p.name for p in tmp_path.iterdir()] == ["mine.txt"]
 
 

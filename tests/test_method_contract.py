@@ -13,7 +13,12 @@ import pytest
 
 from darkdrawer import drawer
 from darkdrawer.evaluation.run import tables
-from darkdrawer.methods.checkpoint import CheckpointError, save_checkpoint
+from darkdrawer.methods.checkpoint import (
+    DIGEST_FILE,
+    CheckpointError,
+    file_digests,
+    save_checkpoint,
+)
 from darkdrawer.methods.protocol import ProtocolConfig, RunSettings, protocol_splits
 from darkdrawer.methods.registry import METHODS, load_model
 from darkdrawer.methods.training import checkpoint_meta
@@ -99,5 +104,6 @@ def test_a_mismatched_checkpoint_is_refused(trained, data, tmp_path):
     (tmp_path / "config.json").write_text(json.dumps(config))
     for name in ("f1.safetensors", "f2.safetensors"):
         (tmp_path / name).write_bytes((out / name).read_bytes())
+    (tmp_path / DIGEST_FILE).write_text(json.dumps(file_digests(tmp_path)))  # made so, whole
     with pytest.raises(CheckpointError, match="hand_hash"):
         load_model(tmp_path)

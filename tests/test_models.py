@@ -140,7 +140,7 @@ def test_checkpoint_round_trip(tmp_path, data, trained):
     f1, f2 = trained
     save_checkpoint(tmp_path, "paper", f1, f2, meta(data))
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "config.json", "f1.safetensors", "f2.safetensors"]
+        "config.json", "digests.json", "f1.safetensors", "f2.safetensors"]
     ckpt = load_model(tmp_path, object_set_hash="set-a")
     for old, new in ((f1, ckpt.f1), (f2, ckpt.f2)):
         for key, value in old.state_dict().items():
@@ -193,8 +193,11 @@ def test_checkpoint_with_edited_statistics_is_refused(tmp_path, data, trained):
     config = json.loads((tmp_path / "config.json").read_text())
     config["normalisation"]["f2"]["input_mean"][0] += 1.0
     (tmp_path / "config.json").write_text(json.dumps(config))
-    with pytest.raises(CheckpointError, match="input_mean"):
+    with pytest.raises(CheckpointError, match="config.json altered since it was written"):
         load_model(tmp_path)
+    with pytest.warns(UserWarning, match="not checked"), pytest.raises(CheckpointError,
+                                                                         match="input_mean"):
+        load_model(tmp_path, verify=False)  # unverified, the statistics still disagree
 
 
 def test_a_checkpoint_of_an_unregistered_method_is_refused(tmp_path, data, trained):

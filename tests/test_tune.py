@@ -60,6 +60,7 @@ def _cli(capsys, args: list[str]) -> dict:
     return json.loads(capsys.readouterr().out)
 
 
+@pytest.mark.heavy
 def test_both_commands_on_ray_decide_as_one_process(tuned, scored, capsys):
     """The commands with --executor ray (a local Ray of 2 CPUs): the same JSON, number for
     number, as the library on one process."""

@@ -17,19 +17,24 @@ from darkdrawer.sim import routine, scene, simulate, warp_backend
 
 SHORT = 120  # steps: the whole routine, compressed
 # Measured on these episodes (3 objects x 6 episodes x 120 steps, Warp's CPU device against the
-# C engine, this test's own computation, run twice with the same figures): total touch 3.7e-5
-# apart (relative), per-sensor correlation over episodes median 1 - 1.6e-8, lowest 0.999994 (17
-# touched sensors). The bounds leave margins for other CPUs' rounding: 27x on the total, 65x on
-# the lowest correlation's distance from 1 (4e-4 against 6e-6), more on the median's.
+# C engine, this test's own computation) on two processors: total touch 3.7e-5 / 1.5e-4 apart
+# (relative), per-sensor correlation over episodes median 1 - 1.6e-8 / 1 - 5.3e-5, lowest
+# 0.999994 / 0.99842 (17 touched sensors; an AVX-512 Xeon / an AVX2 EPYC). On the EPYC the
+# figures stay the same to every digit with Warp compiling for a generic x86-64
+# (DARKDRAWER_WARP_CPU_FLAGS=""), numpy without its AVX2 kernels (NPY_DISABLE_CPU_FEATURES=X86_V3)
+# or OpenBLAS on its Sandybridge ones. The bounds leave a margin over the farther processor:
+# 6.6x on the total, 6x on the lowest correlation's distance from 1, 19x on the median's.
 TOTAL_RELATIVE_ERROR = 1e-3
-MEDIAN_CORRELATION = 0.9999
-LOWEST_CORRELATION = 0.9996
+MEDIAN_CORRELATION = 0.999
+LOWEST_CORRELATION = 0.99
 
 
 needs_warp = pytest.mark.skipif(importlib.util.find_spec("mujoco_warp") is None,
                                 reason='needs the extra: pip install "darkdrawer[gpu]"')
 
 
+@pytest.mark.rounding
+@pytest.mark.heavy
 @needs_warp
 def test_warp_touch_agrees_with_the_c_engine():
     objects = load_object_set("default")
@@ -49,6 +54,7 @@ def test_warp_touch_agrees_with_the_c_engine():
     assert np.median(corr) > MEDIAN_CORRELATION and min(corr) > LOWEST_CORRELATION, corr
 
 
+@pytest.mark.heavy
 @needs_warp
 def test_a_warp_store_is_valid_and_says_how_it_was_made(tmp_path):
     """Several objects' episodes (two units each) share a launch: each episode is what it is
@@ -96,6 +102,8 @@ def test_the_warp_backend_without_its_extra_is_one_clear_line(monkeypatch, capsy
     assert 'pip install "darkdrawer[gpu]"' in capsys.readouterr().err
 
 
+@pytest.mark.rounding
+@pytest.mark.heavy
 @needs_warp
 def test_bench_compares_warp_with_the_c_rollout_on_the_same_episodes():
     from darkdrawer import bench

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from darkdrawer import artefacts
 from darkdrawer.jsonio import dumps_json
 from darkdrawer.sim import hand
 from darkdrawer.sim.scene import TIMESTEP
@@ -118,6 +119,16 @@ def aggregate_stats(per_episode: list[dict[str, np.ndarray]]) -> dict[str, np.nd
     return out
 
 
+def check_output(root, overwrite: bool = False) -> Path:
+    """Refuse (OutputError) a ``root`` that a writer must not write: anything but a LeRobot
+    dataset, or one without ``overwrite``; its path."""
+    root = artefacts.claim(root, artefacts.LEROBOT)
+    if root.exists() and any(root.iterdir()) and not overwrite:
+        raise artefacts.OutputError(f"{root}: a LeRobot dataset is already there; pass "
+                                    "--overwrite to replace it")
+    return root
+
+
 class LeRobotWriter:
     """A LeRobotDataset v3.0 written episode by episode into ``root`` (which must not exist,
     unless ``overwrite``), at ``fps`` frames a second, with ``features`` (name -> Feature).
@@ -128,9 +139,7 @@ class LeRobotWriter:
     def __init__(self, root, fps: int, features: dict[str, Feature], *,
                  robot_type: str = "darkdrawer-mpl-hand", overwrite: bool = False):
         self.pa, self.pq = _pyarrow()
-        self.final = Path(root)
-        if self.final.exists() and not overwrite:
-            raise FileExistsError(f"{self.final} exists: give a new folder, or remove it first")
+        self.final = check_output(root, overwrite)
         self.root = self.final.with_name(f".{self.final.name}.partial")
         if self.root.exists():  # an interrupted run's
             shutil.rmtree(self.root)

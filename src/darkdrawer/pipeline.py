@@ -10,6 +10,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from darkdrawer import artefacts
 from darkdrawer.dataset import location
 from darkdrawer.dataset.config import GenerateConfig
 from darkdrawer.dataset.generation import generate
@@ -81,6 +82,28 @@ def novel_pool(novel_set: str | None = None, novel_data=None, quick: bool = Fals
                           progress), novel_set
 
 
+def _same_run(names: list[str], quick: bool, seed: int):
+    """Whether a run folder holds the runs of exactly these methods, profile and seed (then a
+    rerun replaces it): its results.json, or one folder per method with theirs."""
+    def same(path: Path) -> bool:
+        where = [path] if len(names) == 1 else [path / name for name in names]
+        found = [artefacts.read_json(p / "results.json") or {} for p in where]
+        return all(r.get("config", {}).get("method") == name
+                   and r["config"].get("quick") == quick
+                   and r["config"].get("protocol", {}).get("seed") == seed
+                   for r, name in zip(found, names, strict=True))
+    return same
+
+
+def _same_checkpoint(method: str, object_set_hash: str, seed: int):
+    """Whether a checkpoint is this method's, trained on this object set with this seed."""
+    def same(path: Path) -> bool:
+        config = artefacts.read_json(path / "config.json") or {}
+        return (config.get("method"), config.get("object_set_hash"),
+                config.get("protocol", {}).get("seed")) == (method, object_set_hash, seed)
+    return same
+
+
 def run_settings(seed: int, quick: bool, options: RunOptions) -> RunSettings:
     """What a method's training takes: ``seed``, the ``quick`` profile, ``options``' threads and
     device."""
@@ -91,7 +114,7 @@ def reproduce(out: Path, object_set: str | None = None, method: str = DEFAULT_ME
               data_path=None, seed: int = 0, quick: bool = False, progress: bool = True,
               novel_set: str | None = None, novel_data=None, select_on=None,
               decompose: str = "auto", grid: list[str] | None = None,
-              options: RunOptions = LOCAL) -> dict[str, Any]:
+              options: RunOptions = LOCAL, overwrite: bool = False) -> dict[str, Any]:
     """Generate the dataset when missing, train ``method`` (a name, "a,b,c" or "all"), run its
     tables, write the report. Several methods: each in out/<name>/, the comparison in out/.
     ``select_on``: a store of validation objects on which each method's settings are chosen
@@ -100,7 +123,8 @@ def reproduce(out: Path, object_set: str | None = None, method: str = DEFAULT_ME
     generated as ``options`` say when missing (and verified unless ``options.verify`` is
     False); ``seed`` seeds the dataset, the splits and the training, ``quick`` picks the small
     profile. ``grid``: axes ("name=v1,v2") searched with ``select_on`` in place of (or beside)
-    each method's declared ones.
+    each method's declared ones. ``out`` is checked before any work (artefacts.claim): a run
+    of other methods, profile or seed there is replaced only with ``overwrite``.
 
     ``object_set`` (default "default") is what a missing store is generated from; a missing
     ``data_path`` is refused unless ``object_set`` is given (a mistyped path is not a wish to
@@ -113,6 +137,8 @@ def reproduce(out: Path, object_set: str | None = None, method: str = DEFAULT_ME
         if select_on is None:
             raise ValueError("a grid is searched on a validation pool: give --select-on STORE")
         methods = [with_grid(m, grid) for m in methods]
+    artefacts.claim(out, artefacts.RUN, overwrite,
+                    same=_same_run([m.name for m in methods], settings.quick, settings.seed))
     if data_path is not None and object_set is None and not location.exists(data_path):
         raise FileNotFoundError(f"no dataset store at {data_path}; give --set NAME to generate "
                                 "one there, or check the path")
@@ -135,12 +161,17 @@ def reproduce(out: Path, object_set: str | None = None, method: str = DEFAULT_ME
 
 
 def train(store, out: Path, method: str = DEFAULT_METHOD, seed: int = 0, quick: bool = False,
-          progress: bool = True, options: RunOptions = LOCAL) -> Path:
+          progress: bool = True, options: RunOptions = LOCAL, overwrite: bool = False) -> Path:
     """Train ``method`` on a store's (path or URL) train objects under the protocol (``seed``,
-    the ``quick`` profile, ``options``' threads and device); the checkpoint ``out``."""
+    the ``quick`` profile, ``options``' threads and device); the checkpoint ``out``, checked
+    before the work: a checkpoint of another method, object set or seed there is replaced only
+    with ``overwrite``."""
     options.validate()
     settings = run_settings(seed, quick, options)
     found = get_method(method)
+    trained_on = open_store(store).attrs["object_set"]["content_hash"]
+    artefacts.claim(out, artefacts.CHECKPOINT, overwrite,
+                    same=_same_checkpoint(found.name, trained_on, settings.seed))
     data = load_episodes(store, options.verify)
     protocol = ProtocolConfig(seed=settings.seed)
     splits = protocol_splits(data, protocol, found.description.label_free)
@@ -166,8 +197,8 @@ def evaluate(store, checkpoint: Path, quick: bool = False, progress: bool = True
     options.validate()
     data = load_episodes(store, options.verify)
     model = load_model(checkpoint, method=method, object_set_hash=data.object_set_hash,
-                       hand_hash=data.hand_hash, sensor_names=list(data.sensor_names)
-                       ).to(options.device)
+                       hand_hash=data.hand_hash, sensor_names=list(data.sensor_names),
+                       verify=options.verify).to(options.device)
     saved = model.checkpoint.get("protocol")
     protocol = config_from_dict(ProtocolConfig, saved) if saved else ProtocolConfig()
     protocol = protocol.quick() if quick else protocol

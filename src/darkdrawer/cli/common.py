@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 from darkdrawer.cluster import EXECUTORS
 from darkdrawer.devices import DEVICES
@@ -46,7 +48,7 @@ def _add_set(p, default: str | None = "default") -> None:
                         "'procedural-val:V', 'shapes:N', 'solids:N', 'blobs:N' (each also "
                         "FAMILY-val:V) or 'folder:PATH'"
                         + (" (default: default)" if default is None else ""))
-    p.add_argument("--count", type=int, default=None,
+    p.add_argument("--count", type=at_least(1), default=None,
                    help="number of procedural train objects (with --set procedural)")
     p.add_argument("--decompose", choices=("auto", "coacd", "none"), default="auto",
                    help="a folder set's meshes into convex parts: coacd where concave (auto, "
@@ -71,6 +73,22 @@ def _run_options(args) -> RunOptions:
     options = RunOptions(**given)
     options.validate()
     return options
+
+
+def write_after(path: str | None, text: str) -> int:
+    """Write a command's result (text) to ``path`` once it has been shown: exit status 0, or 2
+    with one line naming the path when it cannot be written (the result shown stays)."""
+    if path is None:
+        return 0
+    try:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(text + "\n")
+    except OSError as err:
+        print(f"darkdrawer: error: could not write {path} ({err.strerror}); the result is shown "
+              "above", file=sys.stderr)
+        return 2
+    print(f"wrote {path}", file=sys.stderr)
+    return 0
 
 
 def _print_json(obj) -> None:
@@ -102,8 +120,33 @@ def _wrapped(rows: list[list], header: list[str]) -> list[list]:
     return out
 
 
+def at_least(minimum: int):
+    """An argparse type: an integer >= ``minimum``, refused by the option's name otherwise."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+    parse.__name__ = f"integer >= {minimum}"
+    return parse
+
+
+def _overwrite_argument(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--overwrite", action="store_true",
+                   help=f"replace {what} already at --out (never a folder of anything else)")
+
+
 def _json_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+def _verify_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--skip-verify", action="store_true",
+                   help="read stores without checking their chunk checksums and checkpoints "
+                        "without checking their digests (a warning says so)")
 
 
 def _steps_argument(p: argparse.ArgumentParser) -> None:
@@ -114,7 +157,7 @@ def _steps_argument(p: argparse.ArgumentParser) -> None:
 
 
 def _seed_argument(p: argparse.ArgumentParser, what: str) -> None:
-    p.add_argument("--seed", type=int, default=0, help=f"seed of {what} (default 0)")
+    p.add_argument("--seed", type=at_least(0), default=0, help=f"seed of {what} (default 0)")
 
 
 def _workers_argument(p: argparse.ArgumentParser) -> None:

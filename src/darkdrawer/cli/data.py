@@ -5,19 +5,23 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from darkdrawer import artefacts
 from darkdrawer.cli.common import (
     Command,
     _add_set,
     _backend_arguments,
     _executor_arguments,
     _json_argument,
+    _overwrite_argument,
     _print_json,
     _run_options,
     _seed_argument,
     _set_name,
     _steps_argument,
     _table,
+    _verify_argument,
     _workers_argument,
+    at_least,
 )
 
 
@@ -57,7 +61,7 @@ def cmd_objects(args) -> int:
     if args.out:
         from darkdrawer.sim.show import draw_parts
 
-        out = Path(args.out)
+        out = artefacts.claim(args.out, artefacts.FIGURES)
         out.mkdir(parents=True, exist_ok=True)
         for obj, row in zip(objects.objects, rows, strict=True):
             row["parts_png"] = str(draw_parts(obj, out / f"{obj.name}_parts.png"))
@@ -85,8 +89,9 @@ def cmd_show(args) -> int:
     from darkdrawer.objects import load_object_set
     from darkdrawer.sim.show import show
 
+    out = artefacts.claim(args.out, artefacts.FIGURES)
     obj = load_object_set(_set_name(args), decompose=args.decompose)[args.object]
-    paths = show(obj, Path(args.out), pose_deg=args.pose, steps=args.steps)
+    paths = show(obj, out, pose_deg=args.pose, steps=args.steps)
     for kind, path in paths.items():
         print(f"{kind:10s} {path}")
     return 0
@@ -124,7 +129,7 @@ def _probe_arguments(p: argparse.ArgumentParser) -> None:
     from darkdrawer.dataset.config import GenerateConfig
 
     _add_set(p)
-    p.add_argument("--episodes", type=int, default=50, help="episodes per object")
+    p.add_argument("--episodes", type=at_least(2), default=50, help="episodes per object")
     _steps_argument(p)
     p.add_argument("--rotation", choices=("z", "full"), default=GenerateConfig.rotation,
                    help="random z-rotations as the paper, or full 3-D rotations")
@@ -154,7 +159,8 @@ def _generate_arguments(p: argparse.ArgumentParser) -> None:
     from darkdrawer.sim import routine
 
     _add_set(p)
-    p.add_argument("--episodes-per-object", type=int, default=GenerateConfig.episodes_per_object,
+    p.add_argument("--episodes-per-object", type=at_least(1),
+                   default=GenerateConfig.episodes_per_object,
                    help=f"episodes per object (default {GenerateConfig.episodes_per_object})")
     _steps_argument(p)
     _seed_argument(p, "the poses")
@@ -172,13 +178,13 @@ def _generate_arguments(p: argparse.ArgumentParser) -> None:
                    help="the store: a folder (data/default.zarr) or a URL (s3://bucket/x.zarr, "
                         "gs://..., file://...)")
     _workers_argument(p)
-    p.add_argument("--overwrite", action="store_true", help="replace an existing store")
+    _overwrite_argument(p, "a store")
     p.add_argument("--repair", action="store_true",
                    help="regenerate the units of a complete store whose chunks fail their "
                         "checksums (see `inspect`)")
     _executor_arguments(p)
     _backend_arguments(p)
-    p.add_argument("--unit-size", type=int, default=GenerateConfig.unit_size,
+    p.add_argument("--unit-size", type=at_least(1), default=GenerateConfig.unit_size,
                    help="episodes per chunk and per unit of resumable work "
                         f"(default {GenerateConfig.unit_size})")
 
@@ -228,9 +234,8 @@ def _export_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--format", choices=("lerobot",), default="lerobot",
                    help="lerobot: a LeRobotDataset v3.0 folder, one episode per stored episode")
     p.add_argument("--out", required=True, help="the new dataset folder")
-    p.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
-    p.add_argument("--skip-verify", action="store_true",
-                   help="read the store without checking its checksums")
+    _overwrite_argument(p, "a LeRobot dataset")
+    _verify_argument(p)
     _json_argument(p)
 
 

@@ -6,8 +6,8 @@ import argparse
 import dataclasses
 import json
 import sys
-from pathlib import Path
 
+from darkdrawer import artefacts
 from darkdrawer.cli.common import (
     Command,
     _add_set,
@@ -15,11 +15,15 @@ from darkdrawer.cli.common import (
     _executor_arguments,
     _json_argument,
     _object_set,
+    _overwrite_argument,
     _print_json,
     _run_options,
     _seed_argument,
     _table,
+    _verify_argument,
     _workers_argument,
+    at_least,
+    write_after,
 )
 from darkdrawer.options import RunOptions
 
@@ -53,7 +57,7 @@ def _drawer_setup(args, command: str):
 
     options = _pool_options(args)
     objects = _object_set(args, options)
-    identifier = load_model(args.checkpoint) if args.checkpoint else None
+    identifier = load_model(args.checkpoint, verify=options.verify) if args.checkpoint else None
     if identifier is not None:
         check_drawer_objects(identifier.checkpoint, objects, args.split)
     grasps = dict(load_grasp(path) for path in args.grasp or ())
@@ -71,7 +75,8 @@ def cmd_record(args) -> int:
     options, objects, identifier, cfg, grasps = _drawer_setup(args, "record")
     result = retrieve(objects, identifier, p=args.p, split=args.split, target=args.target,
                       trials=args.episodes, seed=args.seed, progress=not args.json, cfg=cfg,
-                      grasps=grasps, options=options, record=args.out)
+                      grasps=grasps, options=options, record=args.out,
+                      overwrite=args.overwrite)
     if args.json:
         _print_json({k: v for k, v in result.items() if k != "decisions"})
         return 0
@@ -89,9 +94,9 @@ def _drawer_arguments(p: argparse.ArgumentParser, trials: str) -> None:
     _add_set(p)
     p.add_argument("--split", choices=("train", "novel", "all"), default="novel",
                    help="which objects of the set fill the drawer (default novel)")
-    p.add_argument("--p", type=int, default=3, help="objects in the drawer (2 to 6)")
+    p.add_argument("--p", type=at_least(2), default=3, help="objects in the drawer (2 to 6)")
     p.add_argument("--target", default=None, help="the wanted object in every trial")
-    p.add_argument(f"--{trials}", type=int, default=10, help="drawers to retrieve from")
+    p.add_argument(f"--{trials}", type=at_least(1), default=10, help="drawers to retrieve from")
     _seed_argument(p, "the drawers")
     _mode_argument(p)
     p.add_argument("--grasp", action="append", default=None,
@@ -100,26 +105,36 @@ def _drawer_arguments(p: argparse.ArgumentParser, trials: str) -> None:
     _workers_argument(p)
     _executor_arguments(p)
     _device_argument(p, "where a checkpoint's networks run")
+    _verify_argument(p)
     _json_argument(p)
 
 
 def _record_arguments(p: argparse.ArgumentParser) -> None:
     _drawer_arguments(p, "episodes")
     p.add_argument("--out", required=True, help="a new folder: the LeRobot dataset (v3.0)")
+    _overwrite_argument(p, "a LeRobot dataset")
+
+
+def _query_image(path: str):
+    """The grayscale image in the file ``path``: (H, W) uint8; ValueError naming a file that
+    is not one."""
+    import numpy as np
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as image:
+            return np.asarray(image.convert("L"))
+    except (UnidentifiedImageError, OSError) as err:
+        raise ValueError(f"--query {path}: not an image file PIL can read ({err})") from None
 
 
 def cmd_retrieve(args) -> int:
     """`darkdrawer retrieve`: drawer trials with the baseline or a checkpoint; exit status."""
-    import numpy as np
 
     from darkdrawer.drawer import retrieve
 
+    query = None if args.query is None else _query_image(args.query)
     options, objects, identifier, cfg, grasps = _drawer_setup(args, "retrieve")
-    query = None
-    if args.query:
-        from PIL import Image
-
-        query = np.asarray(Image.open(args.query).convert("L"))
     result = retrieve(objects, identifier, p=args.p, split=args.split, target=args.target,
                       query=query, trials=args.trials, seed=args.seed, video=args.video,
                       progress=not args.json, cfg=cfg, grasps=grasps, options=options,
@@ -177,15 +192,15 @@ def cmd_tune_grasp(args) -> int:
     from darkdrawer.drawer.tune import tune_grasp
     from darkdrawer.jsonio import dumps_json
 
+    if args.out:
+        artefacts.claim(args.out, artefacts.JSON)
     options = _pool_options(args)
     objects = _object_set(args, options)
     result = tune_grasp(objects, args.mode, args.candidates, args.trials, args.confirm,
                         args.seed, args.rounds, progress=not args.json, options=options)
-    if args.out:
-        Path(args.out).write_text(dumps_json(result))
     if args.json:
         _print_json(result)
-        return 0
+        return write_after(args.out, dumps_json(result))
     ranked = sorted(result["candidates"], key=lambda c: -c["success"])[:args.show]
     rows = [[f"{c['success']:.3f}", "-" if c["confirm_success"] is None
              else f"{c['confirm_success']:.3f}", " ".join(f"{v:g}" for v in c["grasp"].values())]
@@ -193,19 +208,20 @@ def cmd_tune_grasp(args) -> int:
     print(_table(rows, ["search", "confirm", " ".join(result["grasp"])]))
     print(f"\nchosen as the {args.mode} grasp on {len(result['objects'])} training objects of "
           f"{objects.name!r}: success {result['confirm_success']:.3f} over {args.confirm} fresh "
-          f"placements\n{json.dumps(result['grasp'])}" + (f"\nwrote {args.out}" if args.out
-                                                           else ""))
+          f"placements\n{json.dumps(result['grasp'])}")
+    return write_after(args.out, dumps_json(result))
 
 
 def _tune_grasp_arguments(p: argparse.ArgumentParser) -> None:
     _add_set(p)
     _mode_argument(p, "clamped", "which grasp: the clamped mode's or the free mode's")
-    p.add_argument("--candidates", type=int, default=48, help="random grasps tried (default 48)")
-    p.add_argument("--trials", type=int, default=16,
+    p.add_argument("--candidates", type=at_least(1), default=48,
+                   help="random grasps tried (default 48)")
+    p.add_argument("--trials", type=at_least(1), default=16,
                    help="placements each candidate is scored on (default 16)")
-    p.add_argument("--rounds", type=int, default=0,
+    p.add_argument("--rounds", type=at_least(0), default=0,
                    help="refinement rounds: perturbations of the best four (default 0)")
-    p.add_argument("--confirm", type=int, default=48,
+    p.add_argument("--confirm", type=at_least(1), default=48,
                    help="fresh placements the best five are scored on again (default 48)")
     _seed_argument(p, "the candidates and placements")
     p.add_argument("--out", default=None, help="write the result (and the grasp) as JSON here")
@@ -241,8 +257,8 @@ def _grasp_score_arguments(p: argparse.ArgumentParser) -> None:
     _mode_argument(p, "free", "the mode whose grasp is scored when no --grasp is given")
     p.add_argument("--grasp", default=None,
                    help="a grasp JSON of `tune-grasp --out` (default: the mode's chosen grasp)")
-    p.add_argument("--trials", type=int, default=96, help="drawers scored (default 96)")
-    p.add_argument("--attempts", type=int, default=None,
+    p.add_argument("--trials", type=at_least(1), default=96, help="drawers scored (default 96)")
+    p.add_argument("--attempts", type=at_least(1), default=None,
                    help="grasps tried while the hand comes up empty (default: the agent's, "
                         "5 in the free mode)")
     _seed_argument(p, "the drawers")

@@ -5,18 +5,22 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from darkdrawer import artefacts
 from darkdrawer.cli.common import (
     Command,
     _add_set,
     _device_argument,
     _executor_arguments,
     _json_argument,
+    _overwrite_argument,
     _print_json,
     _run_options,
     _seed_argument,
     _set_name,
     _table,
+    _verify_argument,
     _workers_argument,
+    write_after,
 )
 from darkdrawer.options import TORCH_THREADS
 
@@ -37,12 +41,6 @@ def _threads_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=int, default=TORCH_THREADS,
                    help=f"torch threads (default {TORCH_THREADS}; 1 is faster on a busy "
                         "machine; weights are deterministic for a given seed and thread count)")
-
-
-def _verify_argument(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--skip-verify", action="store_true",
-                   help="do not check the stores' chunk checksums before reading (a warning "
-                        "says so)")
 
 
 def _quick_argument(p: argparse.ArgumentParser) -> None:
@@ -80,7 +78,8 @@ def cmd_reproduce(args) -> int:
                         method=args.method or DEFAULT_METHOD, data_path=args.data,
                         seed=args.seed, quick=args.quick, novel_set=args.novel_set,
                         novel_data=args.novel_data, select_on=args.select_on,
-                        decompose=args.decompose, grid=args.grid, options=_run_options(args))
+                        decompose=args.decompose, grid=args.grid, options=_run_options(args),
+                        overwrite=args.overwrite)
     print(format_tables(results))
     print(f"\nreport: {Path(args.out) / 'report.md'}")
     return 0
@@ -88,6 +87,7 @@ def cmd_reproduce(args) -> int:
 
 def _reproduce_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="run folder: checkpoint, results.json, report")
+    _overwrite_argument(p, "a run of other methods, profile or seed")
     _add_set(p, default=None)
     _quick_argument(p)
     p.add_argument("--method", default=None,
@@ -118,7 +118,8 @@ def cmd_train(args) -> int:
     from darkdrawer.pipeline import train
 
     path = train(args.data, Path(args.out), method=args.method or DEFAULT_METHOD,
-                 seed=args.seed, quick=args.quick, options=_run_options(args))
+                 seed=args.seed, quick=args.quick, options=_run_options(args),
+                 overwrite=args.overwrite)
     print(f"checkpoint: {path}")
     return 0
 
@@ -126,6 +127,7 @@ def cmd_train(args) -> int:
 def _train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", required=True, help="the store, e.g. data/default.zarr")
     p.add_argument("--out", required=True, help="checkpoint directory")
+    _overwrite_argument(p, "a checkpoint of another method, object set or seed")
     p.add_argument("--method", default=None, help=METHOD_HELP)
     _threads_argument(p)
     _quick_argument(p)
@@ -139,14 +141,14 @@ def cmd_evaluate(args) -> int:
     from darkdrawer.jsonio import dumps_json
     from darkdrawer.pipeline import evaluate
 
+    if args.out:
+        artefacts.claim(args.out, artefacts.JSON)
     results = evaluate(args.data, Path(args.checkpoint), quick=args.quick,
                        method=args.method, novel_set=args.novel_set, novel_data=args.novel_data,
                        seed=args.seed, options=_run_options(args))
     text = dumps_json(results)
-    if args.out:
-        Path(args.out).write_text(text + "\n")
     print(text)
-    return 0
+    return write_after(args.out, text)
 
 
 def _evaluate_arguments(p: argparse.ArgumentParser) -> None:

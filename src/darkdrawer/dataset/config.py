@@ -30,6 +30,8 @@ class GenerateConfig:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
         if self.episodes_per_object < 1:
             raise ValueError(f"episodes_per_object must be >= 1, got {self.episodes_per_object}")
         if self.steps < len(routine.ROUTINE):

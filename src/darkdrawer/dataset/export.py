@@ -15,7 +15,8 @@ from darkdrawer.sim import routine
 def export_store(path, out, *, overwrite: bool = False, verify: bool = True,
                  progress: bool = True) -> Path:
     """A dataset store's episodes as a LeRobot dataset in ``out``, one LeRobot episode per
-    stored episode, at the control rate: the folder."""
+    stored episode, at the control rate: the folder (checked first: lerobot.check_output)."""
+    lerobot.check_output(out, overwrite)
     data = load_episodes(path, verify=verify)
     steps = int(data.touch.shape[1])
     fixed = data.scene == CLAMPED.data_scene  # one routine for every episode: its actions

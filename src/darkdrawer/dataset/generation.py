@@ -13,9 +13,11 @@ the store), simulators.py, writer.py (images and chunks), executors.py.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
-from darkdrawer import cluster, processes
+from darkdrawer import artefacts, cluster, processes
 from darkdrawer.dataset import location, stages
 from darkdrawer.dataset.config import GenerateConfig
 from darkdrawer.dataset.executors import run_local, run_ray
@@ -40,6 +42,9 @@ def generate(cfg: GenerateConfig, out, options: RunOptions = LOCAL, overwrite: b
     when Warp sees one), recorded in the store."""
     cfg.validate()
     options.validate()
+    out = location.normalize(out)
+    if isinstance(out, Path):  # a folder: never one that is not a store (a URL: a bucket's key)
+        artefacts.claim(out, artefacts.STORE)
     executor, address, workers, device = (options.executor, options.address, options.workers,
                                           options.device)
     if executor == "ray":
@@ -50,7 +55,6 @@ def generate(cfg: GenerateConfig, out, options: RunOptions = LOCAL, overwrite: b
         device = warp_backend.warp_device(device)
     objects = load_object_set(cfg.object_set, decompose=cfg.decompose,
                               workers=options.local_workers)
-    out = location.normalize(out)
     guard = location.lock(out)
     try:
         with stages.stage("bookkeeping"):

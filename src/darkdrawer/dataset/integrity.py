@@ -6,12 +6,14 @@ sized along the episode axis); when a unit is marked done, the BLAKE2b digest of
 chunks, as stored (encoded bytes), goes into the ``checksum`` array (U, len(arrays)) uint64,
 and ``verify`` reads every chunk back against it. What the checksums cannot vouch for, a unit
 not done (its flag false, or lost: it reads as false) or a store without checksums, ``gaps``
-names from the flags alone.
+names from the flags alone. The attributes (objects, splits, config: zarr.json) are covered by
+one more digest, ``attributes_digest``, recorded when the store is finished.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 
 import numpy as np
 import zarr
@@ -20,6 +22,7 @@ from zarr.core.sync import sync
 
 CHECKSUM = "checksum"  # the array of digests, one row per unit, one column per data array
 NO_CHECKSUMS = "no chunk checksums recorded: its chunks cannot be verified"
+ATTRIBUTES_DIGEST = "attributes_digest"  # the attribute holding the digest of all the others
 
 
 def chunk_key(arr: zarr.Array, unit: int) -> str:
@@ -36,6 +39,18 @@ def read_chunk(arr: zarr.Array, unit: int) -> bytes | None:
 def digest(raw: bytes) -> np.uint64:
     """A chunk's 64-bit BLAKE2b digest."""
     return np.frombuffer(hashlib.blake2b(raw, digest_size=8).digest(), np.uint64)[0]
+
+
+def attributes_digest(attrs: dict) -> str:
+    """The BLAKE2b digest (hex) of a store's attributes, all but this digest, as sorted JSON."""
+    body = {k: v for k, v in attrs.items() if k != ATTRIBUTES_DIGEST}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=True)
+    return hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
+
+
+def seal(root: zarr.Group) -> None:
+    """Record the digest of the attributes as they now are (generation's last write)."""
+    root.attrs[ATTRIBUTES_DIGEST] = attributes_digest(dict(root.attrs))
 
 
 def create(root: zarr.Group, units: int, names: tuple[str, ...]) -> None:
@@ -61,7 +76,8 @@ def units_text(units) -> str:
 def gaps(root: zarr.Group) -> list[tuple[str, str]]:
     """(finding, remedy) for what the checksums cannot vouch for, read from the flags alone:
     units not done (a lost done flag reads as not done) and a missing done or checksum array;
-    empty when every unit is done and checksummed."""
+    in a complete store, attributes without their digest or altered since; empty when every unit
+    is done and checksummed and the attributes are as written."""
     found = []
     complete = bool(root.attrs.get("complete"))
     if "done" not in root:
@@ -80,6 +96,15 @@ def gaps(root: zarr.Group) -> list[tuple[str, str]]:
     if CHECKSUM not in root:
         found.append((NO_CHECKSUMS, "a store of a darkdrawer before checksums were kept; "
                       "`darkdrawer generate --overwrite` regenerates it"))
+    kept = root.attrs.get(ATTRIBUTES_DIGEST)
+    if complete and kept is None:
+        found.append(("no attribute digest recorded: its objects, splits and config cannot be "
+                      "verified", "a store of a darkdrawer before attribute digests were kept; "
+                      "`darkdrawer generate --overwrite` regenerates it"))
+    elif complete and kept != attributes_digest(dict(root.attrs)):
+        found.append(("its attributes (zarr.json: objects, splits, config) were altered after "
+                      "it was written: their digest differs", "regenerate it with `darkdrawer "
+                      "generate --overwrite`, or restore its zarr.json"))
     return found
 
 

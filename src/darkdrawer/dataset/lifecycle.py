@@ -146,7 +146,8 @@ def record_device(path, root: zarr.Group, device: str) -> None:
 
 
 def finalize(root: zarr.Group, means: dict[int, np.ndarray] | None = None) -> None:
-    """Mark the store complete and record per-sensor statistics of episode-averaged touch;
+    """Mark the store complete, record per-sensor statistics of episode-averaged touch and,
+    last, the attributes' digest;
     ``means`` maps a unit to its episodes' averaged touch (k, 19) where already known (the
     units generated in this run), the others are read back."""
     mean = _mean_touch(root, means or {})
@@ -161,6 +162,7 @@ def finalize(root: zarr.Group, means: dict[int, np.ndarray] | None = None) -> No
             "touched_fraction": (mean > 1e-6).mean(0).tolist(),
         },
     })
+    integrity.seal(root)
 
 
 def mean_touch(touch: np.ndarray) -> np.ndarray:

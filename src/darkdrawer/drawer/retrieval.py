@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from darkdrawer import cluster, lerobot, processes, stats
+from darkdrawer import artefacts, cluster, lerobot, processes, stats
 from darkdrawer.drawer.agent import Agent, EpisodeOver, Found, Hand
 from darkdrawer.drawer.env import DrawerRetrievalEnv
 from darkdrawer.drawer.identify import (
@@ -280,7 +280,8 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
              steps: int = routine.DEFAULT_STEPS, cfg: DrawerConfig | None = None,
              grasps: dict | None = None, options: RunOptions = IN_PROCESS,
              touch_query: bool = False, video_failures: str | None = None,
-             recheck: float | None = None, record: str | None = None) -> dict:
+             recheck: float | None = None, record: str | None = None,
+             overwrite: bool = False) -> dict:
     """Retrieve by touch from drawers of ``p`` objects, ``trials`` times: decisions, rates with
     their 95 % Wilson intervals, and the failures counted by cause (CAUSES).
 
@@ -291,9 +292,11 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     touch-query ceiling, on the same drawers). ``video``: MP4 of the first trial;
     ``video_failures``: a folder, MP4s of the first failed trial of each cause (run again,
     deterministically); ``record``: a new folder, every trial as an episode of a LeRobot
-    dataset (darkdrawer.lerobot). ``cfg`` defaults to DrawerConfig() (the clamped mode),
-    ``grasps`` and ``recheck`` (decide) to the mode's own; ``options.workers`` processes run
-    the trials, or Ray actors on the cluster at ``options.address`` (all its CPUs when None) with
+    dataset (darkdrawer.lerobot), replacing one there only with ``overwrite``; every output is
+    checked before the first trial (darkdrawer.artefacts). ``cfg`` defaults to DrawerConfig()
+    (the clamped mode), ``grasps`` and ``recheck`` (decide) to the mode's own;
+    ``options.workers`` processes run the trials, or Ray actors on the cluster at
+    ``options.address`` (all its CPUs when None) with
     ``options.executor="ray"``: the same decisions for any number and either one. A learned
     identifier's networks run on ``options.device`` ("auto", "cpu", "cuda"); by default, all
     of it in this process, on the CPU.
@@ -311,6 +314,12 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     if recheck is not None and recheck < 0:
         raise ValueError(f"recheck is a margin >= 0 (0: never), got {recheck}")
     options.validate()
+    if video is not None:
+        artefacts.claim(video, artefacts.VIDEO)
+    if video_failures is not None:
+        artefacts.claim(video_failures, artefacts.VIDEOS)
+    if record is not None:
+        lerobot.check_output(record, overwrite)
     workers, executor, address, device = (options.workers, options.executor, options.address,
                                           options.device)
     identifier = identifier if identifier is not None else PixelTemplateIdentifier(
@@ -328,7 +337,7 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     jobs = list(zip(problems, images, seeds, strict=True))
 
     writer = None if record is None else lerobot.LeRobotWriter(
-        record, lerobot.FPS, lerobot.drawer_features(render.IMAGE_SIZE))
+        record, lerobot.FPS, lerobot.drawer_features(render.IMAGE_SIZE), overwrite=overwrite)
 
     def one(job, frames=None, transitions=None) -> dict:
         trial, image, touch_seed = job

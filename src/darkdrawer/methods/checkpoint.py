@@ -3,16 +3,20 @@
 A checkpoint directory holds ``f1.safetensors`` (the image side), ``f2.safetensors`` (the
 touch side) and ``config.json``: the method's name, each network's class and config, their
 normalisation statistics (checked against the weights on load), the sensor names, the hand
-layout hash, the object set and whatever the method adds. No pickle anywhere. Which classes
-to build is the method's business (darkdrawer.methods.registry.load_model); this module reads,
-writes and checks.
+layout hash, the object set and whatever the method adds; ``digests.json``, written last, holds
+the SHA-256 of each of those three files, checked when the checkpoint is read (a checkpoint
+without it, or whose files differ, is refused unless ``verify`` is False). No pickle anywhere.
+Which classes to build is the method's business (darkdrawer.methods.registry.load_model); this
+module reads, writes and checks.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
+import warnings
 from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
@@ -28,6 +32,8 @@ from darkdrawer.jsonio import dumps_json
 CHECKPOINT_FORMAT = "darkdrawer-checkpoint"
 CHECKPOINT_VERSION = 1
 F1_FILE, F2_FILE, CONFIG_FILE = "f1.safetensors", "f2.safetensors", "config.json"
+DIGEST_FILE = "digests.json"  # {file: SHA-256 hex} of the three files above, written last
+SKIP = "--skip-verify (verify=False) reads it as it is, with a warning"
 REQUIRED_META = ("object_names", "object_set_hash", "sensor_names", "hand_hash")
 RESERVED = ("format", "format_version", "package_version", "method", "f1", "f2", "normalisation")
 
@@ -56,7 +62,8 @@ def normalisation(f1: nn.Module, f2: nn.Module) -> dict[str, Any]:
 
 def save_checkpoint(directory: str | os.PathLike, method: str, f1: nn.Module, f2: nn.Module,
                     meta: dict[str, Any]) -> Path:
-    """Write f1.safetensors, f2.safetensors and config.json (with ``meta``) into ``directory``."""
+    """Write f1.safetensors, f2.safetensors, config.json (with ``meta``) and, last, their
+    digests into ``directory``."""
     missing = [k for k in REQUIRED_META if k not in meta]
     if missing:
         raise ValueError(f"checkpoint meta lacks {missing}")
@@ -76,13 +83,54 @@ def save_checkpoint(directory: str | os.PathLike, method: str, f1: nn.Module, f2
         **meta,
     }
     text = dumps_json(config)
+    (directory / DIGEST_FILE).unlink(missing_ok=True)  # the old files' digests go first
     for name, model in ((F1_FILE, f1), (F2_FILE, f2)):
         tensors = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
         save_file(tensors, str(directory / name), metadata={"format": CHECKPOINT_FORMAT})
     tmp = directory / (CONFIG_FILE + ".tmp")
     tmp.write_text(text + "\n")
     tmp.replace(directory / CONFIG_FILE)
+    tmp = directory / (DIGEST_FILE + ".tmp")
+    tmp.write_text(dumps_json(file_digests(directory)) + "\n")
+    tmp.replace(directory / DIGEST_FILE)
     return directory
+
+
+def file_digests(directory: Path) -> dict[str, str]:
+    """The SHA-256 (hex) of a checkpoint's weights files and config.json, by file name."""
+    return {name: hashlib.sha256((directory / name).read_bytes()).hexdigest()
+            for name in (F1_FILE, F2_FILE, CONFIG_FILE)}
+
+
+class CheckpointWarning(UserWarning):
+    """A checkpoint read without its digests checked."""
+
+
+def verify_files(directory: Path, verify: bool = True) -> None:
+    """Check every file of a checkpoint against digests.json: CheckpointError naming the files
+    that differ, or a missing digests.json; with ``verify`` False, a CheckpointWarning."""
+    if not verify:
+        warnings.warn(f"checkpoint {directory}: file digests not checked (asked to skip)",
+                      CheckpointWarning, stacklevel=3)
+        return
+    kept = _read_json(directory / DIGEST_FILE)
+    if not isinstance(kept, dict):
+        raise CheckpointError(f"checkpoint {directory}: no readable {DIGEST_FILE}, so its files "
+                              f"cannot be verified (written by an older darkdrawer, or "
+                              f"unfinished); retrain it, or {SKIP}")
+    found = file_digests(directory)
+    changed = [name for name, digest in found.items() if kept.get(name) != digest]
+    if changed:
+        raise CheckpointError(f"checkpoint {directory}: {', '.join(changed)} altered since it "
+                              f"was written (its SHA-256 differs from {DIGEST_FILE}); retrain "
+                              f"it, or {SKIP}")
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
 
 
 def checkpoint_dir(path: str | os.PathLike) -> Path:
@@ -118,14 +166,16 @@ def _expect(config: dict[str, Any], field: str, expected: Any, directory: Path) 
 
 def read_config(directory: str | os.PathLike, *, expect_sensor_names=None,
                 expect_hand_hash: str | None = None, expect_object_set_hash: str | None = None,
-                expect_method: str | None = None) -> dict[str, Any]:
-    """config.json of a checkpoint, checked: format, files present, the expected fields."""
+                expect_method: str | None = None, verify: bool = True) -> dict[str, Any]:
+    """config.json of a checkpoint, checked: files present and unaltered (unless ``verify`` is
+    False), format, the expected fields."""
     directory = Path(directory)
     if not directory.is_dir():
         raise CheckpointError(f"checkpoint directory {directory} does not exist")
     for name in (CONFIG_FILE, F1_FILE, F2_FILE):
         if not (directory / name).is_file():
             raise CheckpointError(f"checkpoint {directory} lacks {name}")
+    verify_files(directory, verify)
     try:
         config = json.loads((directory / CONFIG_FILE).read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:

@@ -130,18 +130,19 @@ def parse_methods(spec: str) -> list[Method]:
 
 def load_model(path: str | os.PathLike, *, method: str | None = None,
                object_set_hash: str | None = None, hand_hash: str | None = None,
-               sensor_names: list[str] | None = None) -> Model:
+               sensor_names: list[str] | None = None, verify: bool = True) -> Model:
     """A trained model from a checkpoint directory or the run folder holding it (eval mode).
 
     Refuses (CheckpointError) a checkpoint of another method than ``method``, of other touch
     sensors or another hand layout (by default this package's), or of another object set than
-    ``object_set_hash`` when given.
+    ``object_set_hash`` when given; one whose files differ from their digests unless ``verify``
+    is False.
     """
     directory = checkpoint_dir(path)
     config = read_config(
         directory, expect_method=method, expect_object_set_hash=object_set_hash,
         expect_sensor_names=list(sensor_names or hand.TOUCH_SENSORS),
-        expect_hand_hash=hand_hash or hand.hand_hash())
+        expect_hand_hash=hand_hash or hand.hand_hash(), verify=verify)
     try:
         found = get_method(config.get("method"))
     except KeyError as err:

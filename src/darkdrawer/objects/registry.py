@@ -86,6 +86,9 @@ def load_object_set(name: str = "default", *, on_error: str = "raise", decompose
                          "'procedural-val:V', "
                          + "".join(f"'{prefix}{'V' if '-val' in prefix else 'N'}', "
                                    for prefix in SHAPE_PREFIXES) + "'folder:PATH'")
+    if not name[len(FOLDER_PREFIX):].strip():
+        raise ValueError(f"'{FOLDER_PREFIX}' needs a path: {FOLDER_PREFIX}PATH, e.g. "
+                         f"{FOLDER_PREFIX}./meshes")
     return load_folder_set(Path(name[len(FOLDER_PREFIX):]), name=name, on_error=on_error,
                            decompose=decompose, cache_dir=cache_dir, target_size=target_size,
                            split=split, up=up, workers=workers)

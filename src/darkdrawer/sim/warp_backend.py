@@ -9,6 +9,7 @@ engines: ``darkdrawer bench --backend warp`` measures how close the touch is.
 from __future__ import annotations
 
 import functools
+import os
 
 import mujoco
 import numpy as np
@@ -19,6 +20,8 @@ from darkdrawer.sim import scene
 
 BACKENDS = ("c", "warp")  # c: MuJoCo's C engine through mujoco.rollout (the default)
 INSTALL = 'pip install "darkdrawer[gpu]"'
+CPU_FLAGS_VARIABLE = "DARKDRAWER_WARP_CPU_FLAGS"  # replaces Warp's CPU compiler flags
+# (-march=native by default): what the capped-kernel test run (scripts/capped-kernels.sh) sets
 NCONMAX = 128  # contacts per world (the C engine's most over the default objects: 35)
 NJMAX = 640  # constraint rows per world (the C engine's most: 152)
 MAX_WORLDS = 2048  # worlds per launch: bounds the device memory of one launch
@@ -47,6 +50,8 @@ def _modules():
 
         warp.config.log_level = warp.LOG_WARNING  # before mujoco_warp initialises Warp: no
         # banner and no line per kernel module on stdout
+        if CPU_FLAGS_VARIABLE in os.environ:  # e.g. "" (a generic x86-64) for another CPU's code
+            warp.config.cpu_compiler_flags = os.environ[CPU_FLAGS_VARIABLE]
         import mujoco_warp  # noqa: PLC0415
     except ImportError:
         raise BackendError(f"the warp backend needs MuJoCo Warp: {INSTALL}") from None

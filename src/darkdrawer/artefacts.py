@@ -1,0 +1,135 @@
+"""What a command may write over, checked before its work: the kinds of artefact and ``claim``.
+
+Every ``--out`` names an artefact of one kind: a dataset store, a checkpoint, a run folder, a
+LeRobot dataset, a folder of pictures, a JSON result or a video. ``claim`` checks it before any
+simulation or training:
+
+- a path that does not exist yet is the command's to create, if it can be written there;
+- an existing artefact of the command's own kind is replaced only with ``overwrite`` (or where
+  it is the same run again: ``same`` says so), never one of another kind;
+- a non-empty folder of anything else, the working folder or a folder above it, a file where a
+  folder is needed (or the reverse) and a place that cannot be written are refused, naming the
+  path, with nothing touched.
+
+A URL (a store in object storage) is not a local path: its checks are the store's own
+(dataset/lifecycle.py).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+
+class OutputError(ValueError):
+    """An output path a command must not write: foreign, the working folder, or unwritable."""
+
+
+def read_json(path: Path) -> Any:
+    """The JSON in ``path``, or None when it is missing or not JSON."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+
+
+def _is_store(path: Path) -> bool:
+    from darkdrawer.dataset.store import SCHEMA  # noqa: PLC0415 - zarr stays unloaded
+
+    found = read_json(path / "zarr.json")
+    return isinstance(found, dict) and found.get("attributes", {}).get("schema") == SCHEMA
+
+
+def _is_checkpoint(path: Path) -> bool:
+    from darkdrawer.methods.checkpoint import CHECKPOINT_FORMAT, CONFIG_FILE  # noqa: PLC0415
+
+    found = read_json(path / CONFIG_FILE)
+    return isinstance(found, dict) and found.get("format") == CHECKPOINT_FORMAT
+
+
+def _is_run(path: Path) -> bool:
+    """A run folder of ``reproduce``: its checkpoint and results, or the runs of several methods
+    with their comparison."""
+    if _is_checkpoint(path / "checkpoint") or isinstance(read_json(path / "results.json"), dict):
+        return True
+    runs = [p for p in path.iterdir() if p.is_dir()]
+    return bool(runs) and all(_is_run(p) for p in runs)
+
+
+def _is_lerobot(path: Path) -> bool:
+    found = read_json(path / "meta" / "info.json")
+    return isinstance(found, dict) and "codebase_version" in found
+
+
+def _only(suffixes: tuple[str, ...]) -> Callable[[Path], bool]:
+    """A folder holding nothing but files of these suffixes (pictures, videos, arrays)."""
+    return lambda path: all(p.is_file() and p.name.endswith(suffixes) for p in path.iterdir())
+
+
+@dataclass(frozen=True)
+class Kind:
+    """A kind of artefact: its name in messages, whether it is a folder, and how one is known."""
+
+    name: str
+    folder: bool
+    recognise: Callable[[Path], bool]
+
+
+STORE = Kind("darkdrawer dataset store", True, _is_store)
+CHECKPOINT = Kind("darkdrawer checkpoint", True, _is_checkpoint)
+RUN = Kind("darkdrawer run folder", True, _is_run)
+LEROBOT = Kind("LeRobot dataset", True, _is_lerobot)
+FIGURES = Kind("folder of darkdrawer pictures", True, _only((".png", ".mp4", ".npy")))
+VIDEOS = Kind("folder of videos", True, _only((".mp4",)))
+JSON = Kind("JSON file", False, lambda path: read_json(path) is not None)
+VIDEO = Kind("MP4 video", False, lambda path: path.read_bytes()[4:8] == b"ftyp")
+
+
+def _working_folder(path: Path) -> bool:
+    """Whether ``path`` is the working folder or a folder above it."""
+    here, there = Path.cwd().resolve(), path.resolve()
+    return there == here or there in here.parents
+
+
+def writable(path: Path) -> None:
+    """Refuse (OutputError) unless something can be created at ``path``: its nearest existing
+    folder is a folder this process can write into (tried, so that it holds for root too)."""
+    base = path if path.is_dir() else path.parent
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir():
+        raise OutputError(f"{path}: {base} is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(dir=base, prefix=".darkdrawer-probe-")
+    except OSError as err:
+        raise OutputError(f"{path}: cannot write into {base} ({err.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def claim(path: str | os.PathLike, kind: Kind, overwrite: bool = False,
+          same: Callable[[Path], bool] | None = None) -> Path:
+    """Check an output before the work (see the module's rules); the path. ``same(path)``: an
+    existing artefact of ``kind`` there is this very run again, replaced without ``overwrite``;
+    None: any artefact of the kind may be (the command itself decides, e.g. a store resumed)."""
+    path = Path(path)
+    if path.exists() and kind.folder and _working_folder(path):
+        raise OutputError(f"{path}: is the working folder (or holds it); name a new folder")
+    if path.is_dir() != kind.folder and path.exists():
+        need = "a folder" if kind.folder else "a file"
+        raise OutputError(f"{path}: exists and is not {need}; the output is {need} "
+                          f"({kind.name})")
+    occupied = path.is_dir() and any(path.iterdir()) or path.is_file()
+    if occupied and not kind.recognise(path):
+        raise OutputError(f"{path}: exists and is not a {kind.name}; nothing was written "
+                          "(choose a new path, or move it away)")
+    if occupied and not overwrite and same is not None and not same(path):
+        raise OutputError(f"{path}: a {kind.name} of another run is there; pass --overwrite "
+                          "to replace it")
+    writable(path)
+    return path
