@@ -467,3 +467,23 @@ def test_the_same_size_variant_scales_every_default_object_to_one_extent(default
         np.testing.assert_allclose(b.extent / b.size, a.extent / a.size, rtol=1e-9)
         np.testing.assert_allclose(_centroid(b), 0, atol=1e-9)
     assert same.content_hash() != default.content_hash()
+
+
+def test_a_mesh_far_from_a_drawer_objects_size_is_rescaled_with_a_warning(tmp_path):
+    """A box 80 mm across written in millimetres: rescaled to TARGET_SIZE, and a warning says
+    by how much; one already about the right size is rescaled quietly."""
+    import warnings
+
+    import trimesh
+
+    folder = tmp_path / "meshes"
+    folder.mkdir()
+    trimesh.creation.box((80.0, 50.0, 30.0)).export(folder / "box_mm.stl")
+    with pytest.warns(UserWarning, match=r"box_mm.stl: 80 across .* rescaled by 0.001 "):
+        s = load_object_set(f"folder:{folder}", cache_dir=tmp_path / "cache")
+    assert s["box_mm"].size == pytest.approx(objects.TARGET_SIZE)
+    (folder / "box_mm.stl").unlink()
+    trimesh.creation.box((0.1, 0.05, 0.03)).export(folder / "box_m.stl")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_object_set(f"folder:{folder}", cache_dir=tmp_path / "cache")

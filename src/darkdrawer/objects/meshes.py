@@ -28,6 +28,9 @@ from darkdrawer.objects.types import (
 from darkdrawer.progress import progress
 
 TARGET_SIZE = 0.08  # m, largest extent of a user mesh after normalising
+RESCALE_WARNING = 100.0  # a mesh rescaled by more than this factor (either way) is warned of:
+# a mesh in millimetres (4 to 12 cm: 40 to 120 units, rescaled by 1/500 to 1/1500), not one
+# drawn a few units across
 # A single-part mesh is decomposed when its convex hull's surface lies this far (a fraction of
 # its largest extent, 95th percentile over samples of the hull's surface) from the mesh's own
 # surface: a cavity, a hole or a bend. Measured from surface samples, it needs no watertight
@@ -321,7 +324,12 @@ def _folder_object(name: str, files: list[Path], file_hulls: list, *, split: str
         hulls += [trimesh.Trimesh(h.vertices @ _Y_UP_TO_Z_UP.T, h.faces, process=False)
                   if y_up else h for h in fh]
     hulls = _merge_hulls(hulls)
-    scale = target_size / float(np.ptp(np.vstack([h.vertices for h in hulls]), axis=0).max())
+    extent = float(np.ptp(np.vstack([h.vertices for h in hulls]), axis=0).max())
+    scale = target_size / extent
+    if not 1 / RESCALE_WARNING <= scale <= RESCALE_WARNING:
+        warnings.warn(f"{files[0]}: {extent:.4g} across in its own units, far from a "
+                      f"drawer object's size: rescaled by {scale:.3g} to {target_size} m "
+                      "(millimetres or another unit?)", stacklevel=4)
     hulls = [trimesh.Trimesh(h.vertices * scale, h.faces, process=False) for h in hulls]
     hulls = [h for h in hulls if h.volume > MIN_PART_VOLUME]
     if not hulls:
