@@ -131,6 +131,7 @@ def test_clamped_exploration_reproduces_the_dataset():
     assert all(d.in_drawer(data, i) and d.lowest_point(data, i) < 0.01 for i in range(6))
 
 
+@pytest.mark.rounding
 def test_scripted_retrieval_lifts_the_right_object(tmp_path):
     oracle = drawer.PixelTemplateIdentifier(PAIR, episodes=2, gallery=12)
     assert list(oracle.recognise(np.stack([
@@ -139,6 +140,9 @@ def test_scripted_retrieval_lifts_the_right_object(tmp_path):
     result = drawer.retrieve(PAIR, oracle, p=2, split="novel", target="star", trials=1,
                              seed=0, progress=False, video=tmp_path / "retrieval")
     (decision,) = result["decisions"]
+    # an outcome after contact, on a case far from any edge: it held on an AVX-512 Xeon, an AVX2
+    # EPYC and the EPYC under capped kernels (scripts/capped-kernels.sh), as make test-rounding
+    # checks again
     assert decision["target"] == "star" and decision["chosen"] == "star"
     assert decision["identified"] and decision["grasped"] and decision["success"]
     assert decision["empty_correct"] and len(decision["felt_empty"]) == 4
@@ -264,6 +268,7 @@ def test_choice_is_the_nearest_embedded_touch():
         drawer.choose(ident, np.zeros((64, 64), np.uint8), touch.mean(axis=1))
 
 
+@pytest.mark.rounding
 def test_ten_retrievals_by_touch_beat_chance_by_far():
     """Ten drawers of two of three distinct objects: a random choice passes with p = 1 %."""
     trio = ObjectSet("trio", tuple(OBJECTS[n] for n in ("can", "star", "bowl")))

@@ -109,6 +109,7 @@ class Recorder:
         return out
 
 
+@pytest.mark.rounding
 @pytest.mark.parametrize("mode", drawer.MODES)
 def test_scripted_agent_solves_the_retrieval_env(mode):
     """The scripted agent, acting through the env, searches all six compartments (the search

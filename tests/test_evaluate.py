@@ -85,6 +85,7 @@ def run_dir(tmp_path_factory, data):
                            protocol=protocol, progress=False)
 
 
+@pytest.mark.rounding
 def test_run_paper_results_schema(run_dir):
     out, results = run_dir
     assert set(results["table1"]) == {"ground_truth_haptics", "predicted_haptics"}

@@ -76,6 +76,7 @@ def nearest_touch_is_own_object(image_enc, touch_enc, data, episodes: np.ndarray
     return float((data.object[episodes][nearest] == data.object[episodes]).mean())
 
 
+@pytest.mark.rounding
 @pytest.mark.parametrize("name", EMBEDDING_METHODS)
 def test_each_method_trains_its_two_sides_into_one_space(data, splits, name):
     image_enc, touch_enc, hist = train(name, data, splits)

@@ -101,6 +101,7 @@ def test_same_seed_gives_identical_f1_weights_on_two_threads(data, split):
     assert torch.utils.deterministic.fill_uninitialized_memory == before  # restored
 
 
+@pytest.mark.rounding
 def test_f2_training_loss_falls_and_best_weights_are_kept(data, split):
     f2, hist = train_f2(data, split["train"], split["val"], FAST, progress=False)
     # measured: the last epoch's training loss is 0.18 of the first's (1.42 -> 0.25)

@@ -20,6 +20,7 @@ def one_episode_each():
     }
 
 
+@pytest.mark.rounding
 def test_every_object_compiles_and_is_touched_on_several_sensors(one_episode_each):
     for name, ep in one_episode_each.items():
         assert ep.touch.shape == (1, routine.DEFAULT_STEPS, 19)
