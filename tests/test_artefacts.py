@@ -3,6 +3,7 @@ are verified when read (checkpoint digests, a store's attribute digest), and a b
 its option and leaves nothing behind."""
 
 import contextlib
+import hashlib
 import json
 import os
 import shutil
@@ -262,4 +263,22 @@ def test_a_result_that_cannot_be_written_at_the_end_is_still_shown(tmp_path, sto
             "--out", str(out)]
     assert status(argv) == 2
     shown = capsys.readouterr()
-    assert "table3" in json.loads(shown.out) and f"could not write {out}" in shown.err
+    results = json.loads(shown.out)
+    assert "table3" in results and f"could not write {out}" in shown.err
+    assert results["identifier"] == identity(checkpoint, "contrastive")
+
+
+def identity(checkpoint, method) -> dict:
+    """How a result names the checkpoint that produced it."""
+    digest = hashlib.sha256((checkpoint / "digests.json").read_bytes()).hexdigest()
+    return {"kind": "checkpoint", "checkpoint": str(checkpoint), "method": method,
+            "digest": digest}
+
+
+def test_a_drawer_result_names_the_identifier_that_produced_it(checkpoint, capsys):
+    """retrieve --json: the checkpoint (folder, method, digest), or the baseline by name."""
+    for argv, expected in ((["--checkpoint", str(checkpoint)], identity(checkpoint, "contrastive")),
+                           ([], {"kind": "baseline", "name": "pixel-template"})):
+        assert status(["retrieve", "--p", "2", "--trials", "1", "--workers", "1", "--json",
+                       *argv]) == 0
+        assert json.loads(capsys.readouterr().out)["identifier"] == expected

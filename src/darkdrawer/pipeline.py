@@ -29,7 +29,12 @@ from darkdrawer.methods.protocol import (
     protocol_splits,
     split_record,
 )
-from darkdrawer.methods.registry import DEFAULT_METHOD, get_method, load_model, parse_methods
+from darkdrawer.methods.registry import (
+    DEFAULT_METHOD,
+    get_method,
+    load_model,
+    parse_methods,
+)
 from darkdrawer.methods.training import checkpoint_meta, torch_settings
 from darkdrawer.options import LOCAL, RunOptions
 
@@ -211,6 +216,7 @@ def evaluate(store, checkpoint: Path, quick: bool = False, progress: bool = True
         results = tables(model, data, splits, pool, protocol, progress)
     return {"method": model.method.name, **results,
             "checkpoint": model.checkpoint["directory"],
+            "identifier": model.record(),
             "novel_pool": pool_summary(pool, protocol.n_templates,
                                        pool_name or store_object_set(store),
                                        pool is not data),

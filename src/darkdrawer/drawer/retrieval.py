@@ -119,6 +119,16 @@ def explored_with(identifier) -> str:
     return (getattr(identifier, "checkpoint", None) or {}).get("routine", routine.ROUTINE_NAME)
 
 
+def identifier_record(identifier) -> dict:
+    """What produced a result: a learned model's checkpoint (its folder, method and digest), or
+    the baseline by name."""
+    if callable(getattr(identifier, "record", None)):  # a learned model (methods.base.Model)
+        return identifier.record()
+    if isinstance(identifier, PixelTemplateIdentifier):
+        return {"kind": "baseline", "name": "pixel-template"}
+    return {"kind": type(identifier).__name__}
+
+
 class Recorded:
     """An env's ``step`` that appends each transition to ``out``: (touch (19,), qpos (25,),
     action (16,), reward, terminated, truncated), the observation the one acted on."""
@@ -382,6 +392,7 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
         "object_set": objects.name, "split": split, "p": p, "mode": cfg.mode.name,
         "query": "touch" if touch_query else "image",
         "trials": trials, "seed": seed, "steps": steps, "routine": explored_with(identifier),
+        "identifier": identifier_record(identifier),
         "chance": 1.0 / p, "workers": workers,
         "executor": executor,
         "grasps": {cfg.mode.name: cfg.mode.grasp_of(grasps).to_json()},
@@ -405,7 +416,8 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     if writer is not None:
         result["record"] = str(writer.close({
             "kind": "drawer", **{k: result[k] for k in (
-                "object_set", "split", "p", "mode", "trials", "seed", "overall_success")}}))
+                "object_set", "split", "p", "mode", "trials", "seed", "overall_success",
+                "identifier")}}))
     if video_failures is not None:
         result["failure_videos"] = film_failures(decisions, lambda k, fr: one(jobs[k], fr),
                                                  video_failures)

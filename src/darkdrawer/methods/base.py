@@ -48,6 +48,13 @@ class Model(ABC):
     config: dict[str, Any]  # how it was trained; saved into the checkpoint's config.json
     checkpoint: dict[str, Any] | None = None  # the config.json it was loaded from, if any
 
+    def record(self) -> dict[str, Any]:
+        """What a result names of this model: its checkpoint folder, method and digest (the
+        SHA-256 of its digests.json); None for each where it was not loaded from one."""
+        checkpoint = self.checkpoint or {}
+        return {"kind": "checkpoint", "checkpoint": checkpoint.get("directory"),
+                "method": checkpoint.get("method"), "digest": checkpoint.get("digest")}
+
     def to(self, device: str) -> Model:
         """Both networks moved to ``device`` ("auto", "cpu" or "cuda") for inference; self."""
         where = resolve_device(device)

@@ -102,6 +102,13 @@ def file_digests(directory: Path) -> dict[str, str]:
             for name in (F1_FILE, F2_FILE, CONFIG_FILE)}
 
 
+def checkpoint_digest(directory: Path) -> str | None:
+    """A checkpoint's identity: the SHA-256 (hex) of its digests.json, which names every file's
+    own; None without one."""
+    path = Path(directory) / DIGEST_FILE
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+
+
 class CheckpointWarning(UserWarning):
     """A checkpoint read without its digests checked."""
 

@@ -19,7 +19,13 @@ from importlib.metadata import EntryPoint, entry_points
 
 from darkdrawer.methods import embedding, paper
 from darkdrawer.methods.base import Method, Model
-from darkdrawer.methods.checkpoint import CheckpointError, checkpoint_dir, load_weights, read_config
+from darkdrawer.methods.checkpoint import (
+    CheckpointError,
+    checkpoint_digest,
+    checkpoint_dir,
+    load_weights,
+    read_config,
+)
 from darkdrawer.sim import hand
 
 ENTRY_POINT_GROUP = "darkdrawer.methods"
@@ -149,5 +155,7 @@ def load_model(path: str | os.PathLike, *, method: str | None = None,
         raise CheckpointError(f"checkpoint {directory}: {err.args[0]}") from None
     model = found.build(config, directory)
     load_weights(directory, config, model.f1, model.f2)
-    model.checkpoint = {**config, "directory": str(directory)}
+    model.checkpoint = {**config, "directory": str(directory),
+                        "digest": checkpoint_digest(directory)}
     return model
+
