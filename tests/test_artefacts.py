@@ -94,8 +94,8 @@ def test_no_out_writes_over_what_is_not_its_own(name, tmp_path, store, checkpoin
     kind = COMMANDS[name][1]
     if kind == "folder":
         foreign = user_folder(tmp_path / "mine")
-    else:
-        foreign = tmp_path / "notes.txt"
+    else:  # a user's file where the result would go, under the result's own suffix
+        foreign = tmp_path / ("notes.mp4" if "video" in name else "notes.json")
         foreign.write_text("not a result")
     other = checkpoint if name != "train" else store  # an artefact, but not this one's kind
     before = {p: files(p.parent) for p in (foreign, other)}

@@ -84,10 +84,16 @@ STORE = Kind("darkdrawer dataset store", True, _is_store)
 CHECKPOINT = Kind("darkdrawer checkpoint", True, _is_checkpoint)
 RUN = Kind("darkdrawer run folder", True, _is_run)
 LEROBOT = Kind("LeRobot dataset", True, _is_lerobot)
-FIGURES = Kind("folder of darkdrawer pictures", True, _only((".png", ".mp4", ".npy")))
-VIDEOS = Kind("folder of videos", True, _only((".mp4",)))
+def _is_video(path: Path) -> bool:
+    """An MP4 (its ftyp box) or a GIF, what sim.render.write_video writes."""
+    head = path.read_bytes()[:8]
+    return head[4:8] == b"ftyp" or head[:4] == b"GIF8"
+
+
+FIGURES = Kind("folder of darkdrawer pictures", True, _only((".png", ".mp4", ".gif", ".npy")))
+VIDEOS = Kind("folder of videos", True, _only((".mp4", ".gif")))
 JSON = Kind("JSON file", False, lambda path: read_json(path) is not None)
-VIDEO = Kind("MP4 video", False, lambda path: path.read_bytes()[4:8] == b"ftyp")
+VIDEO = Kind("video", False, _is_video)
 
 
 def _working_folder(path: Path) -> bool:

@@ -324,8 +324,9 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     if recheck is not None and recheck < 0:
         raise ValueError(f"recheck is a margin >= 0 (0: never), got {recheck}")
     options.validate()
-    if video is not None:
-        artefacts.claim(video, artefacts.VIDEO)
+    if video is not None:  # as named, and written as .mp4 (or .gif where ffmpeg is missing)
+        for path in (Path(video), Path(video).with_suffix(".mp4"), Path(video).with_suffix(".gif")):
+            artefacts.claim(path, artefacts.VIDEO)
     if video_failures is not None:
         artefacts.claim(video_failures, artefacts.VIDEOS)
     if record is not None:
