@@ -493,6 +493,7 @@ def test_every_failure_has_its_cause():
     assert [drawer.failure_cause(base | c) for c, _ in cases] == [c for _, c in cases]
 
 
+@pytest.mark.rounding
 def test_a_missed_grasp_is_counted_and_filmed(tmp_path):
     import dataclasses
 

@@ -38,11 +38,14 @@ def scored():
                         **SCORE) for w in (1, 2)]
 
 
+@pytest.mark.rounding
 def test_the_search_is_the_same_on_two_workers(tuned):
     one, two = tuned
     assert one == two
     search = [c["success"] for c in one["candidates"]]
-    assert len(search) == 4 + 2 and len(set(search)) > 1, search  # unequal: the test can fail
+    # unequal, so that the test can fail: scores are outcomes after contact (0, 1/3, 2/3 on an
+    # AVX-512 Xeon; unequal on an AVX2 EPYC and under capped kernels too)
+    assert len(search) == 4 + 2 and len(set(search)) > 1, search
     confirmed = [c for c in one["candidates"] if c["confirm_success"] is not None]
     best = max(c["confirm_success"] for c in confirmed)  # ties go to the better search score
     assert one["confirm_success"] == best and len(confirmed) == TOP  # of the 6 tried
