@@ -70,8 +70,10 @@ step "darkdrawer generate (1 episode per object, 60 steps)"
 "$DD" generate --episodes-per-object 1 --steps 60 --workers 2 --out small.zarr
 "$DD" inspect small.zarr >/dev/null
 
-step "darkdrawer retrieve --p 2 --trials 1 (the oracle identifier)"
-"$DD" retrieve --p 2 --trials 1 --workers 2 --json >retrieve.json
-"$VPY" -c "import json; r = json.load(open('retrieve.json')); assert len(r['decisions']) == 1, r"
+step "darkdrawer retrieve --mode free --trials 2 (the shipped model, no training)"
+"$DD" models >/dev/null
+"$DD" retrieve --mode free --trials 2 --workers 2 --json >retrieve.json
+"$VPY" -c "import json; r = json.load(open('retrieve.json')); assert len(r['decisions']) == 2, r
+assert r['identifier']['shipped'] == 'joint-sequence-free', r['identifier']"
 
 step "passed: $(basename "$WHEEL") installs and runs in a clean venv"

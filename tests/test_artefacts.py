@@ -271,14 +271,15 @@ def test_a_result_that_cannot_be_written_at_the_end_is_still_shown(tmp_path, sto
 def identity(checkpoint, method) -> dict:
     """How a result names the checkpoint that produced it."""
     digest = hashlib.sha256((checkpoint / "digests.json").read_bytes()).hexdigest()
-    return {"kind": "checkpoint", "checkpoint": str(checkpoint), "method": method,
-            "digest": digest}
+    return {"kind": "checkpoint", "shipped": None, "checkpoint": str(checkpoint),
+            "method": method, "digest": digest}
 
 
 def test_a_drawer_result_names_the_identifier_that_produced_it(checkpoint, capsys):
     """retrieve --json: the checkpoint (folder, method, digest), or the baseline by name."""
     for argv, expected in ((["--checkpoint", str(checkpoint)], identity(checkpoint, "contrastive")),
-                           ([], {"kind": "baseline", "name": "pixel-template"})):
+                           (["--checkpoint", "pixel-template"],
+                            {"kind": "baseline", "name": "pixel-template"})):
         assert status(["retrieve", "--p", "2", "--trials", "1", "--workers", "1", "--json",
                        *argv]) == 0
         assert json.loads(capsys.readouterr().out)["identifier"] == expected

@@ -137,8 +137,8 @@ def test_objects_out_draws_each_objects_collision_parts(tmp_path, capsys, monkey
 
 
 COMMANDS = ["hand", "objects", "show", "probe", "generate", "inspect", "export", "bench",
-            "methods", "reproduce", "train", "evaluate", "retrieve", "record", "tune-grasp",
-            "grasp-score"]
+            "methods", "models", "reproduce", "train", "evaluate", "retrieve", "record",
+            "tune-grasp", "grasp-score"]
 
 
 @pytest.mark.parametrize("command", COMMANDS)

@@ -20,3 +20,11 @@ def _register_envs() -> None:
 
 
 _register_envs()
+
+
+def load_model(checkpoint, **checks):
+    """A trained model (eval mode) by a shipped model's name (`darkdrawer models`) or a
+    checkpoint path; ``checks`` as darkdrawer.methods.registry.load_model takes them."""
+    from darkdrawer.methods.registry import load_model as load
+
+    return load(checkpoint, **checks)

@@ -1,7 +1,8 @@
 """What a command may write over, checked before its work: the kinds of artefact and ``claim``.
 
-Every ``--out`` names an artefact of one kind: a dataset store, a checkpoint, a run folder, a
-LeRobot dataset, a folder of pictures, a JSON result or a video. ``claim`` checks it before any
+Every ``--out`` names an artefact of one kind (a ``Kind``): a dataset store, a checkpoint, a
+run folder, a LeRobot dataset (each defined beside the code that writes it), a folder of
+pictures, a JSON result or a video (here). ``claim`` checks it before any
 simulation or training:
 
 - a path that does not exist yet is the command's to create, if it can be written there;
@@ -38,34 +39,6 @@ def read_json(path: Path) -> Any:
         return None
 
 
-def _is_store(path: Path) -> bool:
-    from darkdrawer.dataset.store import SCHEMA  # noqa: PLC0415 - zarr stays unloaded
-
-    found = read_json(path / "zarr.json")
-    return isinstance(found, dict) and found.get("attributes", {}).get("schema") == SCHEMA
-
-
-def _is_checkpoint(path: Path) -> bool:
-    from darkdrawer.methods.checkpoint import CHECKPOINT_FORMAT, CONFIG_FILE  # noqa: PLC0415
-
-    found = read_json(path / CONFIG_FILE)
-    return isinstance(found, dict) and found.get("format") == CHECKPOINT_FORMAT
-
-
-def _is_run(path: Path) -> bool:
-    """A run folder of ``reproduce``: its checkpoint and results, or the runs of several methods
-    with their comparison."""
-    if _is_checkpoint(path / "checkpoint") or isinstance(read_json(path / "results.json"), dict):
-        return True
-    runs = [p for p in path.iterdir() if p.is_dir()]
-    return bool(runs) and all(_is_run(p) for p in runs)
-
-
-def _is_lerobot(path: Path) -> bool:
-    found = read_json(path / "meta" / "info.json")
-    return isinstance(found, dict) and "codebase_version" in found
-
-
 def _only(suffixes: tuple[str, ...]) -> Callable[[Path], bool]:
     """A folder holding nothing but files of these suffixes (pictures, videos, arrays)."""
     return lambda path: all(p.is_file() and p.name.endswith(suffixes) for p in path.iterdir())
@@ -80,10 +53,8 @@ class Kind:
     recognise: Callable[[Path], bool]
 
 
-STORE = Kind("darkdrawer dataset store", True, _is_store)
-CHECKPOINT = Kind("darkdrawer checkpoint", True, _is_checkpoint)
-RUN = Kind("darkdrawer run folder", True, _is_run)
-LEROBOT = Kind("LeRobot dataset", True, _is_lerobot)
+# the kinds of the layers' own artefacts are defined beside them: dataset.store.STORE_KIND,
+# methods.checkpoint.CHECKPOINT_KIND, lerobot.LEROBOT_KIND, pipeline.RUN_KIND
 def _is_video(path: Path) -> bool:
     """An MP4 (its ftyp box) or a GIF, what sim.render.write_video writes."""
     head = path.read_bytes()[:8]

@@ -119,10 +119,18 @@ def aggregate_stats(per_episode: list[dict[str, np.ndarray]]) -> dict[str, np.nd
     return out
 
 
+def _is_lerobot(path: Path) -> bool:
+    found = artefacts.read_json(path / "meta" / "info.json")
+    return isinstance(found, dict) and "codebase_version" in found
+
+
+LEROBOT_KIND = artefacts.Kind("LeRobot dataset", True, _is_lerobot)
+
+
 def check_output(root, overwrite: bool = False) -> Path:
     """Refuse (OutputError) a ``root`` that a writer must not write: anything but a LeRobot
     dataset, or one without ``overwrite``; its path."""
-    root = artefacts.claim(root, artefacts.LEROBOT)
+    root = artefacts.claim(root, LEROBOT_KIND)
     if root.exists() and any(root.iterdir()) and not overwrite:
         raise artefacts.OutputError(f"{root}: a LeRobot dataset is already there; pass "
                                     "--overwrite to replace it")

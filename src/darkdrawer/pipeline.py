@@ -18,7 +18,7 @@ from darkdrawer.dataset.store import EpisodeData, StoreError, load_episodes, ope
 from darkdrawer.evaluation.compare import write_summary
 from darkdrawer.evaluation.run import run_method, tables
 from darkdrawer.evaluation.select import with_grid
-from darkdrawer.methods.checkpoint import config_from_dict, save_checkpoint
+from darkdrawer.methods.checkpoint import CHECKPOINT_KIND, config_from_dict, save_checkpoint
 from darkdrawer.methods.protocol import (
     ProtocolConfig,
     RunSettings,
@@ -87,6 +87,19 @@ def novel_pool(novel_set: str | None = None, novel_data=None, quick: bool = Fals
                           progress), novel_set
 
 
+def _is_run(path: Path) -> bool:
+    """A run folder of ``reproduce``: its checkpoint and results, or the runs of several methods
+    with their comparison."""
+    if CHECKPOINT_KIND.recognise(path / "checkpoint") or isinstance(
+            artefacts.read_json(path / "results.json"), dict):
+        return True
+    runs = [p for p in path.iterdir() if p.is_dir()]
+    return bool(runs) and all(_is_run(p) for p in runs)
+
+
+RUN_KIND = artefacts.Kind("darkdrawer run folder", True, _is_run)
+
+
 def _same_run(names: list[str], quick: bool, seed: int):
     """Whether a run folder holds the runs of exactly these methods, profile and seed (then a
     rerun replaces it): its results.json, or one folder per method with theirs."""
@@ -142,7 +155,7 @@ def reproduce(out: Path, object_set: str | None = None, method: str = DEFAULT_ME
         if select_on is None:
             raise ValueError("a grid is searched on a validation pool: give --select-on STORE")
         methods = [with_grid(m, grid) for m in methods]
-    artefacts.claim(out, artefacts.RUN, overwrite,
+    artefacts.claim(out, RUN_KIND, overwrite,
                     same=_same_run([m.name for m in methods], settings.quick, settings.seed))
     if data_path is not None and object_set is None and not location.exists(data_path):
         raise FileNotFoundError(f"no dataset store at {data_path}; give --set NAME to generate "
@@ -175,7 +188,7 @@ def train(store, out: Path, method: str = DEFAULT_METHOD, seed: int = 0, quick: 
     settings = run_settings(seed, quick, options)
     found = get_method(method)
     trained_on = open_store(store).attrs["object_set"]["content_hash"]
-    artefacts.claim(out, artefacts.CHECKPOINT, overwrite,
+    artefacts.claim(out, CHECKPOINT_KIND, overwrite,
                     same=_same_checkpoint(found.name, trained_on, settings.seed))
     data = load_episodes(store, options.verify)
     protocol = ProtocolConfig(seed=settings.seed)

@@ -51,13 +51,16 @@ def _mode_argument(p: argparse.ArgumentParser, default: str = "clamped",
 def _drawer_setup(args, command: str):
     """The run options, object set, identifier (None: the baseline), drawer config and grasps
     of a drawer command's arguments; a warning when the checkpoint explored another scene."""
+    from darkdrawer import shipped
     from darkdrawer.drawer import DrawerConfig, load_grasp
     from darkdrawer.methods.protocol import check_drawer_objects
     from darkdrawer.methods.registry import load_model
 
     options = _pool_options(args)
     objects = _object_set(args, options)
-    identifier = load_model(args.checkpoint, verify=options.verify) if args.checkpoint else None
+    name = args.checkpoint or shipped.best(args.mode)  # None: no shipped model for the mode
+    identifier = (None if name in (None, shipped.BASELINE)
+                  else load_model(name, verify=options.verify))
     if identifier is not None:
         check_drawer_objects(identifier.checkpoint, objects, args.split)
     grasps = dict(load_grasp(path) for path in args.grasp or ())
@@ -89,8 +92,9 @@ def cmd_record(args) -> int:
 def _drawer_arguments(p: argparse.ArgumentParser, trials: str) -> None:
     """The arguments retrieve and record share; ``trials`` names the count of drawers."""
     p.add_argument("--checkpoint", default=None,
-                   help="a checkpoint directory or the run folder holding one, of any method "
-                        "(default: the pixel-template baseline, no learning)")
+                   help="a checkpoint directory or the run folder holding one, of any method, "
+                        "or a shipped model's name (`darkdrawer models`; default: the best "
+                        "shipped model of --mode); pixel-template: the baseline, no learning")
     _add_set(p)
     p.add_argument("--split", choices=("train", "novel", "all"), default="novel",
                    help="which objects of the set fill the drawer (default novel)")
@@ -139,6 +143,7 @@ def cmd_retrieve(args) -> int:
                       query=query, trials=args.trials, seed=args.seed, video=args.video,
                       progress=not args.json, cfg=cfg, grasps=grasps, options=options,
                       touch_query=args.touch_query, video_failures=args.video_failures,
+                      video_success=args.video_success,
                       recheck=args.recheck)
     if args.json:
         _print_json(result)
@@ -146,8 +151,10 @@ def cmd_retrieve(args) -> int:
     rows = [[k, " ".join(d["objects"]), d["target"] or "?", d["chosen"], d["identified"],
              d["grasped"]] for k, d in enumerate(result["decisions"][:args.show])]
     print(_table(rows, ["trial", "drawer", "target", "chosen", "identified", "grasped"]))
-    who = (f"method {identifier.method.name}, checkpoint {identifier.checkpoint['directory']}"
-           if identifier else "pixel-template baseline")
+    who = ("pixel-template baseline" if identifier is None else
+           f"shipped model {identifier.checkpoint['shipped']}, method {identifier.method.name}"
+           if identifier.checkpoint.get("shipped") else
+           f"method {identifier.method.name}, checkpoint {identifier.checkpoint['directory']}")
     query = "the target's touch (the touch-query ceiling)" if args.touch_query else "its image"
     print(f"\n{args.trials} trials, p={args.p}, {args.mode} mode, {args.split} objects of "
           f"{objects.name!r} ({who}; query: {query}; chance {1 / args.p:.3f}):")
@@ -167,6 +174,8 @@ def cmd_retrieve(args) -> int:
     print(f"  {result['seconds_per_trial']:.2f} s per trial")
     if result["video"]:
         print(f"video: {result['video']}")
+    if result["success_video"]:
+        print(f"video of a success: {result['success_video']}")
     for cause, path in result["failure_videos"].items():
         print(f"video of a failure ({cause}): {path}")
     return 0
@@ -178,6 +187,8 @@ def _retrieve_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--video", default=None, help="MP4 of the first trial")
     p.add_argument("--video-failures", default=None, metavar="DIR",
                    help="MP4s of the first failed trial of each cause, into DIR")
+    p.add_argument("--video-success", default=None, metavar="FILE",
+                   help="MP4 of the first successful trial")
     p.add_argument("--recheck", type=float, default=None, metavar="MARGIN",
                    help="explore the nearest two again when the second is within MARGIN "
                         "(relative) of the first (default: the mode's; 0: never)")

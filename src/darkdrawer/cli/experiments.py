@@ -68,6 +68,41 @@ def _methods_arguments(p: argparse.ArgumentParser) -> None:
     _json_argument(p)
 
 
+def cmd_models(args) -> int:
+    """`darkdrawer models`: the trained models shipped with the package; exit status."""
+    from darkdrawer import shipped
+
+    rows = [{"name": name, "method": card["method"], "mode": card["mode"],
+             "default": card.get("best_for") == card["mode"], "figures": card["figures"],
+             "trained_with": card["trained_with"], "size_bytes": shipped.size_bytes(name)}
+            for name, card in shipped.cards().items()]
+    if args.json:
+        _print_json(rows)
+        return 0
+
+    def table3(row) -> str:
+        found = row["figures"].get("table3", {})
+        return " / ".join(f"{found[p]:.3f}" for p in ("2", "3", "5") if p in found) or "-"
+
+    def drawer(row) -> str:
+        found = row["figures"].get("drawer", {})
+        if not found:
+            return "-"
+        lo, hi = found["interval"]
+        return f"{found['overall_success']:.3f} [{lo:.2f}, {hi:.2f}]"
+
+    print(_table([[r["name"] + (" (default)" if r["default"] else ""), r["method"], r["mode"],
+                   table3(r), drawer(r), f"{r['size_bytes'] / 2**20:.1f} MiB"] for r in rows],
+                 ["model", "method", "mode", "Table 3 p=2/3/5", "drawer p=3 [95 %]", "size"]))
+    print(f"\nuse one by name: `--checkpoint NAME`, darkdrawer.load_model(NAME); the drawer's "
+          f"default in each mode is marked; `--checkpoint {shipped.BASELINE}` is the baseline")
+    return 0
+
+
+def _models_arguments(p: argparse.ArgumentParser) -> None:
+    _json_argument(p)
+
+
 def cmd_reproduce(args) -> int:
     """`darkdrawer reproduce`: dataset, training, tables and report; exit status."""
     from darkdrawer.evaluation.report import format_tables
@@ -155,7 +190,8 @@ def _evaluate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", required=True,
                    help="the store the checkpoint was trained on (its test poses: Table 1)")
     p.add_argument("--checkpoint", required=True,
-                   help="a checkpoint directory or the run folder holding one")
+                   help="a checkpoint directory, the run folder holding one, or a shipped "
+                        "model's name (`darkdrawer models`)")
     p.add_argument("--out", default=None, help="write the results JSON here")
     p.add_argument("--method", default=None, help="refuse a checkpoint of another method")
     _novel_arguments(p)
@@ -169,6 +205,8 @@ def _evaluate_arguments(p: argparse.ArgumentParser) -> None:
 
 COMMANDS = (
     Command("methods", "the registered methods", _methods_arguments, cmd_methods),
+    Command("models", "the trained models shipped with the package", _models_arguments,
+            cmd_models),
     Command("reproduce", "the paper's three experiments, end to end", _reproduce_arguments,
             cmd_reproduce),
     Command("train", "train a method's networks on a dataset store", _train_arguments,

@@ -23,6 +23,7 @@ from darkdrawer.dataset.config import GenerateConfig
 from darkdrawer.dataset.executors import run_local, run_ray
 from darkdrawer.dataset.lifecycle import finalize, open_for_writing, record_device
 from darkdrawer.dataset.simulators import episode_problems, episode_seed, unit_span
+from darkdrawer.dataset.store import STORE_KIND
 from darkdrawer.drawer.mode import SCENES
 from darkdrawer.objects import load_object_set
 from darkdrawer.options import LOCAL, RunOptions
@@ -44,7 +45,7 @@ def generate(cfg: GenerateConfig, out, options: RunOptions = LOCAL, overwrite: b
     options.validate()
     out = location.normalize(out)
     if isinstance(out, Path):  # a folder: never one that is not a store (a URL: a bucket's key)
-        artefacts.claim(out, artefacts.STORE)
+        artefacts.claim(out, STORE_KIND)
     executor, address, workers, device = (options.executor, options.address, options.workers,
                                           options.device)
     if executor == "ray":

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import zarr
 
+from darkdrawer import artefacts
 from darkdrawer.dataset import integrity, location
 from darkdrawer.dataset.location import StoreError
 from darkdrawer.sim.routine import ROUTINE_NAME
@@ -73,6 +74,14 @@ def open_store(path) -> zarr.Group:
         raise StoreError(f"{path}: generation has not finished; rerun the same `darkdrawer "
                          "generate` command to resume it")
     return root
+
+
+def _is_store(path) -> bool:
+    found = artefacts.read_json(path / "zarr.json")
+    return isinstance(found, dict) and found.get("attributes", {}).get("schema") == SCHEMA
+
+
+STORE_KIND = artefacts.Kind("darkdrawer dataset store", True, _is_store)
 
 
 class StoreWarning(UserWarning):

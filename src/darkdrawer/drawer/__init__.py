@@ -40,6 +40,7 @@ from darkdrawer.drawer.retrieval import (
     draw_distances,
     failure_cause,
     retrieve,
+    run_agent,
     run_trial,
 )
 from darkdrawer.drawer.scene import (
@@ -70,5 +71,5 @@ __all__ = [
     "build_spec", "check_images", "check_p", "check_touch", "choose", "compartment_centres",
     "decide", "dock_slides", "draw_distances", "failure_cause", "get_mode", "hand_home",
     "load_grasp", "path_order", "query_image", "query_images", "rest_pose", "retrieve",
-    "run_trial", "sample_trial", "split_objects", "trial_drawer",
+    "run_agent", "run_trial", "sample_trial", "split_objects", "trial_drawer",
 ]

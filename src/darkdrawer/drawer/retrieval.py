@@ -173,16 +173,35 @@ def run_trial(objects, trial: Trial, query: np.ndarray | None, identifier: Ident
     if frames is not None:
         frames.append(env.render())
     body = env if transitions is None else Recorded(env, obs, transitions)
-    agent = Agent(Hand(body, obs, None if frames is None else on_step), cfg, grasps, steps,
-                  explored_with(identifier))
+    agent, pick, distances = run_agent(
+        body, obs, identifier, cfg=cfg, grasps=grasps, recheck=recheck, steps=steps,
+        on_step=None if frames is None else on_step,
+        on_choice=lambda pick, distances: shown.update(distances=distances,
+                                                       chosen=pick.compartment))
+    env.close()
+    return judge(trial, agent, pick, distances, env.outcome())
+
+
+def run_agent(env, obs: dict, identifier: Identifier, *, cfg: DrawerConfig | None = None,
+              grasps: dict | None = None,
+              recheck: float | None = None, steps: int = routine.DEFAULT_STEPS,
+              on_step=None, on_choice=None) -> tuple[Agent, Found | None, dict[int, float]]:
+    """The scripted agent with ``identifier`` in a drawer env (or a wrapper of one) just reset
+    to ``obs``: search every compartment, choose one (decide), grasp its object and lift it
+    out, until the episode ends; (the agent, the chosen compartment's Found or None, the
+    distances by compartment). The env's ``outcome()`` then judges it. ``cfg`` defaults to the
+    env's; ``on_step()`` is called after every step, ``on_choice(pick, distances)`` once the
+    choice is made."""
+    cfg = cfg or env.unwrapped.cfg
+    agent = Agent(Hand(env, obs, on_step), cfg, grasps, steps, explored_with(identifier))
     pick, distances = None, {}
     with contextlib.suppress(EpisodeOver):
         pick, distances = decide(agent, identifier, recheck)
         if pick is not None:
-            shown.update(distances=distances, chosen=pick.compartment)
+            if on_choice is not None:
+                on_choice(pick, distances)
             agent.retrieve(pick)
-    env.close()
-    return judge(trial, agent, pick, distances, env.outcome())
+    return agent, pick, distances
 
 
 def judge(trial: Trial, agent: Agent, pick: Found | None, distances: dict[int, float],
@@ -290,6 +309,7 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
              steps: int = routine.DEFAULT_STEPS, cfg: DrawerConfig | None = None,
              grasps: dict | None = None, options: RunOptions = IN_PROCESS,
              touch_query: bool = False, video_failures: str | None = None,
+             video_success: str | None = None,
              recheck: float | None = None, record: str | None = None,
              overwrite: bool = False) -> dict:
     """Retrieve by touch from drawers of ``p`` objects, ``trials`` times: decisions, rates with
@@ -300,8 +320,9 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     (with no target, the trials are scored by grasp alone). ``touch_query``: the query is the
     target's touch from another exploration instead of its image (the identifier's
     touch-query ceiling, on the same drawers). ``video``: MP4 of the first trial;
-    ``video_failures``: a folder, MP4s of the first failed trial of each cause (run again,
-    deterministically); ``record``: a new folder, every trial as an episode of a LeRobot
+    ``video_failures``: a folder, MP4s of the first failed trial of each cause, and
+    ``video_success`` an MP4 of the first successful one (each run again, deterministically);
+    ``record``: a new folder, every trial as an episode of a LeRobot
     dataset (darkdrawer.lerobot), replacing one there only with ``overwrite``; every output is
     checked before the first trial (darkdrawer.artefacts). ``cfg`` defaults to DrawerConfig()
     (the clamped mode), ``grasps`` and ``recheck`` (decide) to the mode's own;
@@ -324,8 +345,9 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     if recheck is not None and recheck < 0:
         raise ValueError(f"recheck is a margin >= 0 (0: never), got {recheck}")
     options.validate()
-    if video is not None:  # as named, and written as .mp4 (or .gif where ffmpeg is missing)
-        for path in (Path(video), Path(video).with_suffix(".mp4"), Path(video).with_suffix(".gif")):
+    for named in (video, video_success):  # as named, and as written: .mp4 (.gif: no ffmpeg)
+        for path in () if named is None else (Path(named), Path(named).with_suffix(".mp4"),
+                                              Path(named).with_suffix(".gif")):
             artefacts.claim(path, artefacts.VIDEO)
     if video_failures is not None:
         artefacts.claim(video_failures, artefacts.VIDEOS)
@@ -410,7 +432,7 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
         "empty_recognised": _rate([d["empty_correct"] for d in decisions]),
         "seconds_per_trial": seconds / trials,
         "sim_steps_per_trial": float(np.mean([d["sim_steps"] for d in decisions])),
-        "decisions": decisions, "video": None, "failure_videos": {},
+        "decisions": decisions, "video": None, "failure_videos": {}, "success_video": None,
     }
     if video is not None:
         result["video"] = str(render.write_video(frames, video))
@@ -422,22 +444,30 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     if video_failures is not None:
         result["failure_videos"] = film_failures(decisions, lambda k, fr: one(jobs[k], fr),
                                                  video_failures)
+    first = next((k for k, d in enumerate(decisions) if d["success"]), None)
+    if video_success is not None and first is not None:
+        result["success_video"] = film_again(decisions, lambda k, fr: one(jobs[k], fr), first,
+                                             Path(video_success))
     return result
 
 
+def film_again(decisions: list[dict], rerun, k: int, path: Path) -> str:
+    """The MP4 at ``path`` of trial k, ``rerun(k, frames)`` filming it again: the same
+    decision, or a RuntimeError (trials are deterministic); the path written."""
+    frames: list = []
+    again = rerun(k, frames)
+    if (again["cause"], again["success"]) != (decisions[k]["cause"], decisions[k]["success"]):
+        raise RuntimeError(f"trial {k} ran again ended {again['cause']!r}, first "
+                           f"{decisions[k]['cause']!r}: the trials are not deterministic")
+    return str(render.write_video(frames, path))
+
+
 def film_failures(decisions: list[dict], rerun, folder: str) -> dict[str, str]:
-    """MP4s in ``folder`` of the first failed trial of each cause, ``rerun(k, frames)`` filming
-    trial k again (the same decision: trials are deterministic): cause -> path."""
+    """MP4s in ``folder`` of the first failed trial of each cause (film_again): cause -> path."""
     out: dict[str, str] = {}
     Path(folder).mkdir(parents=True, exist_ok=True)
     for cause in CAUSES:
         k = next((k for k, d in enumerate(decisions) if d["cause"] == cause), None)
-        if k is None:
-            continue
-        frames: list = []
-        again = rerun(k, frames)
-        if again["cause"] != cause:
-            raise RuntimeError(f"trial {k} ran again ended {again['cause']!r}, first {cause!r}:"
-                               " the trials are not deterministic")
-        out[cause] = str(render.write_video(frames, Path(folder) / f"{cause}-trial{k}.mp4"))
+        if k is not None:
+            out[cause] = film_again(decisions, rerun, k, Path(folder) / f"{cause}-trial{k}.mp4")
     return out

@@ -174,3 +174,13 @@ def cross_modal(images: np.ndarray, touch: np.ndarray, labels: np.ndarray, *,
             "touch_to_image": retrieval(touch, images, labels, labels, **kw),
             "gallery": {"items": len(labels), "objects": int(len(np.unique(labels)))},
             "metric": metric}
+
+
+def novel_map(model, data) -> float:
+    """``model``'s image-to-touch mAP, over every episode of the novel objects of ``data``
+    (an EpisodeData): a float in [0, 1]."""
+    novel = [i for i, split in enumerate(data.object_splits) if split == "novel"]
+    rows = np.flatnonzero(np.isin(data.object, novel))
+    images, touch = model.embed_query(data.image[rows]), model.embed_touch(data.touch[rows])
+    found = cross_modal(images, touch, data.object[rows], n_boot=1)  # the point alone is used
+    return float(found["image_to_touch"]["map"])

@@ -49,11 +49,13 @@ class Model(ABC):
     checkpoint: dict[str, Any] | None = None  # the config.json it was loaded from, if any
 
     def record(self) -> dict[str, Any]:
-        """What a result names of this model: its checkpoint folder, method and digest (the
-        SHA-256 of its digests.json); None for each where it was not loaded from one."""
+        """What a result names of this model: its shipped name (None for another checkpoint),
+        checkpoint folder, method and digest (the SHA-256 of its digests.json); None for each
+        where it was not loaded from one."""
         checkpoint = self.checkpoint or {}
-        return {"kind": "checkpoint", "checkpoint": checkpoint.get("directory"),
-                "method": checkpoint.get("method"), "digest": checkpoint.get("digest")}
+        return {"kind": "checkpoint", "shipped": checkpoint.get("shipped"),
+                "checkpoint": checkpoint.get("directory"), "method": checkpoint.get("method"),
+                "digest": checkpoint.get("digest")}
 
     def to(self, device: str) -> Model:
         """Both networks moved to ``device`` ("auto", "cpu" or "cuda") for inference; self."""

@@ -26,7 +26,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
-from darkdrawer import __version__
+from darkdrawer import __version__, artefacts
 from darkdrawer.jsonio import dumps_json
 
 CHECKPOINT_FORMAT = "darkdrawer-checkpoint"
@@ -36,6 +36,14 @@ DIGEST_FILE = "digests.json"  # {file: SHA-256 hex} of the three files above, wr
 SKIP = "--skip-verify (verify=False) reads it as it is, with a warning"
 REQUIRED_META = ("object_names", "object_set_hash", "sensor_names", "hand_hash")
 RESERVED = ("format", "format_version", "package_version", "method", "f1", "f2", "normalisation")
+
+
+def _is_checkpoint(path: Path) -> bool:
+    found = artefacts.read_json(path / CONFIG_FILE)
+    return isinstance(found, dict) and found.get("format") == CHECKPOINT_FORMAT
+
+
+CHECKPOINT_KIND = artefacts.Kind("darkdrawer checkpoint", True, _is_checkpoint)
 
 
 class CheckpointError(ValueError):

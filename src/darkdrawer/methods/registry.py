@@ -17,6 +17,7 @@ import warnings
 from collections.abc import Iterator, Mapping
 from importlib.metadata import EntryPoint, entry_points
 
+from darkdrawer import shipped
 from darkdrawer.methods import embedding, paper
 from darkdrawer.methods.base import Method, Model
 from darkdrawer.methods.checkpoint import (
@@ -137,14 +138,16 @@ def parse_methods(spec: str) -> list[Method]:
 def load_model(path: str | os.PathLike, *, method: str | None = None,
                object_set_hash: str | None = None, hand_hash: str | None = None,
                sensor_names: list[str] | None = None, verify: bool = True) -> Model:
-    """A trained model from a checkpoint directory or the run folder holding it (eval mode).
+    """A trained model from a checkpoint directory, the run folder holding one, or the name of
+    a shipped model (darkdrawer.shipped; eval mode).
 
     Refuses (CheckpointError) a checkpoint of another method than ``method``, of other touch
     sensors or another hand layout (by default this package's), or of another object set than
     ``object_set_hash`` when given; one whose files differ from their digests unless ``verify``
     is False.
     """
-    directory = checkpoint_dir(path)
+    directory = checkpoint_dir(shipped.resolve(path))
+    name = os.fspath(path) if directory.parent == shipped.MODELS_DIR else None
     config = read_config(
         directory, expect_method=method, expect_object_set_hash=object_set_hash,
         expect_sensor_names=list(sensor_names or hand.TOUCH_SENSORS),
@@ -155,7 +158,7 @@ def load_model(path: str | os.PathLike, *, method: str | None = None,
         raise CheckpointError(f"checkpoint {directory}: {err.args[0]}") from None
     model = found.build(config, directory)
     load_weights(directory, config, model.f1, model.f2)
-    model.checkpoint = {**config, "directory": str(directory),
+    model.checkpoint = {**config, "directory": str(directory), "shipped": name,
                         "digest": checkpoint_digest(directory)}
     return model
 

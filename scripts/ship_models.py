@@ -1,0 +1,88 @@
+"""Put a trained checkpoint into the package as a shipped model: its files, and a card saying
+what it is, how it was made and what it measured (darkdrawer.shipped).
+
+    python scripts/ship_models.py NAME --checkpoint RUN --mode free --store STORE \
+        --trained-with "darkdrawer train ..." --generated-with "darkdrawer generate ..." \
+        --evaluate EVAL.json --evaluated-with "darkdrawer evaluate ..." \
+        --drawer RETRIEVE.json --drawer-with "darkdrawer retrieve ..." --band 0.02 [--best]
+
+EVAL.json is `evaluate --out`'s, RETRIEVE.json `retrieve --json`'s (200 drawers at p = 3);
+the check figure (evaluation.retrieval.novel_map on shipped.CHECK_STORES[mode]) is computed
+here, and ``--band``
+is how far another processor may move it (measured under scripts/capped-kernels.sh).
+"""
+
+import argparse
+import json
+import shutil
+import tempfile
+from pathlib import Path
+
+import darkdrawer
+from darkdrawer import shipped
+from darkdrawer.dataset.config import GenerateConfig
+from darkdrawer.dataset.generation import generate
+from darkdrawer.dataset.store import load_episodes, open_store
+from darkdrawer.evaluation.retrieval import novel_map
+from darkdrawer.jsonio import dumps_json
+from darkdrawer.methods.checkpoint import CONFIG_FILE, DIGEST_FILE, F1_FILE, F2_FILE
+from darkdrawer.options import RunOptions
+
+
+def check_value(checkpoint: Path, mode: str) -> float:
+    """The check figure of the checkpoint, on a freshly generated check store of ``mode``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        store = generate(GenerateConfig(**shipped.CHECK_STORES[mode]), Path(tmp) / "check.zarr",
+                         RunOptions(workers=2), show_progress=False)
+        return novel_map(darkdrawer.load_model(checkpoint), load_episodes(store))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("name")
+    for option in ("--checkpoint", "--mode", "--store", "--trained-with", "--generated-with",
+                   "--evaluate", "--evaluated-with", "--drawer", "--drawer-with"):
+        p.add_argument(option, required=True)
+    p.add_argument("--band", type=float, required=True)
+    p.add_argument("--best", action="store_true")
+    args = p.parse_args()
+    model = darkdrawer.load_model(args.checkpoint)
+    attrs = dict(open_store(args.store).attrs)
+    results = json.loads(Path(args.evaluate).read_text())
+    drawer = json.loads(Path(args.drawer).read_text())
+    out = shipped.MODELS_DIR / args.name
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    for name in (F1_FILE, F2_FILE, CONFIG_FILE, DIGEST_FILE):
+        shutil.copy2(Path(model.checkpoint["directory"]) / name, out / name)
+    card = {
+        "name": args.name, "method": model.method.name, "mode": args.mode,
+        "best_for": args.mode if args.best else None,
+        "trained_with": args.trained_with,
+        "store": {"path": args.store, "generated_with": args.generated_with,
+                  "object_set": attrs["object_set"]["name"],
+                  "episodes": int(open_store(args.store)["object"].shape[0]),
+                  "attributes_digest": attrs["attributes_digest"]},
+        "figures": {
+            "table3": {p: row["embedded"][0] for p, row in results["table3"].items()},
+            "table3_measured_with": args.evaluated_with,
+            "drawer": {"p": drawer["p"], "trials": drawer["trials"],
+                       "overall_success": drawer["overall_success"],
+                       "interval": drawer["intervals"]["overall_success"],
+                       "identification_accuracy": drawer["identification_accuracy"],
+                       "grasp_success_given_identified":
+                           drawer["grasp_success_given_identified"],
+                       "failures": drawer["failures"]},
+            "drawer_measured_with": args.drawer_with,
+            "check": {"value": check_value(out, args.mode), "band": args.band,
+                      "what": shipped.CHECK_FIGURE, "store": shipped.CHECK_STORES[args.mode]},
+        },
+        "package_version": darkdrawer.__version__,
+    }
+    (out / shipped.CARD_FILE).write_text(dumps_json(card) + "\n")
+    print(f"shipped {args.name}: {out} ({sum(f.stat().st_size for f in out.iterdir())} bytes)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,82 @@
+"""The shipped models: listed with their figures, loaded by name wherever a checkpoint is taken,
+the drawer's default in their mode, and tested as models (their recorded figure on a small
+store, within the band another processor's rounding may move it)."""
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+import darkdrawer
+from darkdrawer import shipped
+from darkdrawer.cli import main
+from darkdrawer.dataset.config import GenerateConfig
+from darkdrawer.dataset.generation import generate
+from darkdrawer.dataset.store import load_episodes
+from darkdrawer.drawer.mode import MODES
+from darkdrawer.evaluation.retrieval import novel_map
+from darkdrawer.options import RunOptions
+
+NAMES = list(shipped.cards())
+README = Path(__file__).parent.parent / "README.md"
+
+
+def test_models_lists_every_shipped_model_with_its_figures_and_size(capsys):
+    assert main(["models", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["name"] for r in rows] == NAMES and NAMES
+    for row in rows:
+        folder = shipped.path(row["name"])
+        assert row["size_bytes"] == sum(p.stat().st_size for p in folder.iterdir())
+        assert set(row["figures"]["table3"]) == {"2", "3", "5"}
+        lo, hi = row["figures"]["drawer"]["interval"]
+        assert lo <= row["figures"]["drawer"]["overall_success"] <= hi
+        assert row["trained_with"].startswith("darkdrawer train")
+    assert {shipped.best(mode) is not None for mode in MODES} == {True}
+    assert main(["models"]) == 0 and "(default)" in capsys.readouterr().out
+
+
+@pytest.fixture(scope="module")
+def check_stores(tmp_path_factory):
+    """The small stores, one per mode, the shipped models' cards record their check figure on."""
+    folder = tmp_path_factory.mktemp("c")
+    return {mode: load_episodes(generate(GenerateConfig(**cfg), folder / f"{mode}.zarr",
+                                         RunOptions(workers=2), show_progress=False))
+            for mode, cfg in shipped.CHECK_STORES.items()}
+
+
+@pytest.mark.rounding
+@pytest.mark.parametrize("name", NAMES)
+def test_a_shipped_model_loads_by_name_and_gives_its_recorded_figure(name, check_stores):
+    """By name, verified, its method's networks (a change of architecture fails to load it);
+    on the check store, its recorded figure within the card's band (the band: twice what
+    capped kernels moved it), the same twice."""
+    card = shipped.cards()[name]
+    model = darkdrawer.load_model(name)
+    assert model.checkpoint["shipped"] == name and model.method.name == card["method"]
+    assert model.record()["shipped"] == name
+    check = card["figures"]["check"]
+    assert check["store"] == shipped.CHECK_STORES[card["mode"]]
+    figure = novel_map(model, check_stores[card["mode"]])
+    assert abs(figure - check["value"]) <= check["band"], (figure, check)
+    assert novel_map(model, check_stores[card["mode"]]) == figure
+
+
+def test_the_drawer_defaults_to_the_best_shipped_model_of_its_mode(capsys):
+    for mode in MODES:
+        assert main(["retrieve", "--mode", mode, "--p", "2", "--trials", "1", "--workers", "1",
+                     "--json"]) == 0
+        result = json.loads(capsys.readouterr().out)
+        assert result["identifier"]["shipped"] == shipped.best(mode)
+    with pytest.raises(KeyError, match="no shipped model 'nosuch'"):
+        shipped.path("nosuch")
+
+
+def test_the_readmes_python_runs_the_drawer(capsys):
+    """The README's lines of Python, as they are: a shipped model, the env, one drawer."""
+    text = README.read_text()
+    block = re.search(r"## Run the drawer from Python\n.*?```python\n(.*?)```", text, re.S)
+    exec(compile(block.group(1), "README.md", "exec"), {})  # noqa: S102 - the README's own code
+    outcome = capsys.readouterr().out
+    assert "success" in outcome
