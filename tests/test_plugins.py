@@ -55,6 +55,7 @@ def test_darkdrawer_methods_lists_the_installed_plugin_after_the_built_ins(site)
     assert rows[-1]["kind"] == "method" and rows[-1]["summary"].startswith("Example plug-in")
 
 
+@pytest.mark.heavy
 def test_the_method_contract_passes_for_the_plugin_through_its_entry_point(site):
     done = _run(["-m", "pytest", "tests/test_method_contract.py", "-k", "linear", "-n", "0",
                  "-p", "no:cacheprovider", "-rA", "-q"], site)

@@ -50,8 +50,9 @@ def check_stores(tmp_path_factory):
 @pytest.mark.parametrize("name", NAMES)
 def test_a_shipped_model_loads_by_name_and_gives_its_recorded_figure(name, check_stores):
     """By name, verified, its method's networks (a change of architecture fails to load it);
-    on the check store, its recorded figure within the card's band (the band: twice what
-    capped kernels moved it), the same twice."""
+    on the check store of its mode, its recorded figure within the card's band, the same
+    twice. Measured: clamped 0.8329 natively and under capped kernels, free 0.6154 and 0.6160;
+    the band, 0.02, is 30 times the larger move."""
     card = shipped.cards()[name]
     model = darkdrawer.load_model(name)
     assert model.checkpoint["shipped"] == name and model.method.name == card["method"]
@@ -63,12 +64,20 @@ def test_a_shipped_model_loads_by_name_and_gives_its_recorded_figure(name, check
     assert novel_map(model, check_stores[card["mode"]]) == figure
 
 
-def test_the_drawer_defaults_to_the_best_shipped_model_of_its_mode(capsys):
+def test_the_drawer_defaults_to_the_best_shipped_model_of_its_mode():
+    """retrieve's identifier with no --checkpoint (the one its trials and --json name, as
+    test_artefacts.py checks for a checkpoint), by name, and the baseline by its name."""
+    from darkdrawer.cli import build_parser
+    from darkdrawer.cli.drawer import _drawer_setup
+
+    def identifier(*argv):
+        args = build_parser(only=["retrieve"]).parse_args(["retrieve", "--workers", "1", *argv])
+        return _drawer_setup(args, "retrieve")[2]
+
     for mode in MODES:
-        assert main(["retrieve", "--mode", mode, "--p", "2", "--trials", "1", "--workers", "1",
-                     "--json"]) == 0
-        result = json.loads(capsys.readouterr().out)
-        assert result["identifier"]["shipped"] == shipped.best(mode)
+        assert identifier("--mode", mode).record()["shipped"] == shipped.best(mode)
+    assert identifier("--checkpoint", "joint-sequence").record()["shipped"] == "joint-sequence"
+    assert identifier("--checkpoint", shipped.BASELINE) is None  # the baseline, made by retrieve
     with pytest.raises(KeyError, match="no shipped model 'nosuch'"):
         shipped.path("nosuch")
 
