@@ -26,6 +26,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+SKIP = "--skip-verify (verify=False) reads it as it is, with a warning"  # an artefact's
+# integrity check refused it: what reads it anyway (said by the store's and checkpoint's checks)
+
 
 class OutputError(ValueError):
     """An output path a command must not write: foreign, the working folder, or unwritable."""
@@ -53,14 +56,15 @@ class Kind:
     recognise: Callable[[Path], bool]
 
 
-# the kinds of the layers' own artefacts are defined beside them: dataset.store.STORE_KIND,
-# methods.checkpoint.CHECKPOINT_KIND, lerobot.LEROBOT_KIND, pipeline.RUN_KIND
 def _is_video(path: Path) -> bool:
     """An MP4 (its ftyp box) or a GIF, what sim.render.write_video writes."""
-    head = path.read_bytes()[:8]
+    with path.open("rb") as f:
+        head = f.read(8)
     return head[4:8] == b"ftyp" or head[:4] == b"GIF8"
 
 
+# the kinds of the layers' own artefacts are defined beside them: dataset.store.STORE_KIND,
+# methods.checkpoint.CHECKPOINT_KIND, lerobot.LEROBOT_KIND, pipeline.RUN_KIND
 FIGURES = Kind("folder of darkdrawer pictures", True, _only((".png", ".mp4", ".gif", ".npy")))
 VIDEOS = Kind("folder of videos", True, _only((".mp4", ".gif")))
 JSON = Kind("JSON file", False, lambda path: read_json(path) is not None)

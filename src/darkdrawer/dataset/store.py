@@ -88,9 +88,6 @@ class StoreWarning(UserWarning):
     """A store read without its integrity verified."""
 
 
-SKIP = "--skip-verify (verify=False) reads it as it is, with a warning"
-
-
 def verify_store(path, root: zarr.Group | None = None) -> None:
     """Check that every unit of a complete store is done and checksummed, and every chunk
     against its checksums: StoreError naming the units not done, the missing checksums, or
@@ -99,14 +96,14 @@ def verify_store(path, root: zarr.Group | None = None) -> None:
     found = integrity.gaps(root)
     if found:
         shown = "; ".join(f"{finding} ({remedy})" for finding, remedy in found)
-        raise StoreError(f"{path}: unverifiable store: {shown}. {SKIP}")
+        raise StoreError(f"{path}: unverifiable store: {shown}. {artefacts.SKIP}")
     problems, _ = integrity.verify(root)
     if problems:
         shown = "; ".join(p for _, p in problems[:3]) + (
             f"; and {len(problems) - 3} more" if len(problems) > 3 else "")
         raise StoreError(f"{path}: damaged store, {len(problems)} chunk(s) fail their "
                          f"checksums: {shown}. `darkdrawer generate --repair` with the store's "
-                         f"command regenerates the damaged units; {SKIP}")
+                         f"command regenerates the damaged units; {artefacts.SKIP}")
 
 
 def load_episodes(path, verify: bool = True) -> EpisodeData:

@@ -33,7 +33,6 @@ CHECKPOINT_FORMAT = "darkdrawer-checkpoint"
 CHECKPOINT_VERSION = 1
 F1_FILE, F2_FILE, CONFIG_FILE = "f1.safetensors", "f2.safetensors", "config.json"
 DIGEST_FILE = "digests.json"  # {file: SHA-256 hex} of the three files above, written last
-SKIP = "--skip-verify (verify=False) reads it as it is, with a warning"
 REQUIRED_META = ("object_names", "object_set_hash", "sensor_names", "hand_hash")
 RESERVED = ("format", "format_version", "package_version", "method", "f1", "f2", "normalisation")
 
@@ -128,24 +127,18 @@ def verify_files(directory: Path, verify: bool = True) -> None:
         warnings.warn(f"checkpoint {directory}: file digests not checked (asked to skip)",
                       CheckpointWarning, stacklevel=3)
         return
-    kept = _read_json(directory / DIGEST_FILE)
+    kept = artefacts.read_json(directory / DIGEST_FILE)
     if not isinstance(kept, dict):
         raise CheckpointError(f"checkpoint {directory}: no readable {DIGEST_FILE}, so its files "
                               f"cannot be verified (written by an older darkdrawer, or "
-                              f"unfinished); retrain it, or {SKIP}")
+                              f"unfinished); retrain it, or {artefacts.SKIP}")
     found = file_digests(directory)
     changed = [name for name, digest in found.items() if kept.get(name) != digest]
     if changed:
         raise CheckpointError(f"checkpoint {directory}: {', '.join(changed)} altered since it "
                               f"was written (its SHA-256 differs from {DIGEST_FILE}); retrain "
-                              f"it, or {SKIP}")
+                              f"it, or {artefacts.SKIP}")
 
-
-def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-        return None
 
 
 def checkpoint_dir(path: str | os.PathLike) -> Path:
