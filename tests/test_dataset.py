@@ -47,9 +47,10 @@ def test_store_is_plain_zarr_with_schema(reference):
     assert attrs["complete"] and attrs["schema_version"] == dataset.SCHEMA_VERSION
     assert attrs["sensor_names"] == list(hand.TOUCH_SENSORS)
     assert attrs["object_set"]["names"] == load_object_set("default").names
-    # the paper's routine is left out of the recorded config: the same bytes as before it had
-    # a name; the routine's own entry names it
-    assert attrs["config"] == {k: v for k, v in asdict(SMALL).items() if k != "routine"}
+    # the paper's routine and the centre's aim are left out of the recorded config: the same
+    # bytes as before either had a name; the routine's own entry names it
+    assert attrs["config"] == {k: v for k, v in asdict(SMALL).items()
+                               if k not in ("routine", "aim")}
     assert attrs["routine"]["name"] == "palpate-grasp" == load_episodes(reference).routine
     data = load_episodes(reference)
     raw = _arrays(reference)
@@ -224,6 +225,34 @@ def test_free_drawer_scene_store_is_valid_faithful_and_worker_invariant(tmp_path
     assert (a["touch"].sum(axis=(1, 2)) > 0).sum() > 12
 
 
+def test_a_felt_aim_is_recorded_and_explored_with(tmp_path):
+    """A drawer-free store explored about where the claw felt each object records its aim,
+    and so does a model trained on it, so that the drawer's agent aims as it did; its
+    episodes are the agent's felt visit for the stored seed: the same seeds as the centre's
+    store, touched otherwise. A store of the centre's aim records none (as before aims)."""
+    from types import SimpleNamespace
+
+    from darkdrawer.drawer import policy_for
+    from darkdrawer.drawer.episodes import draw_placement, free_episode
+    from darkdrawer.methods.training import checkpoint_meta
+
+    cfg = GenerateConfig(object_set="procedural:3", episodes_per_object=2, steps=60, seed=2,
+                         unit_size=2, scene="drawer-free")
+    centre, felt = (generate(c, tmp_path / f"{c.aim}.zarr", RunOptions(workers=1),
+                             show_progress=False) for c in (cfg, replace(cfg, aim="felt")))
+    assert "aim" not in zarr.open_group(str(centre), mode="r").attrs["config"]
+    assert zarr.open_group(str(felt), mode="r").attrs["config"]["aim"] == "felt"
+    a, b = load_episodes(centre), load_episodes(felt)
+    assert (a.aim, b.aim) == ("centre", "felt")
+    assert np.array_equal(a.seed, b.seed) and not np.array_equal(a.touch, b.touch)
+    obj = load_object_set("procedural:3").objects[1]
+    touch = free_episode(obj, *draw_placement(np.random.default_rng(b.seed[3])), steps=60,
+                         aim="felt")[0]
+    np.testing.assert_array_equal(b.touch[3], touch)
+    model = SimpleNamespace(checkpoint=checkpoint_meta(b))
+    assert (model.checkpoint["aim"], policy_for("free", model).aim) == ("felt", "felt")
+
+
 def test_bad_config_is_refused(tmp_path):
     for bad, field in ((GenerateConfig(episodes_per_object=0), "episodes_per_object"),
                        (GenerateConfig(rotation="y"), "rotation"),
@@ -233,7 +262,9 @@ def test_bad_config_is_refused(tmp_path):
                        (GenerateConfig(max_force=0.0), "max_force"),
                        (GenerateConfig(routine="spiral"), "routine"),
                        (GenerateConfig(routine="palpate-grasp-turns", scene="drawer-free"),
-                        "routine")):
+                        "routine"),
+                       (GenerateConfig(aim="felt"), "aim"),
+                       (GenerateConfig(aim="upside", scene="drawer-free"), "aim")):
         with pytest.raises(ValueError, match=f"^{field} must be"):
             generate(bad, tmp_path / "bad.zarr", show_progress=False)
     assert not Path(tmp_path / "bad.zarr").exists()

@@ -184,7 +184,7 @@ def _decision(names, compartments, poses, cfg, offsets=None, moved_from=None) ->
                 qpos[ours[j]] = moved_from.model.qpos0[theirs[i]]
     d.reset(data, qpos)
     agent = drawer.Agent(hand_in(d, data), cfg)
-    pick, distances = drawer.decide(agent, TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None]))
+    pick, distances = agent.decide(TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None]))
     found = agent.found
     attempts = agent.retrieve(pick)
     lifted = [d.objects[j].name for j in range(3) if d.retrieved(data, j)]
@@ -252,8 +252,15 @@ def test_bad_inputs_fail_clearly():
         drawer.retrieve(PAIR, ident, p=3, progress=False)
     with pytest.raises(ValueError, match="trials"):
         drawer.retrieve(PAIR, ident, p=2, trials=0, progress=False)
-    with pytest.raises(ValueError, match="recheck is a margin"):
-        drawer.retrieve(PAIR, ident, p=2, recheck=-0.1, progress=False)
+    for bad, match in (({"margin": -0.1}, "margin is a relative distance"),
+                       ({"explorations": 0}, "explorations must be"),
+                       ({"touch_grasp": True}, "touch_grasp is the free mode's"),
+                       ({"aim": "felt"}, "aim must be 'centre' in the clamped mode")):
+        with pytest.raises(ValueError, match=match):
+            drawer.retrieve(PAIR, ident, p=2, policy=drawer.Policy(
+                drawer.get_mode("clamped"), drawer.tuned_grasp("clamped"), **bad), progress=False)
+    with pytest.raises(ValueError, match="a free policy for the clamped drawer"):
+        drawer.retrieve(PAIR, ident, p=2, policy=drawer.policy_for("free"), progress=False)
     assert drawer.check_images(np.zeros((2, render.IMAGE_SIZE, render.IMAGE_SIZE),
                                         np.uint8)).shape == (2, 64, 64)
 
@@ -330,10 +337,10 @@ def test_a_grasp_is_scored_on_any_objects_by_a_command(capsys):
     assert main(["grasp-score", "--set", "procedural-val:4", "--trials", "3", "--workers", "1",
                  "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert len(result["objects"]) == 4 and result["attempts"] == drawer.MODES["free"].attempts
-    assert result["grasp"] == drawer.MODES["free"].grasp.to_json()
+    assert len(result["objects"]) == 4 and result["attempts"] == drawer.policy_for("free").attempts
+    assert result["grasp"] == drawer.tuned_grasp("free").to_json()
     assert result == json.loads(json.dumps(tune.score_grasp(
-        load_object_set("procedural-val:4"), drawer.MODES["free"].grasp, "free", 3,
+        load_object_set("procedural-val:4"), drawer.tuned_grasp("free"), "free", 3,
         progress=False)))
     # which of the 3 succeed is an outcome after contact, and moves with the processor's
     # rounding (0 / 1 of 3 on an AVX-512 Xeon, 0 / 2 of 3 on an AVX2 EPYC): pinned here are
@@ -364,25 +371,36 @@ def test_a_tuning_grasp_from_its_snapshot_is_the_whole_trial(mode):
     with contextlib.suppress(drawer.EpisodeOver):
         again.grasp(placement.reach)
     assert np.array_equal(data.qpos, replay.qpos) and np.array_equal(data.qvel, replay.qvel)
-    assert placement.grasp(drawer.get_mode(mode).grasp) == body.ended
+    assert placement.grasp(drawer.tuned_grasp(mode)) == body.ended
 
 
-def test_the_free_agent_grasps_again_while_its_hand_comes_up_empty():
+@pytest.mark.parametrize("touch_grasp", [False, True], ids=["open-loop", "by-touch"])
+def test_the_free_agent_grasps_again_while_its_hand_comes_up_empty(touch_grasp):
     """A grasp that never closes is tried the mode's attempts times and fails; the chosen one lifts
-    a lying bottle at once (a training object)."""
+    a lying bottle at once (a training object). By touch, the empty hand never lifts and each
+    attempt goes deeper than the one before."""
     import dataclasses
 
+    from darkdrawer.drawer.agent import DEEPER, SHIFT
+
     cfg = drawer.DrawerConfig(mode="free")
-    never = dataclasses.replace(drawer.MODES["free"].grasp, fingers=0.0, grip_abd=0.0,
+    never = dataclasses.replace(drawer.tuned_grasp("free"), fingers=0.0, grip_abd=0.0,
                                 grip_mcp=0.0, grip_pip=0.0, grip_dip=0.0, press=0.0)
-    for grasp, attempts, lifted in ((None, 1, True),
-                                    (never, drawer.MODES["free"].attempts, False)):
+    attempts = drawer.policy_for("free").attempts
+    for grasp, tried, lifted in ((None, 1, True), (never, attempts, False)):
         d = drawer.Drawer([OBJECTS["bottle"]], [0], np.array([[1.0, 0.0, 0.0, 0.0]]), cfg)
         data = mujoco.MjData(d.model)
         d.reset(data)
-        agent = drawer.Agent(hand_in(d, data), cfg, grasp and {"free": grasp})
-        assert agent.retrieve(agent.visit(0)) == attempts
+        agent = drawer.Agent(hand_in(d, data), cfg, drawer.policy_for(
+            "free", grasps=grasp and {"free": grasp}, touch_grasp=touch_grasp or None))
+        assert agent.retrieve(agent.visit(0)) == tried
         assert d.retrieved(data, 0) == lifted
+    if touch_grasp:  # each attempt moved from the one before, by SHIFT or DEEPER
+        steps = [np.r_[b[0] - a[0], b[1] - a[1]]
+                 for a, b in zip(agent.corrections[:-1], agent.corrections[1:], strict=True)]
+        assert len(steps) == attempts
+        assert all(np.isclose(np.linalg.norm(s[:2]), SHIFT) != np.isclose(s[2], DEEPER)
+                   for s in steps)
 
 
 def _hand_in_free_air() -> tuple:
@@ -400,7 +418,7 @@ def test_the_hands_own_model_is_the_simulated_hand():
     simulator has them (the drawer's hand, from the same joints), and Hand.pinch_point, the
     free grasp's kinematics, matches the simulated hand in free air."""
     body, agent, d, data = _hand_in_free_air()
-    pre, grip, _ = drawer.MODES["free"].grasp.poses()
+    pre, grip, _ = drawer.tuned_grasp("free").poses()
     tips = [hand.TOUCH_SENSORS.index(f"S_{f}_distal") for f in ("thumb", "index", "middle")]
     sites = d.model.sensor_objid[[d.model.sensor(s).id for s in hand.TOUCH_SENSORS]]
     for pose in (pre, grip):
@@ -434,12 +452,19 @@ class StepOnly:
         self.step = env.step
 
 
-@pytest.mark.parametrize("mode", drawer.MODES)
-def test_the_agent_reaches_the_simulation_only_through_the_env(mode):
+# every lever of the free agent at once: the felt aim, explorations until sure, the touch grasp
+LEVERS = {"aim": "felt", "explorations": 3, "touch_grasp": True}
+
+
+@pytest.mark.parametrize(("mode", "levers"), [("clamped", {}), ("free", {}), ("free", LEVERS)],
+                         ids=["clamped", "free", "free-levers"])
+def test_the_agent_reaches_the_simulation_only_through_the_env(mode, levers):
     """The whole agent (search, choice, grasps) driven through nothing but ``env.step`` and the
     first observation decides exactly as ``run_trial``: an agent that read the simulator (an
-    object's position, the clamps) would fail here for want of a handle."""
+    object's position, the clamps) would fail here for want of a handle; so with every lever
+    of the free agent."""
     cfg = drawer.DrawerConfig(mode=mode)
+    policy = drawer.policy_for(mode, **levers)
     ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
     trial = TRIO_TRIAL
     env = drawer.DrawerRetrievalEnv(TRIO, split="all", p=None, cfg=cfg)
@@ -448,13 +473,13 @@ def test_the_agent_reaches_the_simulation_only_through_the_env(mode):
     # the fixed geometry the agent uses is what the env publishes, and the same for any drawer
     np.testing.assert_array_equal(info["centres"], drawer.compartment_centres())
     np.testing.assert_array_equal(info["docks"], [drawer.dock_slides(c, cfg) for c in range(6)])
-    agent = drawer.Agent(drawer.Hand(StepOnly(env), obs), cfg)
+    agent = drawer.Agent(drawer.Hand(StepOnly(env), obs), cfg, policy)
     pick, distances = None, {}
     with contextlib.suppress(drawer.EpisodeOver):
-        pick, distances = drawer.decide(agent, ident)
+        pick, distances = agent.decide(ident)
         agent.retrieve(pick)
     alone = drawer.retrieval.judge(trial, agent, pick, distances, env.outcome())
-    assert alone == drawer.run_trial(TRIO, trial, None, ident, cfg=cfg)
+    assert alone == drawer.run_trial(TRIO, trial, None, ident, policy, cfg)
     assert alone["chosen_compartment"] in trial.compartments and alone["felt_empty"] == [1, 2, 3]
 
 
@@ -497,10 +522,11 @@ def test_every_failure_has_its_cause():
 def test_a_missed_grasp_is_counted_and_filmed(tmp_path):
     import dataclasses
 
-    never = dataclasses.replace(drawer.MODES["clamped"].grasp, fingers=0.0, grip_abd=0.0,
+    never = dataclasses.replace(drawer.tuned_grasp("clamped"), fingers=0.0, grip_abd=0.0,
                                 grip_mcp=0.0, grip_pip=0.0, grip_dip=0.0, dz=-0.02)
     result = drawer.retrieve(PAIR, TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None]), p=2,
-                             trials=2, seed=0, progress=False, grasps={"clamped": never},
+                             trials=2, seed=0, progress=False,
+                             policy=drawer.policy_for("clamped", grasps={"clamped": never}),
                              video_failures=str(tmp_path))
     causes = [d["cause"] for d in result["decisions"]]
     assert "missed" in causes and None not in causes
@@ -544,7 +570,8 @@ def test_the_touch_query_ceiling_asks_with_the_targets_own_touch(mode):
                                                             for d in image["decisions"]]
     assert len(ident.images) == 1  # the image run's query alone
     asked = ident.touch[asked_before]  # the ceiling run's first embedding: its query
-    other = drawer.retrieval.other_exploration(PAIR["star"], cfg, np.random.default_rng([3, 0, 1]))
+    other = drawer.retrieval.other_exploration(PAIR["star"], drawer.policy_for(mode),
+                                               np.random.default_rng([3, 0, 1]))
     np.testing.assert_array_equal(asked, other[None])
     with pytest.raises(ValueError, match="one or the other"):
         drawer.retrieve(PAIR, ident, p=2, query=np.zeros((64, 64), np.uint8), touch_query=True,
@@ -552,21 +579,27 @@ def test_the_touch_query_ceiling_asks_with_the_targets_own_touch(mode):
 
 
 def test_an_ambiguous_choice_explores_the_nearest_two_again():
-    """recheck: with the second nearest within the margin, the two nearest are explored again
-    and their distances change (the mean of two explorations); the third's is unchanged. With
-    no margin the choice is the search's alone."""
+    """The sequential decision: with the second nearest within the margin, the two nearest
+    are explored again, up to ``explorations`` each, and their distances change (the mean of
+    their explorations); the third's is unchanged. With no margin, or one exploration, the
+    choice is the search's alone."""
     cfg = drawer.DrawerConfig(mode="free")
     ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
     runs = {}
-    for recheck in (0.0, 1e9):
+    for explorations, margin in ((2, 0.0), (1, np.inf), (2, np.inf), (3, np.inf)):
         d, data = drawer.trial_drawer(TRIO, TRIO_TRIAL, cfg)
-        agent = drawer.Agent(hand_in(d, data), cfg)
-        pick, distances = drawer.decide(agent, ident, recheck)
-        runs[recheck] = (distances, agent.hand.steps)
-    (once, steps_once), (twice, steps_twice) = runs[0.0], runs[1e9]
+        agent = drawer.Agent(hand_in(d, data), cfg, drawer.policy_for(
+            "free", explorations=explorations, margin=margin))
+        pick, distances = agent.decide(ident)
+        runs[explorations, margin] = (distances, agent.hand.steps, sorted(agent.explorations))
+    (once, steps_once, counts), (alone, steps_alone, _) = runs[2, 0.0], runs[1, np.inf]
+    assert (alone, steps_alone, counts) == (once, steps_once, [1, 1, 1])
     nearest = sorted(once, key=once.get)
-    assert [twice[c] != once[c] for c in nearest] == [True, True, False]
-    assert steps_twice > steps_once + 2 * routine.DEFAULT_STEPS
+    for n in (2, 3):
+        more, steps_more, counts = runs[n, np.inf]
+        assert [more[c] != once[c] for c in nearest] == [True, True, False]
+        assert counts == [1, n, n]
+        assert steps_more > steps_once + 2 * (n - 1) * routine.DEFAULT_STEPS
 
 
 def test_a_free_grasps_attempts_follow_its_regrasp_rule(tmp_path):
@@ -578,7 +611,7 @@ def test_a_free_grasps_attempts_follow_its_regrasp_rule(tmp_path):
 
     from darkdrawer.drawer import grasping
 
-    tuned = drawer.MODES["free"].grasp
+    tuned = drawer.tuned_grasp("free")
     assert [tuned.attempt(k) for k in (1, 2, 7)] == [tuned] * 3
     turn, vary = (dataclasses.replace(tuned, regrasp=r) for r in ("turn", "vary"))
     assert [turn.attempt(k).wrist_pro - tuned.wrist_pro for k in range(1, 6)] == pytest.approx(

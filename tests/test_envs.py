@@ -124,7 +124,7 @@ def test_scripted_agent_solves_the_retrieval_env(mode):
     ident = drawer.PixelTemplateIdentifier(env.pool.split("novel"), episodes=2, gallery=12,
                                            mode=mode)
     agent = drawer.Agent(drawer.Hand(body, obs), env.cfg)
-    pick, _ = drawer.decide(agent, ident)
+    pick, _ = agent.decide(ident)
     assert body.info["searched"] == drawer.MAX_OBJECTS and body.reward == drawer.MAX_OBJECTS
     assert "outcome" not in body.info
     truth = env.outcome()

@@ -16,8 +16,10 @@ import pytest
 
 from darkdrawer import drawer, lerobot
 from darkdrawer.artefacts import OutputError
+from darkdrawer.dataset import export
 from darkdrawer.dataset.export import export_store
 from darkdrawer.dataset.store import load_episodes
+from darkdrawer.drawer import recording
 from darkdrawer.drawer.trial import query_images, sample_trial, split_objects
 from darkdrawer.objects import load_object_set
 from darkdrawer.sim import routine
@@ -126,7 +128,7 @@ def test_an_overwrite_replaces_a_dataset_only_once_the_new_one_is_whole(tmp_path
     write_store(large, make_data(n_objects=3, n_train=2, episodes=2, steps=20))
     out = export_store(small, tmp_path / "lr", progress=False)
     before = lerobot.read_frames(out)
-    interrupted = lerobot.LeRobotWriter(out, lerobot.FPS, lerobot.exploration_features(
+    interrupted = lerobot.LeRobotWriter(out, lerobot.FPS, export.exploration_features(
         load_episodes(large).sensor_names, None, 64), overwrite=True)
     del interrupted  # never closed: a run stopped before its end
     after = lerobot.read_frames(out)
@@ -165,9 +167,9 @@ def test_lerobots_own_loader_reads_both(recorded, tmp_path, make_data, write_sto
     root, _ = recorded
     store = tmp_path / "s.zarr"
     write_store(store, make_data(n_objects=3, n_train=2, episodes=2, steps=20))
-    for folder, task in ((root, lerobot.DRAWER_TASK),
+    for folder, task in ((root, recording.TASK),
                          (export_store(store, tmp_path / "lr", progress=False),
-                          lerobot.EXPLORE_TASK)):
+                          export.TASK)):
         ours = lerobot.read_frames(folder)
         info = json.loads((folder / "meta" / "info.json").read_text())
         got = json.loads(subprocess.run([sys.executable, "-c", LOAD, str(folder)], check=True,

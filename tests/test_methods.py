@@ -415,7 +415,8 @@ def test_the_drawer_agent_explores_with_the_routine_its_checkpoint_records(tmp_p
     import mujoco
 
     from darkdrawer import drawer
-    from darkdrawer.drawer.retrieval import Recorded, TouchQuery, explored_with
+    from darkdrawer.drawer.recording import Recorded
+    from darkdrawer.drawer.retrieval import TouchQuery
     from darkdrawer.objects import load_object_set
     from darkdrawer.sim import routine, scene
 
@@ -424,7 +425,10 @@ def test_the_drawer_agent_explores_with_the_routine_its_checkpoint_records(tmp_p
     save_checkpoint(tmp_path, "contrastive", image_enc, touch_enc, checkpoint_meta(turns))
     model = load_model(tmp_path)
     assert model.checkpoint["routine"] == "palpate-grasp-turns"
-    assert explored_with(TouchQuery(model, turns.touch[0])) == explored_with(model)
+    policy = drawer.policy_for("clamped", model)
+    assert policy == drawer.policy_for("clamped", TouchQuery(model, turns.touch[0]))
+    assert (policy.routine, policy.aim, model.checkpoint["aim"]) == (
+        "palpate-grasp-turns", "centre", "centre")
     assert drawer.get_mode("clamped").mismatch(model.checkpoint) is None
     d = drawer.Drawer([load_object_set("default")["mug"]], [0],
                       scene.random_poses(np.random.default_rng(0), 1))
@@ -432,8 +436,8 @@ def test_the_drawer_agent_explores_with_the_routine_its_checkpoint_records(tmp_p
     d.reset(state)
     env, obs = drawer.DrawerRetrievalEnv.around(d, state)
     played = []
-    agent = drawer.Agent(drawer.Hand(Recorded(env, obs, played), obs), steps=40,
-                         explore=explored_with(model))
+    agent = drawer.Agent(drawer.Hand(Recorded(env, obs, played), obs),
+                         policy=dataclasses.replace(policy, steps=40))
     dock = agent.dock(0)
     start = len(played)
     agent.routine_at(dock)

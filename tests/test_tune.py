@@ -13,7 +13,7 @@ import json
 import pytest
 
 from darkdrawer.cli import main
-from darkdrawer.drawer.mode import MODES
+from darkdrawer.drawer.policy import tuned_grasp
 from darkdrawer.drawer.tune import TOP, score_grasp, tune_grasp
 from darkdrawer.jsonio import dumps_json
 from darkdrawer.objects import load_object_set
@@ -34,7 +34,7 @@ def tuned():
 @pytest.fixture(scope="module")
 def scored():
     """The free mode's grasp scored on this process and on two worker processes."""
-    return [score_grasp(OBJECTS, MODES["free"].grasp, options=RunOptions(workers=w),
+    return [score_grasp(OBJECTS, tuned_grasp("free"), options=RunOptions(workers=w),
                         **SCORE) for w in (1, 2)]
 
 

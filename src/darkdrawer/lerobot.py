@@ -1,6 +1,6 @@
 """LeRobot's dataset format (LeRobotDataset v3.0), written and read with pyarrow alone, so that
-the core needs neither lerobot nor its torch pin: drawer demonstrations (drawer.retrieve's
-``record``) and exploration stores (dataset.export).
+the core needs neither lerobot nor its torch pin. The format alone: the drawer's episodes
+(drawer/recording.py) and the stores' (dataset/export.py) each say their own features.
 
 A dataset folder holds ``meta/info.json`` (fps, features with dtype, shape and names),
 ``meta/stats.json`` (min, max, mean, std, count and the 1-99 % quantiles of every feature),
@@ -37,8 +37,6 @@ QUANTILES = (1, 10, 50, 90, 99)  # %, the quantiles LeRobot's statistics carry
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 EPISODES_FILE = "meta/episodes/chunk-000/file-000.parquet"
 INDEX_FEATURES = ("timestamp", "frame_index", "episode_index", "index", "task_index")
-DRAWER_TASK = "find the object shown in the query image by touch and lift it out of the drawer"
-EXPLORE_TASK = "explore the object by touch"
 FPS = round(1 / TIMESTEP)  # frames a second: one per control step, as the envs step
 ACTION_NAMES = tuple(j for j, _ in hand.JOINT_ACTUATORS) + tuple(s for s, _ in hand.SLIDES)
 QPOS_NAMES = hand.JOINT_NAMES + tuple(s for s, _ in hand.SLIDES)  # the envs' "qpos", in order
@@ -313,60 +311,7 @@ def read_frames(root) -> dict[str, np.ndarray]:
     return out
 
 
-def _named(dtype: str, names: Iterable[str]) -> Feature:
+def named(dtype: str, names: Iterable[str]) -> Feature:
     """A vector feature of one value per name."""
     names = tuple(names)
     return Feature(dtype, (len(names),), names)
-
-
-def drawer_features(image_size: int) -> dict[str, Feature]:
-    """The features of a drawer demonstration: the query image, the 19 touch forces (N), the
-    hand's 25 joint and slide positions (rad, m), the 16 actuator targets (float64, as the
-    agent applied them, so that a recording replays bit for bit), and after the step its
-    reward, whether the episode ended, and whether it ended in success."""
-    return {"observation.images.query": Feature("image", (image_size, image_size, 3)),
-            "observation.touch": _named("float32", hand.TOUCH_SENSORS),
-            "observation.state": _named("float32", QPOS_NAMES),
-            "action": _named("float64", ACTION_NAMES),
-            "next.reward": Feature("float32", (1,)), "next.done": Feature("bool", (1,)),
-            "next.success": Feature("bool", (1,))}
-
-
-def transitions_to_frames(transitions: list[tuple], query: np.ndarray,
-                          success: bool) -> dict[str, np.ndarray]:
-    """An episode's recorded transitions (touch, qpos, action, reward, terminated, truncated;
-    drawer.retrieval.Recorded) as drawer_features' frames; ``query`` (H, W) uint8. The last
-    frame ends the episode (the env's end, or the agent's stop) with its ``success``."""
-    touch, qpos, action, reward, terminated, truncated = zip(*transitions, strict=True)
-    done = np.logical_or(terminated, truncated)
-    done[-1] = True
-    ended = np.zeros(len(done), bool)
-    ended[-1] = success
-    return {"observation.images.query": np.asarray(query, np.uint8),
-            "observation.touch": np.stack(touch), "observation.state": np.stack(qpos),
-            "action": np.stack(action), "next.reward": np.array(reward, np.float32),
-            "next.done": done, "next.success": ended}
-
-
-def exploration_features(sensor_names: Iterable[str], action_names: Iterable[str] | None,
-                         image_size: int) -> dict[str, Feature]:
-    """The features of an exploration episode: the object's image in the episode's pose, the
-    19 touch forces (N), the routine's 16 actuator targets (when the scene has one routine),
-    and the object's index (meta/darkdrawer.json names them)."""
-    out = {"observation.images.object": Feature("image", (image_size, image_size, 3)),
-           "observation.touch": _named("float32", sensor_names),
-           "object_index": Feature("int64", (1,))}
-    if action_names is not None:
-        out["action"] = _named("float64", action_names)
-    return out
-
-
-def exploration_frames(touch: np.ndarray, image: np.ndarray, obj: int,
-                       controls: np.ndarray | None) -> dict[str, np.ndarray]:
-    """One stored episode, touch (T, 19) N and image (H, W) uint8 of object ``obj``, as
-    exploration_features' frames (``controls`` (T, 16): the routine's targets, or None)."""
-    frames = {"observation.images.object": image, "observation.touch": touch,
-              "object_index": np.full(len(touch), obj)}
-    if controls is not None:
-        frames["action"] = controls
-    return frames

@@ -146,7 +146,7 @@ def cmd_generate(args) -> int:
     cfg = GenerateConfig(object_set=_set_name(args), episodes_per_object=args.episodes_per_object,
                          steps=args.steps, seed=args.seed, rotation=args.rotation,
                          unit_size=args.unit_size, decompose=args.decompose, scene=args.scene,
-                         backend=args.backend, routine=args.routine)
+                         backend=args.backend, routine=args.routine, aim=args.aim)
     out = generate(cfg, args.out, _run_options(args), overwrite=args.overwrite,
                    repair=args.repair)
     print(f"wrote {out}")
@@ -174,6 +174,10 @@ def _generate_arguments(p: argparse.ArgumentParser) -> None:
                    help="the exploration routine: the paper's (the default), or "
                         "palpate-grasp-turns (six grasp rotations for its three; a model trained "
                         "on it explores the drawer with it; the fixed scene only)")
+    p.add_argument("--aim", choices=("centre", "felt"), default=GenerateConfig.aim,
+                   help="the drawer-free scene: run the routine about the compartment's centre "
+                        "(the default) or about the object as the claw felt it; a model "
+                        "trained on the store explores the drawer so")
     p.add_argument("--out", required=True,
                    help="the store: a folder (data/default.zarr) or a URL (s3://bucket/x.zarr, "
                         "gs://..., file://...)")

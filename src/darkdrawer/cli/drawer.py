@@ -49,10 +49,10 @@ def _mode_argument(p: argparse.ArgumentParser, default: str = "clamped",
 
 
 def _drawer_setup(args, command: str):
-    """The run options, object set, identifier (None: the baseline), drawer config and grasps
+    """The run options, object set, identifier (None: the baseline), drawer config and policy
     of a drawer command's arguments; a warning when the checkpoint explored another scene."""
     from darkdrawer import shipped
-    from darkdrawer.drawer import DrawerConfig, load_grasp
+    from darkdrawer.drawer import DrawerConfig, load_grasp, policy_for
     from darkdrawer.methods.protocol import check_drawer_objects
     from darkdrawer.methods.registry import load_model
 
@@ -68,17 +68,19 @@ def _drawer_setup(args, command: str):
     mismatch = cfg.mode.mismatch(identifier.checkpoint) if identifier else None
     if mismatch:
         print(f"darkdrawer {command}: warning: {mismatch}", file=sys.stderr)
-    return options, objects, identifier, cfg, grasps
+    policy = policy_for(cfg.mode, identifier, grasps=grasps, explorations=args.explorations,
+                        margin=args.margin, touch_grasp=args.touch_grasp or None)
+    return options, objects, identifier, cfg, policy
 
 
 def cmd_record(args) -> int:
     """`darkdrawer record`: the agent's drawer episodes as a LeRobot dataset; exit status."""
     from darkdrawer.drawer import retrieve
 
-    options, objects, identifier, cfg, grasps = _drawer_setup(args, "record")
+    options, objects, identifier, cfg, policy = _drawer_setup(args, "record")
     result = retrieve(objects, identifier, p=args.p, split=args.split, target=args.target,
                       trials=args.episodes, seed=args.seed, progress=not args.json, cfg=cfg,
-                      grasps=grasps, options=options, record=args.out,
+                      policy=policy, options=options, record=args.out,
                       overwrite=args.overwrite)
     if args.json:
         _print_json({k: v for k, v in result.items() if k != "decisions"})
@@ -106,6 +108,15 @@ def _drawer_arguments(p: argparse.ArgumentParser, trials: str) -> None:
     p.add_argument("--grasp", action="append", default=None,
                    help="a grasp JSON of `tune-grasp --out`, for its mode (repeatable; "
                         "default: the modes' chosen grasps)")
+    p.add_argument("--explorations", type=at_least(1), default=None,
+                   help="explore the nearest two compartments up to this many times each "
+                        "before choosing (default: the mode's, 1 clamped, 2 free)")
+    p.add_argument("--margin", type=float, default=None,
+                   help="... while the second's distance to the query is within MARGIN "
+                        "(relative) of the first's (default: the mode's; 0: never again; inf: "
+                        "up to --explorations every time)")
+    p.add_argument("--touch-grasp", action="store_true",
+                   help="free mode: close, lift and grasp again by touch (the closed loop)")
     _workers_argument(p)
     _executor_arguments(p)
     _device_argument(p, "where a checkpoint's networks run")
@@ -138,13 +149,12 @@ def cmd_retrieve(args) -> int:
     from darkdrawer.drawer import retrieve
 
     query = None if args.query is None else _query_image(args.query)
-    options, objects, identifier, cfg, grasps = _drawer_setup(args, "retrieve")
+    options, objects, identifier, cfg, policy = _drawer_setup(args, "retrieve")
     result = retrieve(objects, identifier, p=args.p, split=args.split, target=args.target,
                       query=query, trials=args.trials, seed=args.seed, video=args.video,
-                      progress=not args.json, cfg=cfg, grasps=grasps, options=options,
+                      progress=not args.json, cfg=cfg, policy=policy, options=options,
                       touch_query=args.touch_query, video_failures=args.video_failures,
-                      video_success=args.video_success,
-                      recheck=args.recheck)
+                      video_success=args.video_success)
     if args.json:
         _print_json(result)
         return 0
@@ -189,9 +199,6 @@ def _retrieve_arguments(p: argparse.ArgumentParser) -> None:
                    help="MP4s of the first failed trial of each cause, into DIR")
     p.add_argument("--video-success", default=None, metavar="FILE",
                    help="MP4 of the first successful trial")
-    p.add_argument("--recheck", type=float, default=None, metavar="MARGIN",
-                   help="explore the nearest two again when the second is within MARGIN "
-                        "(relative) of the first (default: the mode's; 0: never)")
     p.add_argument("--touch-query", action="store_true",
                    help="the touch-query ceiling: the query is the target's touch from another "
                         "exploration instead of its image")
@@ -245,14 +252,16 @@ def _tune_grasp_arguments(p: argparse.ArgumentParser) -> None:
 def cmd_grasp_score(args) -> int:
     """`darkdrawer grasp-score`: a grasp's success on drawers of a set's objects; exit status."""
     from darkdrawer.drawer.mode import get_mode, load_grasp
+    from darkdrawer.drawer.policy import tuned_grasp
     from darkdrawer.drawer.tune import score_grasp
 
     mode = get_mode(args.mode)
-    mode, grasp = load_grasp(args.grasp) if args.grasp else (mode, mode.grasp)
+    mode, grasp = load_grasp(args.grasp) if args.grasp else (mode, tuned_grasp(mode))
     options = _pool_options(args)
     objects = _object_set(args, options)
     result = score_grasp(objects, grasp, mode, args.trials, args.seed, progress=not args.json,
-                         attempts=args.attempts, options=options)
+                         attempts=args.attempts, options=options,
+                         touch_grasp=args.touch_grasp)
     if args.json:
         _print_json(result)
         return 0
@@ -272,6 +281,8 @@ def _grasp_score_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--attempts", type=at_least(1), default=None,
                    help="grasps tried while the hand comes up empty (default: the agent's, "
                         "5 in the free mode)")
+    p.add_argument("--touch-grasp", action="store_true",
+                   help="the free mode: close, lift and grasp again by touch (the closed loop)")
     _seed_argument(p, "the drawers")
     _workers_argument(p)
     _executor_arguments(p)

@@ -19,17 +19,20 @@ from darkdrawer.dataset import integrity, location
 from darkdrawer.dataset.config import GenerateConfig
 from darkdrawer.dataset.location import StoreError
 from darkdrawer.dataset.store import ARRAYS, SCHEMA, SCHEMA_VERSION
+from darkdrawer.drawer.policy import AIMS
 from darkdrawer.objects import ObjectSet
 from darkdrawer.sim import hand, routine, scene
 from darkdrawer.sim.render import IMAGE_SIZE
 
 
 def _config_attrs(cfg: GenerateConfig) -> dict:
-    """The config as the store records it: the paper's routine left out, so that a store of it
-    is the same, to the byte, as one written before routines had names."""
+    """The config as the store records it: the paper's routine and the centre's aim left out, so
+    that a store of them is the same, to the byte, as one written before either had names."""
     config = asdict(cfg)
     if config["routine"] == routine.ROUTINE_NAME:
         del config["routine"]
+    if config["aim"] == AIMS[0]:
+        del config["aim"]
     return config
 
 

@@ -140,8 +140,8 @@ def _free_batch(obj, cfg: GenerateConfig, pool):
     """The drawer-free scene's episodes of ``obj`` for given seeds, in ``pool``'s processes;
     the poses are those at the routine's start."""
     def batch(seeds: np.ndarray):
-        tasks = [(obj, *draw_placement(np.random.default_rng(s), cfg.rotation), cfg.steps)
-                 for s in seeds]
+        tasks = [(obj, *draw_placement(np.random.default_rng(s), cfg.rotation), cfg.steps,
+                  cfg.routine, cfg.aim) for s in seeds]
         with stages.stage("simulate"):
             touch, poses, stable = zip(*pool.map(_free_task, tasks), strict=True)
         touch = np.stack(touch)

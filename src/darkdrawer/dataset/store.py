@@ -51,6 +51,7 @@ class EpisodeData:
     seed: np.ndarray | None = None  # (N,) uint64, each episode's pose seed: its identity
     scene: str = "fixed"  # the exploration scene the episodes come from: a drawer Mode's data_scene
     routine: str = ROUTINE_NAME  # the exploration routine (sim.routine.ROUTINES)
+    aim: str = "centre"  # the free scene: where the routine ran (drawer.policy.AIMS)
     object_hashes: tuple[str, ...] | None = None  # geometry hash per object; None: older store
 
     def __len__(self) -> int:
@@ -133,5 +134,6 @@ def load_episodes(path, verify: bool = True) -> EpisodeData:
         seed=root["seed"][:],
         scene=attrs.get("scene", "fixed"),  # stores from before the free drawer: the fixed one
         routine=attrs.get("routine", {}).get("name", ROUTINE_NAME),
+        aim=attrs.get("config", {}).get("aim", "centre"),
         object_hashes=tuple(objset["object_hashes"]) if "object_hashes" in objset else None,
     )

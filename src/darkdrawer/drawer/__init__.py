@@ -3,10 +3,11 @@
 ``layout`` is the drawer's fixed geometry, ``mode`` its two modes (clamped, free: one Mode
 each, the registry MODES), ``scene`` builds the drawer and holds its clamp rule and success
 tests, ``trial`` draws a problem, ``env`` is DrawerRetrieval-v0 (the agent's only way into the
-simulation), ``agent`` the scripted agent (search every compartment by touch, explore, grasp,
-lift out), ``grasping`` the grasps, ``tune`` their selection on training objects, ``identify``
-the Identifier contract and the pixel-template baseline, ``retrieval`` the whole task:
-``retrieve(objects, ...)``.
+simulation), ``agent`` the scripted agent (search every compartment by touch, explore, decide,
+grasp, lift out), ``policy`` its settings, ``grasping`` the grasps, ``tune`` their selection
+on training objects, ``identify`` the Identifier contract and the pixel-template baseline,
+``retrieval`` one trial, ``runner`` many (``retrieve(objects, ...)``), ``recording`` each as
+a LeRobot episode.
 """
 
 from darkdrawer.drawer.agent import Agent, EpisodeOver, Found, Hand, HandModel
@@ -33,16 +34,16 @@ from darkdrawer.drawer.layout import (
     rest_pose,
 )
 from darkdrawer.drawer.mode import MODES, Mode, get_mode, load_grasp
+from darkdrawer.drawer.policy import Policy, policy_for, tuned_grasp
 from darkdrawer.drawer.retrieval import (
     CAUSES,
     TouchQuery,
-    decide,
     draw_distances,
     failure_cause,
-    retrieve,
     run_agent,
     run_trial,
 )
+from darkdrawer.drawer.runner import retrieve
 from darkdrawer.drawer.scene import (
     DRAWER_CAMERA,
     HOLDING,
@@ -66,10 +67,11 @@ from darkdrawer.drawer.trial import (
 __all__ = [
     "CAUSES", "DRAWER_CAMERA", "DRAWER_SLIDE_RANGE", "HOLDING", "LOWERING", "MAX_OBJECTS",
     "MIN_OBJECTS", "MODES", "OFF", "OUT_HEIGHT", "RAISING", "RIM_HEIGHT", "SLIDES", "Agent",
-    "Drawer", "DrawerConfig", "DrawerRetrievalEnv", "EpisodeOver", "Found", "FreeGrasp", "Grasp",
-    "Hand", "HandModel", "Identifier", "Mode", "PixelTemplateIdentifier", "TouchQuery", "Trial",
-    "build_spec", "check_images", "check_p", "check_touch", "choose", "compartment_centres",
-    "decide", "dock_slides", "draw_distances", "failure_cause", "get_mode", "hand_home",
-    "load_grasp", "path_order", "query_image", "query_images", "rest_pose", "retrieve",
-    "run_agent", "run_trial", "sample_trial", "split_objects", "trial_drawer",
+    "Drawer", "DrawerConfig", "DrawerRetrievalEnv", "EpisodeOver", "Found", "FreeGrasp",
+    "Grasp", "Hand", "HandModel", "Identifier", "Mode", "PixelTemplateIdentifier", "Policy",
+    "TouchQuery", "Trial", "build_spec", "check_images", "check_p", "check_touch", "choose",
+    "compartment_centres", "dock_slides", "draw_distances", "failure_cause", "get_mode",
+    "hand_home", "load_grasp", "path_order", "policy_for", "query_image", "query_images",
+    "rest_pose", "retrieve", "run_agent", "run_trial", "sample_trial", "split_objects",
+    "trial_drawer", "tuned_grasp",
 ]

@@ -34,12 +34,13 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
 
 from darkdrawer.drawer.grasping import CLOSE_STEPS, WEDGE_STEPS, FreeGrasp
+from darkdrawer.drawer.identify import embed_query, embed_touch, nearest
 from darkdrawer.drawer.layout import (
     DRAWER_SLIDE_RANGE,
     HOME_OFFSET,
@@ -51,6 +52,7 @@ from darkdrawer.drawer.layout import (
     path_order,
     rest_pose,
 )
+from darkdrawer.drawer.policy import Policy, policy_for
 from darkdrawer.drawer.scene import LIFT_INTENT, RAISE_STEPS, DrawerConfig, dock_slides
 from darkdrawer.sim import hand, observe, routine, scene
 
@@ -70,9 +72,25 @@ FREE_CENTRE_HEIGHT = 0.065  # m, free mode: height of the object centre the rout
 HOVER = 0.04  # m, lift above the first contact before moving to the dock
 FEEL_GRID = tuple((dx, dy) for dy in (-0.03, 0.0, 0.03) for dx in (-0.04, 0.0, 0.04))  # m
 FEEL_START = 0.15  # m above the floor: each probe of ``feel`` starts above every object
+FEEL_ABOVE = 0.05  # m: aiming, each probe starts this far above the top ``locate`` found
 LIFT_Z = 0.20  # m, slide_z target of the lift: the mount 20 cm above travel height
 LIFT_STEPS = 80  # control steps of the lift
 HOLD_STEPS = 100  # control steps the object is held up before success is judged
+# the grasp by touch (Policy.touch_grasp): lift only when the thumb and GRIP_FINGERS fingers
+# each feel more than GRIP_FORCE; lift over TOUCH_LIFT_STEPS, and stop, lower and let go when
+# the digits' touch falls below SLIP_FRACTION of what it was when the lift began; then grasp
+# again from what the close felt: SHIFT towards the digits that touched, or DEEPER (a fraction
+# of the felt height) lower when none did
+GRIP_FORCE = 0.1  # N
+GRIP_FINGERS = 2
+TOUCH_LIFT_STEPS = 160
+SLIP_FRACTION = 0.2
+SHIFT = 0.01  # m
+DEEPER = 0.15
+THUMB = [k for k, n in enumerate(hand.TOUCH_SENSORS) if n.startswith("S_thumb")]
+FINGER_SENSORS = [[k for k, n in enumerate(hand.TOUCH_SENSORS) if n.startswith(f"S_{f}_")]
+                  for f in hand.FINGERS]
+DIGITS = THUMB + [k for f in FINGER_SENSORS for k in f]
 
 
 class EpisodeOver(Exception):
@@ -207,14 +225,17 @@ class Agent:
     """The scripted searcher: ``search`` every compartment, then ``retrieve`` one."""
 
     def __init__(self, body: Hand, cfg: DrawerConfig | None = None,
-                 grasps: dict | None = None,
-                 steps: int = routine.DEFAULT_STEPS, explore: str = routine.ROUTINE_NAME):
+                 policy: Policy | None = None):
         self.hand, self.cfg = body, cfg or DrawerConfig()
-        # the exploration routine's targets (steps, 16) about home: ``explore`` names it
-        self.routine = routine.controls(steps, routine.named(explore))
-        self.mode_grasp = self.cfg.mode.grasp_of(grasps)  # grasps: mode (or name) -> grasp
+        self.policy = policy or policy_for(self.cfg.mode)
+        if self.policy.mode is not self.cfg.mode:
+            raise ValueError(f"a {self.policy.mode} policy in a {self.cfg.mode} drawer")
+        self.policy.validate()
+        # the exploration routine's targets (steps, 16) about home
+        self.routine = routine.controls(self.policy.steps, routine.named(self.policy.routine))
         self.cur = rest_pose()
         self.found: list[Found] = []  # what search has felt so far
+        self.explorations: list[int] = []  # decide: explorations of each explored compartment
         self.attempts = 0  # grasps retrieve has begun
         self.claw = rest_pose()  # the locating pose (16,): CLAW on the rest pose
         self.claw[[hand.ACTUATOR_NAMES.index(f"A_{k}") for k in CLAW]] = list(CLAW.values())
@@ -263,7 +284,8 @@ class Agent:
         if self.cfg.mode.clamped:
             felt = self.routine_at(self.dock(c))
             return Found(c, None if felt.sum(axis=1).max() <= EMPTY_FORCE else felt)
-        return Found(c, None if self.locate(c) is None else self.explore_free(c))
+        top = self.locate(c)
+        return Found(c, None if top is None else self.explore_free(c, top))
 
     def dock(self, c: int) -> np.ndarray:
         """Clamped mode: travel to compartment ``c``'s dock, descend, rest while its clamp
@@ -312,11 +334,12 @@ class Agent:
                 return top
         return None
 
-    def free_dock(self, c: int) -> np.ndarray:
+    def free_dock(self, c: int, at: np.ndarray | None = None) -> np.ndarray:
         """Free mode: slide targets (3,) m of the routine's home about a point
-        FREE_CENTRE_HEIGHT above compartment ``c``'s centre."""
-        centre = (*compartment_centres()[c], FREE_CENTRE_HEIGHT)
-        return np.array(centre) + HOME_OFFSET - self.hand.home
+        FREE_CENTRE_HEIGHT above ``at`` (2,) m, world frame (default compartment ``c``'s
+        centre)."""
+        xy = compartment_centres()[c] if at is None else at
+        return np.array((*xy, FREE_CENTRE_HEIGHT)) + HOME_OFFSET - self.hand.home
 
     def feel(self, c: int, start: float) -> tuple[np.ndarray, float] | None:
         """Free mode: where the object in compartment ``c`` lies now, by claw descents on a
@@ -340,12 +363,56 @@ class Agent:
             return None
         return np.mean(points, axis=0), max(heights)
 
-    def explore_free(self, c: int) -> np.ndarray:
-        """Free mode: open the hand, move to compartment ``c``'s dock, run the routine: its
-        touch (T, 19) N."""
-        dock = self.free_dock(c)
+    def aim_dock(self, c: int, top: float | None = None) -> np.ndarray:
+        """Free mode: the dock (3,) m slide targets the routine runs about at compartment
+        ``c``: its centre's (aim "centre"), or the object's centroid's as ``feel`` finds it
+        (aim "felt", each probe from FEEL_ABOVE over the ``top`` ``locate`` found; the centre's
+        where nothing is felt)."""
+        if self.policy.aim == "centre":
+            return self.free_dock(c)
+        felt = self.feel(c, FEEL_START if top is None else min(FEEL_START, top + FEEL_ABOVE))
+        return self.free_dock(c, None if felt is None else felt[0])
+
+    def explore_free(self, c: int, top: float | None = None) -> np.ndarray:
+        """Free mode: aim at compartment ``c`` (aim_dock, from the ``top`` found), open the
+        hand, move to the dock, run the routine: its touch (T, 19) N."""
+        dock = self.aim_dock(c, top)
         self.lower_to(dock)
         return self.routine_at(dock)
+
+    # -- the choice -----------------------------------------------------------------------
+    def decide(self, identifier) -> tuple[Found | None, dict[int, float]]:
+        """Search every compartment, embed its touch and the query image observed, and choose
+        the nearest: the chosen compartment's Found (None: all felt empty) and the distances by
+        compartment. Sequentially (the policy's ``explorations`` and ``margin``): while the
+        second nearest is within ``margin`` (relative) of the nearest and either has fewer
+        than ``explorations`` explorations, both are explored again; a compartment's embedding
+        is the mean of its explorations'."""
+        found = self.search()
+        explored = [f for f in found if f.touch is not None]
+        if not explored:
+            return None, {}
+        q = embed_query(identifier, self.hand.query())
+        embeddings = [[e] for e in embed_touch(identifier, np.stack([f.touch for f in explored]))]
+        while True:
+            k, dist = nearest(q, np.stack([np.mean(e, axis=0) for e in embeddings]))
+            if len(explored) < 2:
+                break
+            pair = np.argsort(dist, kind="stable")[:2]
+            again = [j for j in pair if len(embeddings[j]) < self.policy.explorations]
+            margin = self.policy.margin  # inf: never sure while explorations remain
+            sure = np.isfinite(margin) and dist[pair[1]] - dist[pair[0]] >= margin * dist[pair[0]]
+            if not again or sure:
+                break
+            for j in again:
+                touch = self.visit(explored[j].compartment).touch
+                if touch is None:  # felt empty now: no more explorations of it
+                    embeddings[j] += [embeddings[j][-1]] * (self.policy.explorations
+                                                            - len(embeddings[j]))
+                else:
+                    embeddings[j].append(embed_touch(identifier, touch[None])[0])
+        self.explorations = [len(e) for e in embeddings]
+        return explored[k], {f.compartment: float(x) for f, x in zip(explored, dist, strict=True)}
 
     # -- retrieval ------------------------------------------------------------------------
     def retrieve(self, found: Found, reach: Reach | None = None,
@@ -354,7 +421,9 @@ class Agent:
         it out, hold it up; try again (up to ``attempts``, default the mode's ``attempts``)
         while nothing is felt in the hand: the attempts made."""
         self.attempts = 0
-        for attempt in range(1, (attempts or self.cfg.mode.attempts) + 1):
+        self.correction = (np.zeros(2), 0.0)  # the grasp by touch's: (2,) m, height fraction
+        self.corrections = [self.correction]  # each attempt's, and the next's
+        for attempt in range(1, (attempts or self.policy.attempts) + 1):
             self.attempts = attempt  # kept as it goes, for an attempt the env ends
             if self.grasp(reach if reach is not None and attempt == 1 else self.reach(found),
                           attempt):
@@ -374,7 +443,9 @@ class Agent:
     def grasp(self, reach: Reach, attempt: int = 1) -> bool:
         """Run the mode's grasp from ``reach`` (the ``attempt``-th), lift the object out, hold
         it up: whether the hand feels anything at the end."""
-        grasp = self.mode_grasp
+        grasp = self.policy.grasp
+        if self.policy.touch_grasp:
+            return self.touch_grasp(grasp.attempt(attempt), reach)
         if isinstance(grasp, FreeGrasp):
             self.free_grasp(grasp.attempt(attempt), reach)
         else:
@@ -388,9 +459,61 @@ class Agent:
         hold = self.play(np.repeat(self.cur[None], HOLD_STEPS, axis=0), record=True)
         return bool(hold[-1].sum() > CONTACT_FORCE)
 
-    def free_grasp(self, grasp: FreeGrasp, reach: Reach) -> None:
+    def touch_grasp(self, grasp: FreeGrasp, reach: Reach) -> bool:
+        """Free mode, the grasp by touch: ``grasp`` from ``reach`` moved by the correction the
+        attempts before learnt; lift only on the thumb's and GRIP_FINGERS fingers' touch,
+        slowly, and let go on a slip; hold it up: whether the hand feels anything at the end.
+        On a failure the next attempt's correction is set from what the close felt."""
+        shift, deeper = self.correction
+        grasp = replace(grasp, height=float(np.clip(grasp.height - deeper, 0.05, 0.9)))
+        closed = self.free_grasp(grasp, Reach(at=reach.at + shift, top=reach.top))
+        thumb = closed[THUMB].sum() > GRIP_FORCE
+        fingers = sum(closed[f].sum() > GRIP_FORCE for f in FINGER_SENSORS)
+        if thumb and fingers >= GRIP_FINGERS and self.lift_watching(closed[DIGITS].sum()):
+            hold = self.play(np.repeat(self.cur[None], HOLD_STEPS, axis=0), record=True)
+            if hold[-1].sum() > CONTACT_FORCE:
+                return True
+        self.learn_from(thumb, fingers)
+        self.let_go()
+        return False
+
+    def lift_watching(self, grip: float) -> bool:
+        """Lift over TOUCH_LIFT_STEPS while the digits' touch stays above SLIP_FRACTION of
+        ``grip`` (N, at the start): whether the lift ended holding."""
+        up = self.cur.copy()
+        up[SLIDE_Z] = LIFT_Z
+        lift = ramp(self.cur, up, TOUCH_LIFT_STEPS)
+        lift[:, SLIDE_Z] = np.maximum(lift[:, SLIDE_Z], self.cur[SLIDE_Z] + 2 * LIFT_INTENT)
+        felt = self.play(lift, record=True,
+                         stop=lambda touch: touch[DIGITS].sum() < SLIP_FRACTION * grip)
+        return len(felt) == TOUCH_LIFT_STEPS and felt[-1][DIGITS].sum() >= SLIP_FRACTION * grip
+
+    def learn_from(self, thumb: bool, fingers: int) -> None:
+        """The next attempt's correction from what a failed close felt: SHIFT along the
+        pinch towards the side that alone touched (the thumb's or the fingers'), else (both
+        touched and it slipped, or neither touched) DEEPER."""
+        shift, deeper = self.correction
+        if thumb == (fingers > 0):
+            self.correction = (shift, deeper + DEEPER)
+            self.corrections.append(self.correction)
+            return
+        at = self.hand.sensor_positions()[:, :2]
+        axis = at[THUMB].mean(axis=0) - at[FINGER_SENSORS[0] + FINGER_SENSORS[1]].mean(axis=0)
+        axis /= max(float(np.linalg.norm(axis)), 1e-9)
+        self.correction = (shift + SHIFT * (axis if thumb else -axis), deeper)
+        self.corrections.append(self.correction)
+
+    def let_go(self) -> None:
+        """Open the hand where it is, then lift to travel height."""
+        opened = rest_pose()
+        opened[SLIDES] = self.cur[SLIDES]
+        self.play(ramp(self.cur, opened, CLOSE_STEPS // 2))
+        self.go((*self.cur[SLIDES][:2], 0.0), VERTICAL_SPEED)
+
+    def free_grasp(self, grasp: FreeGrasp, reach: Reach) -> np.ndarray:
         """Free mode: preshape while crossing above the object felt, descend until the pinch
-        point is at ``grasp.point``, close while pressing, wedge."""
+        point is at ``grasp.point``, close while pressing, wedge: the touch (19,) N at the
+        end."""
         pre, grip, wedge = grasp.poses()
         slides = grasp.point(reach.at, reach.top) - self.hand.pinch_point(pre) - self.hand.home
         slides = np.clip(slides, *self.hand.limits[:, SLIDES])
@@ -399,4 +522,5 @@ class Agent:
         for pose, steps in ((grip, CLOSE_STEPS), (wedge, WEDGE_STEPS)):
             target = pose.copy()
             target[SLIDES] = slides - (0.0, 0.0, grasp.press)
-            self.play(ramp(self.cur, target, steps))
+            touch = self.play(ramp(self.cur, target, steps), record=True)
+        return touch[-1]

@@ -3,11 +3,11 @@ found and explored by the agent exactly as in a free-mode trial.
 
 Each episode drops the object in a random z-rotation at a random offset (up to FREE_OFFSET)
 from the centre of compartment EPISODE_COMPARTMENT, settles it, and runs the agent's free-mode
-visit (``Agent.locate``, then ``Agent.explore_free``; the routine runs even in the rare episode
-where the descent felt nothing, since the label is known). The stored pose is the object's
-orientation when the routine starts, so that its image is the one a query shows. The physics
-depends on (object, pose, offset) alone, so episodes are independent of one another and of
-how many processes run them.
+visit (``Agent.locate``, ``Agent.aim_dock``, then the routine; the routine runs even in the
+rare episode where the descent felt nothing, since the label is known). The stored pose is the
+object's orientation when the hand moves to the routine's start, so that its image is the one
+a query shows. The physics depends on (object, pose, offset) alone, so episodes are
+independent of one another and of how many processes run them.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from darkdrawer.drawer.agent import Agent, Hand
 from darkdrawer.drawer.env import DrawerRetrievalEnv
 from darkdrawer.drawer.layout import FREE_OFFSET
 from darkdrawer.drawer.mode import FREE
+from darkdrawer.drawer.policy import AIMS, policy_for
 from darkdrawer.drawer.scene import Drawer, DrawerConfig
 from darkdrawer.lru import LruCache
 from darkdrawer.objects import ObjectModel
@@ -42,11 +43,11 @@ def draw_placement(rng: np.random.Generator, rotation: str = "z") -> tuple[np.nd
 
 
 def free_episode(obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
-                 steps: int = routine.DEFAULT_STEPS, explore: str = routine.ROUTINE_NAME
-                 ) -> tuple[np.ndarray, np.ndarray, bool]:
-    """One free-mode episode, explored with the routine named ``explore``: touch (steps, 19)
-    float32 N, the pose (4,) at the routine's start, and whether the simulation stayed
-    stable."""
+                 steps: int = routine.DEFAULT_STEPS, explore: str = routine.ROUTINE_NAME,
+                 aim: str = AIMS[0]) -> tuple[np.ndarray, np.ndarray, bool]:
+    """One free-mode episode, explored with the routine named ``explore`` about where ``aim``
+    (policy.AIMS) puts it: touch (steps, 19) float32 N, the pose (4,) at the routine's start,
+    and whether the simulation stayed stable."""
     drawer = _drawer(obj)
     data = mujoco.MjData(drawer.model)
     qpos = drawer.model.qpos0.copy()
@@ -54,9 +55,11 @@ def free_episode(obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
     qpos[drawer.free_quat[0]] = pose
     drawer.reset(data, qpos)
     env, obs = DrawerRetrievalEnv.around(drawer, data)  # no target: the episode only runs
-    agent = Agent(Hand(env, obs), drawer.cfg, steps=steps, explore=explore)
-    agent.locate(EPISODE_COMPARTMENT)
+    policy = policy_for(drawer.cfg.mode, steps=steps, routine=explore, aim=aim)
+    agent = Agent(Hand(env, obs), drawer.cfg, policy)
+    dock = agent.aim_dock(EPISODE_COMPARTMENT, agent.locate(EPISODE_COMPARTMENT))
     start = data.xquat[drawer.bodies[0]].copy()  # the label's pose: the harness's, not the agent's
-    touch = agent.explore_free(EPISODE_COMPARTMENT)
+    agent.lower_to(dock)
+    touch = agent.routine_at(dock)
     stable = not scene.unstable(data)
     return touch, start / np.linalg.norm(start), bool(stable and np.isfinite(touch).all())

@@ -2,11 +2,12 @@
 
 ``clamped``, the paper's conditions: each object is held at its compartment's clamp point
 while the hand explores it from the dock (scene.py), as the dataset's ``fixed`` scene does, and
-the grasp (grasping.Grasp) runs from the dock, once. ``free``: the objects lie where they
-settled, the hand finds them by touch and explores them as the ``drawer-free`` scene does
-(episodes.py), and it grasps what it felt (grasping.FreeGrasp), again while the hand comes up
-empty. Users name a mode at the edges (the CLI, the env's keyword arguments, DrawerConfig);
-``get_mode`` turns the name into its Mode once.
+the grasp (grasping.Grasp) runs from the dock. ``free``: the objects lie where they settled,
+the hand finds them by touch and explores them as the ``drawer-free`` scene does (episodes.py),
+and it grasps what it felt (grasping.FreeGrasp). What the agent does in a mode (its grasp's
+numbers, attempts, explorations) is its Policy (policy.py). Users name a mode at the edges
+(the CLI, the env's keyword arguments, DrawerConfig); ``get_mode`` turns the name into its
+Mode once.
 """
 
 from __future__ import annotations
@@ -19,49 +20,15 @@ import numpy as np
 
 from darkdrawer.drawer.grasping import FreeGrasp, Grasp
 
-# Each mode's grasp, chosen by ``source`` on training objects only (never the novel ones);
-# ``confirm_success``: its success over the 48 fresh confirmation placements of the search.
-# The docs: docs/results.md, "Grasps" (the table), docs/selection-log.md, "The grasps".
-TUNED = {
-    "clamped": {
-        "source": "darkdrawer tune-grasp --mode clamped --candidates 64 --rounds 1 --workers 2",
-        "confirm_success": 0.979,
-        "grasp": {"pre_fingers": 0.3836, "pre_abd": 1.5458, "pre_mcp": 0.0993, "pre_pip": 0.053,
-                  "grip_abd": 1.041, "grip_mcp": 0.878, "grip_pip": 0.3653, "grip_dip": 0.5091,
-                  "fingers": 1.1305, "dx": -0.0196, "dy": 0.0725, "dz": -0.0477, "flex": 0.6,
-                  "pro": -0.6328},
-    },
-    "free": {
-        "source": "darkdrawer tune-grasp --set procedural:300 --mode free --candidates 400 "
-                  "--rounds 5 --trials 64 --seed 1 --workers 2",
-        "confirm_success": 0.667,
-        "grasp": {"pre_fingers": 0.0114, "pre_abd": 2.0, "pre_mcp": 0.5112, "pre_pip": 0.5972,
-                  "grip_abd": 1.3287, "grip_mcp": 0.747, "grip_pip": 0.5498, "grip_dip": 0.2924,
-                  "fingers": 0.9569, "wrist_flex": 0.3311, "wrist_pro": -0.0844,
-                  "wrist_udev": -0.26, "spread": 0.2627, "height": 0.4135, "dx": -0.0002,
-                  "dy": -0.0091, "press": 0.0245, "flex": -0.1322, "pro": -0.0175},
-    },
-}
-# Grasps tried while the hand comes up empty. The free mode's 5: chosen on validation drawers,
-# `darkdrawer grasp-score --set procedural-val:100 --attempts N --trials 96 --workers 2`.
-ATTEMPTS = {"clamped": 1, "free": 5}
-# Re-exploration of the two nearest candidates when the second's distance to the query is
-# within ``recheck`` (relative) of the first's; None: never; 1e9: every time. The free
-# mode's chosen on validation drawers of procedural-val:40 (docs/selection-log.md,
-# "Re-exploring the nearest two"); the clamped mode's never searched.
-RECHECK: dict[str, float | None] = {"clamped": None, "free": 1e9}
-
 
 @dataclass(frozen=True)
 class Mode:
-    """One drawer mode: its name and everything that differs with it."""
+    """One drawer mode: its name and what its scene is."""
 
     name: str  # what users write: "clamped" or "free"
     clamped: bool  # objects held at their clamp points while explored, grasped from the dock
     data_scene: str  # the store attribute ``scene`` of the episodes explored as this mode does
-    grasp: Grasp | FreeGrasp  # the grasp chosen for it (TUNED), of the class the mode runs
-    attempts: int  # grasps tried while the hand comes up empty
-    recheck: float | None  # relative margin under which the nearest two are explored again
+    grasp_class: type  # the grasp it runs: Grasp (from the dock) or FreeGrasp (from the felt)
 
     def __reduce__(self):
         return get_mode, (self.name,)  # unpickled (in worker processes) as the registry's own
@@ -72,20 +39,16 @@ class Mode:
     @property
     def space(self) -> dict[str, tuple[float, float]]:
         """The box the mode's grasp is searched in: name -> (low, high)."""
-        return type(self.grasp).SPACE
+        return self.grasp_class.SPACE
 
     def make(self, values: dict) -> Grasp | FreeGrasp:
         """The mode's grasp with these numbers by name (a free grasp: and its ``regrasp``)."""
         rule = {"regrasp": values["regrasp"]} if "regrasp" in values else {}
-        return type(self.grasp)(**{k: float(values[k]) for k in self.space}, **rule)
+        return self.grasp_class(**{k: float(values[k]) for k in self.space}, **rule)
 
     def sample(self, rng: np.random.Generator) -> Grasp | FreeGrasp:
         """A grasp drawn uniformly from the mode's search box."""
         return self.make({k: rng.uniform(lo, hi) for k, (lo, hi) in self.space.items()})
-
-    def grasp_of(self, overrides: dict | None = None) -> Grasp | FreeGrasp:
-        """The grasp the mode runs: an override (mode or name -> grasp) of it, else its own."""
-        return next((g for k, g in (overrides or {}).items() if get_mode(k) is self), self.grasp)
 
     def mismatch(self, checkpoint: dict | None) -> str | None:
         """Why a checkpoint (its metadata: the store scene it was trained on, ``fixed`` when it
@@ -98,13 +61,8 @@ class Mode:
                 f"explores as the {self.data_scene!r} scene does (generate --scene)")
 
 
-def _mode(name: str, clamped: bool, data_scene: str, grasp_class: type) -> Mode:
-    return Mode(name, clamped, data_scene, grasp_class(**TUNED[name]["grasp"]), ATTEMPTS[name],
-                RECHECK[name])
-
-
-MODES = {m.name: m for m in (_mode("clamped", True, "fixed", Grasp),
-                             _mode("free", False, "drawer-free", FreeGrasp))}
+MODES = {m.name: m for m in (Mode("clamped", True, "fixed", Grasp),
+                             Mode("free", False, "drawer-free", FreeGrasp))}
 CLAMPED, FREE = MODES["clamped"], MODES["free"]
 SCENES = {m.data_scene: m for m in MODES.values()}  # store scene -> the mode exploring so
 

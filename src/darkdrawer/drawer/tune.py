@@ -26,6 +26,7 @@ from darkdrawer import processes
 from darkdrawer.drawer.agent import Agent, EpisodeOver, Hand
 from darkdrawer.drawer.env import DrawerRetrievalEnv
 from darkdrawer.drawer.mode import Mode, get_mode
+from darkdrawer.drawer.policy import policy_for
 from darkdrawer.drawer.scene import DrawerConfig
 from darkdrawer.drawer.trial import Trial, sample_trial, trial_drawer
 from darkdrawer.lru import LruCache
@@ -48,7 +49,7 @@ class Placement:
         self.trial, self.cfg = trial, cfg
         self.drawer, data = trial_drawer(objects, trial, cfg)
         self.env, obs = DrawerRetrievalEnv.around(self.drawer, data, trial)
-        agent = self._agent(obs, cfg.mode.grasp)
+        agent = Agent(Hand(self.env, obs), cfg, policy_for(cfg.mode))
         self.found, self.reach = None, None
         with contextlib.suppress(EpisodeOver):  # exploring ended the episode: no grasp
             self.found = agent.visit(trial.compartments[trial.target])
@@ -56,17 +57,17 @@ class Placement:
         self.cur, self.steps = agent.cur.copy(), agent.hand.steps
         self.snap = self.drawer.snapshot(data)
 
-    def _agent(self, obs: dict, grasp) -> Agent:
-        return Agent(Hand(self.env, obs), self.cfg, {self.cfg.mode: grasp})
-
-    def grasp(self, grasp, attempts: int = 1) -> bool:
+    def grasp(self, grasp, attempts: int = 1, touch_grasp: bool = False) -> bool:
         """Whether ``grasp`` (of the mode's class) retrieves the target from the snapshot within
-        ``attempts`` (the agent's retries): the env's success."""
+        ``attempts`` (the agent's retries; by touch with ``touch_grasp``): the env's success."""
         if self.reach is None:
             return False
         data = mujoco.MjData(self.drawer.model)
         self.drawer.restore(data, self.snap)
-        agent = self._agent(self.env.start(self.drawer, data, self.trial, None)[0], grasp)
+        policy = policy_for(self.cfg.mode, grasps={self.cfg.mode: grasp}, attempts=attempts,
+                            touch_grasp=touch_grasp or None)
+        agent = Agent(Hand(self.env, self.env.start(self.drawer, data, self.trial, None)[0]),
+                      self.cfg, policy)
         agent.cur, agent.hand.steps = self.cur.copy(), self.steps
         with contextlib.suppress(EpisodeOver):
             agent.retrieve(self.found, self.reach, attempts)
@@ -78,17 +79,20 @@ def _init(objects, cfg) -> None:
 
 
 def _task(args) -> list[bool]:
-    key, trial, grasps, attempts = args
+    key, trial, grasps, attempts, touch_grasp = args
     placement = _POOL["prepared"].get(key, lambda: Placement(_POOL["objects"], trial,
                                                              _POOL["cfg"]))
-    return [placement.grasp(g, attempts) for g in grasps]
+    return [placement.grasp(g, attempts, touch_grasp) for g in grasps]
 
 
-def _scores(ex, bar, grasps: list, placements: list[tuple], attempts: int = 1) -> list[float]:
-    """Each of ``grasps``' success over ``placements`` (within ``attempts``), the placements
-    mapped over executor ``ex``, progress bar ``bar`` advanced by a grasp each."""
+def _scores(ex, bar, grasps: list, placements: list[tuple], attempts: int = 1,
+            touch_grasp: bool = False) -> list[float]:
+    """Each of ``grasps``' success over ``placements`` (within ``attempts``, by touch with
+    ``touch_grasp``), the placements mapped over executor ``ex``, progress bar ``bar``
+    advanced by a grasp each."""
     flags = []
-    for ok in ex.map(_task, [(key, t, grasps, attempts) for key, t in placements]):
+    for ok in ex.map(_task, [(key, t, grasps, attempts, touch_grasp)
+                             for key, t in placements]):
         flags.append(ok)
         bar.update(len(grasps))
     return [float(x) for x in np.mean(flags, axis=0)]
@@ -152,24 +156,26 @@ def tune_grasp(objects, mode: Mode | str = "clamped", candidates: int = 48, tria
 
 def score_grasp(objects, grasp, mode: Mode | str, trials: int = 96, seed: int = 0,
                 progress: bool = True, attempts: int | None = None,
-                options: RunOptions = IN_PROCESS) -> dict:
+                options: RunOptions = IN_PROCESS, touch_grasp: bool = False) -> dict:
     """How often ``grasp`` (of drawer mode ``mode``) retrieves the target from tuning drawers of
     every object of ObjectSet ``objects`` (e.g. a validation pool), at the first attempt
-    and within ``attempts`` (default: the mode's), on ``options.workers`` processes (Ray
-    actors with ``options.executor="ray"``)."""
+    and within ``attempts`` (default: the mode's), by touch with ``touch_grasp`` (the free
+    mode's closed loop), on ``options.workers`` processes (Ray actors with
+    ``options.executor="ray"``)."""
     mode = get_mode(mode)
     cfg = DrawerConfig(mode=mode)
     options.validate()
     if trials < 1 or (attempts is not None and attempts < 1):
         raise ValueError("trials and attempts must be >= 1")
     placements = _placements(objects.names, trials, seed, 2)
-    attempts = {"first": 1, "within": attempts or mode.attempts}
+    attempts = {"first": 1, "within": attempts or policy_for(mode).attempts}
     with progress_bar(2 * trials, f"grasp-score ({mode})", "drawer", enabled=progress) as bar, \
             processes.pool(options.workers, _init, (objects, cfg), options.executor,
                            options.address) as ex:
-        out = {name: _scores(ex, bar, [grasp], placements, n)[0]
+        out = {name: _scores(ex, bar, [grasp], placements, n, touch_grasp)[0]
                for name, n in attempts.items()}
     return {"kind": mode.name, "object_set": objects.name, "objects": list(objects.names),
             "trials": trials, "seed": seed, "attempts": attempts["within"],
+            "touch_grasp": touch_grasp,
             "grasp": grasp.to_json(), "success_first_attempt": out["first"],
             "success_within_attempts": out["within"]}

@@ -161,6 +161,7 @@ def checkpoint_meta(data: EpisodeData, record: dict[str, Any] | None = None,
         "hand_hash": data.hand_hash,
         "scene": data.scene,
         "routine": data.routine,
+        "aim": data.aim,
         "f2_classes": [data.object_names[i] for i in ids],
         **extra,
     }

@@ -1,0 +1,122 @@
+"""What the scripted agent does in a drawer, as one frozen value resolved once per run.
+
+A Policy holds every setting of the agent (agent.py): its grasp and how many times it tries
+it, how often it explores a compartment before it decides (the sequential decision of
+``Agent.decide``), whether it grasps by touch, and the routine, aim and control steps its
+identifier's touch was explored with. ``policy_for`` resolves it from the mode's defaults
+(each chosen on training or validation objects, with its command), an identifier's checkpoint
+and a user's overrides; a run sends it to its workers as it is. The Mode (mode.py) says what
+the scene is; the Policy what the agent does in it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+
+from darkdrawer.drawer.grasping import FreeGrasp, Grasp
+from darkdrawer.drawer.mode import Mode, get_mode
+from darkdrawer.sim import routine as routines
+
+# Each mode's grasp, chosen by ``source`` on training objects only (never the novel ones);
+# ``confirm_success``: its success over the 48 fresh confirmation placements of the search.
+# The docs: docs/results.md, "Grasps" (the table), docs/selection-log.md, "The grasps".
+TUNED = {
+    "clamped": {
+        "source": "darkdrawer tune-grasp --mode clamped --candidates 64 --rounds 1 --workers 2",
+        "confirm_success": 0.979,
+        "grasp": {"pre_fingers": 0.3836, "pre_abd": 1.5458, "pre_mcp": 0.0993, "pre_pip": 0.053,
+                  "grip_abd": 1.041, "grip_mcp": 0.878, "grip_pip": 0.3653, "grip_dip": 0.5091,
+                  "fingers": 1.1305, "dx": -0.0196, "dy": 0.0725, "dz": -0.0477, "flex": 0.6,
+                  "pro": -0.6328},
+    },
+    "free": {
+        "source": "darkdrawer tune-grasp --set procedural:300 --mode free --candidates 400 "
+                  "--rounds 5 --trials 64 --seed 1 --workers 2",
+        "confirm_success": 0.667,
+        "grasp": {"pre_fingers": 0.0114, "pre_abd": 2.0, "pre_mcp": 0.5112, "pre_pip": 0.5972,
+                  "grip_abd": 1.3287, "grip_mcp": 0.747, "grip_pip": 0.5498, "grip_dip": 0.2924,
+                  "fingers": 0.9569, "wrist_flex": 0.3311, "wrist_pro": -0.0844,
+                  "wrist_udev": -0.26, "spread": 0.2627, "height": 0.4135, "dx": -0.0002,
+                  "dy": -0.0091, "press": 0.0245, "flex": -0.1322, "pro": -0.0175},
+    },
+}
+# Grasps tried while the hand comes up empty. The free mode's 5: chosen on validation drawers,
+# `darkdrawer grasp-score --set procedural-val:100 --attempts N --trials 96 --workers 2`.
+ATTEMPTS = {"clamped": 1, "free": 5}
+# The sequential decision (Agent.decide): the nearest two compartments are explored again,
+# up to EXPLORATIONS explorations each, while the second's distance to the query is within
+# MARGIN (relative) of the first's. The free mode's (2, every time): chosen on validation
+# drawers of procedural-val:40 (docs/selection-log.md, "Re-exploring the nearest two"); the
+# clamped mode's (1: decide from the search alone) never searched.
+EXPLORATIONS = {"clamped": 1, "free": 2}
+MARGIN = {"clamped": 0.0, "free": math.inf}
+# where the free mode runs its routine: about the compartment's centre, or about where the
+# claw felt the object (Agent.feel); a store records its episodes' aim, a checkpoint its store's
+AIMS = ("centre", "felt")
+
+
+@dataclass(frozen=True)
+class Policy:
+    """Every setting of the scripted agent (agent.py) in one drawer mode."""
+
+    mode: Mode
+    grasp: Grasp | FreeGrasp  # of the class the mode runs (Mode.grasp_class)
+    attempts: int = 1  # grasps tried while the hand comes up empty
+    explorations: int = 1  # the most explorations of one compartment before the choice
+    margin: float = 0.0  # explore the nearest two again while the second is within it
+    touch_grasp: bool = False  # free mode: close, lift and regrasp by touch (Agent.touch_grasp)
+    routine: str = routines.ROUTINE_NAME  # the routine the identifier's touch was explored with
+    aim: str = "centre"  # where the free mode runs it (AIMS)
+    steps: int = routines.DEFAULT_STEPS  # control steps of one exploration
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad setting."""
+        if not isinstance(self.grasp, self.mode.grasp_class):
+            raise ValueError(f"the {self.mode} mode runs a {self.mode.grasp_class.__name__}, "
+                             f"got a {type(self.grasp).__name__}")
+        for name in ("attempts", "explorations"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not self.margin >= 0:
+            raise ValueError(f"margin is a relative distance >= 0 (0: never), got {self.margin}")
+        if self.touch_grasp and self.mode.clamped:
+            raise ValueError("touch_grasp is the free mode's (the clamp hands the object over)")
+        if self.aim not in AIMS:
+            raise ValueError(f"aim must be one of {', '.join(AIMS)}, got {self.aim!r}")
+        if self.aim != AIMS[0] and self.mode.clamped:
+            raise ValueError(f"aim must be {AIMS[0]!r} in the clamped mode (its clamp holds the "
+                             "object at the centre)")
+        routines.named(self.routine)  # an unknown name: ValueError
+        if self.steps < len(routines.ROUTINE):
+            raise ValueError(f"steps must be >= {len(routines.ROUTINE)}, got {self.steps}")
+
+    def to_json(self) -> dict:
+        """The settings by name, as a result JSON records them."""
+        out = {k: v for k, v in asdict(self).items() if k not in ("mode", "grasp")}
+        out["margin"] = None if math.isinf(self.margin) else self.margin  # JSON has no inf
+        return {"mode": self.mode.name, "grasp": self.grasp.to_json(), **out}
+
+
+def tuned_grasp(mode: Mode | str) -> Grasp | FreeGrasp:
+    """The grasp chosen for ``mode`` (TUNED)."""
+    mode = get_mode(mode)
+    return mode.make(TUNED[mode.name]["grasp"])
+
+
+def policy_for(mode: Mode | str, identifier=None, *, grasps: dict | None = None,
+               **overrides) -> Policy:
+    """The policy of ``mode``: its defaults, the routine and aim of ``identifier``'s
+    checkpoint (the paper's routine and the centre without one), a grasp of ``grasps`` (mode
+    or name -> grasp) for the mode, then ``overrides`` by field name (None: the default);
+    validated."""
+    mode = get_mode(mode)
+    checkpoint = getattr(identifier, "checkpoint", None) or {}
+    grasp = next((g for k, g in (grasps or {}).items() if get_mode(k) is mode),
+                 tuned_grasp(mode))
+    policy = Policy(mode, grasp, ATTEMPTS[mode.name], EXPLORATIONS[mode.name],
+                    MARGIN[mode.name], routine=checkpoint.get("routine", routines.ROUTINE_NAME),
+                    aim=checkpoint.get("aim", AIMS[0]))
+    policy = replace(policy, **{k: v for k, v in overrides.items() if v is not None})
+    policy.validate()
+    return policy
