@@ -7,7 +7,7 @@ what it is, how it was made and what it measured (darkdrawer.shipped).
         --drawer RETRIEVE.json --drawer-with "darkdrawer retrieve ..." --band 0.02 [--best]
 
 EVAL.json is `evaluate --out`'s, RETRIEVE.json `retrieve --json`'s (200 drawers at p = 3);
-the check figure (evaluation.retrieval.novel_map on shipped.CHECK_STORES[mode]) is computed
+the check figure (evaluation.retrieval.novel_map on shipped.check_store) is computed
 here, and ``--band``
 is how far another processor may move it (measured under scripts/capped-kernels.sh).
 """
@@ -29,10 +29,11 @@ from darkdrawer.methods.checkpoint import CONFIG_FILE, DIGEST_FILE, F1_FILE, F2_
 from darkdrawer.options import RunOptions
 
 
-def check_value(checkpoint: Path, mode: str) -> float:
-    """The check figure of the checkpoint, on a freshly generated check store of ``mode``."""
+def check_value(checkpoint: Path, store: dict) -> float:
+    """The check figure of the checkpoint, on a freshly generated check store ``store``
+    (GenerateConfig fields)."""
     with tempfile.TemporaryDirectory() as tmp:
-        store = generate(GenerateConfig(**shipped.CHECK_STORES[mode]), Path(tmp) / "check.zarr",
+        store = generate(GenerateConfig(**store), Path(tmp) / "check.zarr",
                          RunOptions(workers=2), show_progress=False)
         return novel_map(darkdrawer.load_model(checkpoint), load_episodes(store))
 
@@ -50,6 +51,7 @@ def main() -> None:
     attrs = dict(open_store(args.store).attrs)
     results = json.loads(Path(args.evaluate).read_text())
     drawer = json.loads(Path(args.drawer).read_text())
+    check = shipped.check_store(args.mode, model.checkpoint.get("aim", "centre"))
     out = shipped.MODELS_DIR / args.name
     if out.exists():
         shutil.rmtree(out)
@@ -75,8 +77,8 @@ def main() -> None:
                            drawer["grasp_success_given_identified"],
                        "failures": drawer["failures"]},
             "drawer_measured_with": args.drawer_with,
-            "check": {"value": check_value(out, args.mode), "band": args.band,
-                      "what": shipped.CHECK_FIGURE, "store": shipped.CHECK_STORES[args.mode]},
+            "check": {"value": check_value(out, check), "band": args.band,
+                      "what": shipped.CHECK_FIGURE, "store": check},
         },
         "package_version": darkdrawer.__version__,
     }

@@ -74,6 +74,6 @@ step "darkdrawer retrieve --mode free --trials 2 (the shipped model, no training
 "$DD" models >/dev/null
 "$DD" retrieve --mode free --trials 2 --workers 2 --json >retrieve.json
 "$VPY" -c "import json; r = json.load(open('retrieve.json')); assert len(r['decisions']) == 2, r
-assert r['identifier']['shipped'] == 'joint-sequence-free', r['identifier']"
+assert r['identifier']['shipped'] == 'joint-sequence-free-felt', r['identifier']"
 
 step "passed: $(basename "$WHEEL") installs and runs in a clean venv"

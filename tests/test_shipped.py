@@ -37,13 +37,19 @@ def test_models_lists_every_shipped_model_with_its_figures_and_size(capsys):
     assert main(["models"]) == 0 and "(default)" in capsys.readouterr().out
 
 
+def _key(store: dict) -> str:
+    return json.dumps(store, sort_keys=True)
+
+
 @pytest.fixture(scope="module")
 def check_stores(tmp_path_factory):
-    """The small stores, one per mode, the shipped models' cards record their check figure on."""
+    """The small stores the shipped models' cards record their check figure on, each once."""
     folder = tmp_path_factory.mktemp("c")
-    return {mode: load_episodes(generate(GenerateConfig(**cfg), folder / f"{mode}.zarr",
-                                         RunOptions(workers=2), show_progress=False))
-            for mode, cfg in shipped.CHECK_STORES.items()}
+    stores = {_key(c["figures"]["check"]["store"]): c["figures"]["check"]["store"]
+              for c in shipped.cards().values()}
+    return {key: load_episodes(generate(GenerateConfig(**cfg), folder / f"{k}.zarr",
+                                        RunOptions(workers=2), show_progress=False))
+            for k, (key, cfg) in enumerate(stores.items())}
 
 
 @pytest.mark.rounding
@@ -51,17 +57,20 @@ def check_stores(tmp_path_factory):
 def test_a_shipped_model_loads_by_name_and_gives_its_recorded_figure(name, check_stores):
     """By name, verified, its method's networks (a change of architecture fails to load it);
     on the check store of its mode, its recorded figure within the card's band, the same
-    twice. Measured: clamped 0.8329 natively and under capped kernels, free 0.6154 and 0.6160;
-    the band, 0.02, is 30 times the larger move."""
+    twice. Measured: clamped 0.8329 natively and under capped kernels, free (felt) 0.62831 and
+    0.62829; the band, 0.02, is 30 times the larger move seen (0.0006, the centre-aimed free
+    model's)."""
     card = shipped.cards()[name]
     model = darkdrawer.load_model(name)
     assert model.checkpoint["shipped"] == name and model.method.name == card["method"]
     assert model.record()["shipped"] == name
     check = card["figures"]["check"]
-    assert check["store"] == shipped.CHECK_STORES[card["mode"]]
-    figure = novel_map(model, check_stores[card["mode"]])
+    aim = model.checkpoint.get("aim", "centre")  # older checkpoints: the centre's, unrecorded
+    assert check["store"] == shipped.check_store(card["mode"], aim)
+    store = check_stores[_key(check["store"])]
+    figure = novel_map(model, store)
     assert abs(figure - check["value"]) <= check["band"], (figure, check)
-    assert novel_map(model, check_stores[card["mode"]]) == figure
+    assert novel_map(model, store) == figure
 
 
 def test_the_drawer_defaults_to_the_best_shipped_model_of_its_mode():

@@ -1,6 +1,6 @@
 """Trained models shipped with the package: each a checkpoint folder under ``models/`` with its
-card, loaded by name wherever a checkpoint is taken (``--checkpoint joint-sequence-free``,
-``darkdrawer.load_model("joint-sequence-free")``).
+card, loaded by name wherever a checkpoint is taken (``--checkpoint joint-sequence-free-felt``,
+``darkdrawer.load_model("joint-sequence-free-felt")``).
 
 A card (``card.json``) says what the model is (method, drawer mode), how it was made (the
 command, the store it was trained on with that store's attribute digest), its figures
@@ -58,11 +58,17 @@ def size_bytes(name: str) -> int:
 
 
 # The check that a shipped model still works as a model: its retrieval figure on a small store
-# of the default set's novel objects, in its mode's scene (GenerateConfig fields), recomputed
-# and compared with the one its card records.
-CHECK_STORES = {mode: {"object_set": "default", "episodes_per_object": 4, "steps": 500,
-                       "seed": 0, "scene": scene}
-                for mode, scene in (("clamped", "fixed"), ("free", "drawer-free"))}
+# of the default set's novel objects, in its mode's scene, explored as its training store was
+# (check_store), recomputed and compared with the one its card records.
+CHECK_SCENES = {"clamped": "fixed", "free": "drawer-free"}
+
+
+def check_store(mode: str, aim: str = "centre") -> dict[str, Any]:
+    """The GenerateConfig fields of the check store of a model of ``mode`` ("clamped" or
+    "free") whose training episodes were explored with ``aim`` (the free scene's)."""
+    store = {"object_set": "default", "episodes_per_object": 4, "steps": 500, "seed": 0,
+             "scene": CHECK_SCENES[mode]}
+    return store if aim == "centre" else {**store, "aim": aim}
 CHECK_FIGURE = ("image_to_touch mAP over the novel objects' episodes of the check store "
                 "(evaluation.retrieval.novel_map)")
 

@@ -17,8 +17,13 @@ From rest at home it visits all six compartments along a snake (``search``):
   pointing down) and descend the tips over its centre until the first touch (``locate``),
   then, if nothing was felt, beside it (LOCATE_ROWS). Nothing felt down to LOCATE_CLEARANCE
   above the floor in any descent: the compartment is empty. Otherwise the hand lifts, opens
-  and runs the routine about the compartment's centre (not about where the sensors touched,
-  as the free-mode training data does), the object's centre taken at FREE_CENTRE_HEIGHT.
+  and runs the routine about the compartment's centre, or (the policy's aim "felt") about
+  where the claw's FEEL_GRID descents found the object, as the free-mode training data of
+  its identifier did; the object's centre taken at FREE_CENTRE_HEIGHT.
+
+Once every compartment is searched it ``decide``s: the compartment whose touch embeds nearest
+the query image, after exploring the nearest two again while they are within the policy's
+margin of each other (up to its ``explorations``).
 
 To retrieve the chosen compartment's object it ``reach``es it: clamped, it returns to that
 compartment's dock; free, exploring may have pushed the object a few centimetres, so the claw
@@ -26,8 +31,10 @@ probes a 3 x 3 grid about the centre (``feel``) for where the object lies and ho
 It then runs its mode's grasp from there (grasping.py: the clamped grasp from the dock, the
 free grasp placed by the hand's own kinematics at what was felt), lifts the object out and
 holds it up. When nothing is felt in the hand at the end of the hold, it feels for the object
-again and grasps again, up to the mode's ``attempts`` in all (mode.py: the clamped mode grasps
-once, as its clamp hands the object over once).
+again and grasps again, up to the policy's ``attempts`` in all (the clamped mode grasps once,
+as its clamp hands the object over once); by touch (``touch_grasp``), it lifts only what the
+thumb and two fingers feel, lets go on a slip, and moves each attempt after what it felt.
+Every setting is the agent's Policy (policy.py).
 """
 
 from __future__ import annotations
@@ -450,14 +457,22 @@ class Agent:
             self.free_grasp(grasp.attempt(attempt), reach)
         else:
             self.play(grasp.controls(reach.dock))
-        last = self.cur.copy()
-        up = last.copy()
+        self.play(self.lift(LIFT_STEPS))
+        return self.hold()
+
+    def lift(self, steps: int) -> np.ndarray:
+        """Targets (steps, 16) lifting the mount to LIFT_Z from where it is, the slide target
+        from the first step on far enough above it (2 LIFT_INTENT) to release a clamp."""
+        up = self.cur.copy()
         up[SLIDE_Z] = LIFT_Z
-        lift = ramp(last, up, LIFT_STEPS)
-        lift[:, SLIDE_Z] = np.maximum(lift[:, SLIDE_Z], last[SLIDE_Z] + 2 * LIFT_INTENT)
-        self.play(lift)
-        hold = self.play(np.repeat(self.cur[None], HOLD_STEPS, axis=0), record=True)
-        return bool(hold[-1].sum() > CONTACT_FORCE)
+        lift = ramp(self.cur, up, steps)
+        lift[:, SLIDE_Z] = np.maximum(lift[:, SLIDE_Z], self.cur[SLIDE_Z] + 2 * LIFT_INTENT)
+        return lift
+
+    def hold(self) -> bool:
+        """Hold still for HOLD_STEPS: whether the hand feels anything at the end."""
+        held = self.play(np.repeat(self.cur[None], HOLD_STEPS, axis=0), record=True)
+        return bool(held[-1].sum() > CONTACT_FORCE)
 
     def touch_grasp(self, grasp: FreeGrasp, reach: Reach) -> bool:
         """Free mode, the grasp by touch: ``grasp`` from ``reach`` moved by the correction the
@@ -469,10 +484,9 @@ class Agent:
         closed = self.free_grasp(grasp, Reach(at=reach.at + shift, top=reach.top))
         thumb = closed[THUMB].sum() > GRIP_FORCE
         fingers = sum(closed[f].sum() > GRIP_FORCE for f in FINGER_SENSORS)
-        if thumb and fingers >= GRIP_FINGERS and self.lift_watching(closed[DIGITS].sum()):
-            hold = self.play(np.repeat(self.cur[None], HOLD_STEPS, axis=0), record=True)
-            if hold[-1].sum() > CONTACT_FORCE:
-                return True
+        if thumb and fingers >= GRIP_FINGERS and self.lift_watching(closed[DIGITS].sum()) \
+                and self.hold():
+            return True
         self.learn_from(thumb, fingers)
         self.let_go()
         return False
@@ -480,11 +494,7 @@ class Agent:
     def lift_watching(self, grip: float) -> bool:
         """Lift over TOUCH_LIFT_STEPS while the digits' touch stays above SLIP_FRACTION of
         ``grip`` (N, at the start): whether the lift ended holding."""
-        up = self.cur.copy()
-        up[SLIDE_Z] = LIFT_Z
-        lift = ramp(self.cur, up, TOUCH_LIFT_STEPS)
-        lift[:, SLIDE_Z] = np.maximum(lift[:, SLIDE_Z], self.cur[SLIDE_Z] + 2 * LIFT_INTENT)
-        felt = self.play(lift, record=True,
+        felt = self.play(self.lift(TOUCH_LIFT_STEPS), record=True,
                          stop=lambda touch: touch[DIGITS].sum() < SLIP_FRACTION * grip)
         return len(felt) == TOUCH_LIFT_STEPS and felt[-1][DIGITS].sum() >= SLIP_FRACTION * grip
 
@@ -495,12 +505,12 @@ class Agent:
         shift, deeper = self.correction
         if thumb == (fingers > 0):
             self.correction = (shift, deeper + DEEPER)
-            self.corrections.append(self.correction)
-            return
-        at = self.hand.sensor_positions()[:, :2]
-        axis = at[THUMB].mean(axis=0) - at[FINGER_SENSORS[0] + FINGER_SENSORS[1]].mean(axis=0)
-        axis /= max(float(np.linalg.norm(axis)), 1e-9)
-        self.correction = (shift + SHIFT * (axis if thumb else -axis), deeper)
+        else:
+            at = self.hand.sensor_positions()[:, :2]
+            axis = (at[THUMB].mean(axis=0)
+                    - at[FINGER_SENSORS[0] + FINGER_SENSORS[1]].mean(axis=0))
+            axis /= max(float(np.linalg.norm(axis)), 1e-9)
+            self.correction = (shift + SHIFT * (axis if thumb else -axis), deeper)
         self.corrections.append(self.correction)
 
     def let_go(self) -> None:

@@ -46,11 +46,12 @@ TUNED = {
 ATTEMPTS = {"clamped": 1, "free": 5}
 # The sequential decision (Agent.decide): the nearest two compartments are explored again,
 # up to EXPLORATIONS explorations each, while the second's distance to the query is within
-# MARGIN (relative) of the first's. The free mode's (2, every time): chosen on validation
-# drawers of procedural-val:40 (docs/selection-log.md, "Re-exploring the nearest two"); the
-# clamped mode's (1: decide from the search alone) never searched.
-EXPLORATIONS = {"clamped": 1, "free": 2}
-MARGIN = {"clamped": 0.0, "free": math.inf}
+# MARGIN (relative) of the first's. Both modes' chosen on validation drawers of
+# procedural-val:40, `darkdrawer retrieve --set procedural-val:40 --split all --p 3 --trials
+# 200 --workers 2 --explorations N --margin M` (docs/selection-log.md, "The free drawer's
+# levers"): free (5, 0.2) with its felt-aim model; clamped 1, the search alone.
+EXPLORATIONS = {"clamped": 1, "free": 5}
+MARGIN = {"clamped": 0.0, "free": 0.2}
 # where the free mode runs its routine: about the compartment's centre, or about where the
 # claw felt the object (Agent.feel); a store records its episodes' aim, a checkpoint its store's
 AIMS = ("centre", "felt")
