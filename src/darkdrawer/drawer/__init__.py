@@ -5,21 +5,16 @@ each, the registry MODES), ``scene`` builds the drawer and holds its clamp rule 
 tests, ``trial`` draws a problem, ``env`` is DrawerRetrieval-v0 (the agent's only way into the
 simulation), ``agent`` the scripted agent (search every compartment by touch, explore, decide,
 grasp, lift out), ``policy`` its settings, ``grasping`` the grasps, ``tune`` their selection
-on training objects, ``identify`` the Identifier contract and the pixel-template baseline,
+on training objects, ``identify`` the Identifier contract, ``baseline`` the pixel-template baseline,
 ``retrieval`` one trial, ``runner`` many (``retrieve(objects, ...)``), ``recording`` each as
 a LeRobot episode.
 """
 
 from darkdrawer.drawer.agent import Agent, EpisodeOver, Found, Hand, HandModel
+from darkdrawer.drawer.baseline import PixelTemplateIdentifier
 from darkdrawer.drawer.env import DrawerRetrievalEnv
 from darkdrawer.drawer.grasping import FreeGrasp, Grasp
-from darkdrawer.drawer.identify import (
-    Identifier,
-    PixelTemplateIdentifier,
-    check_images,
-    check_touch,
-    choose,
-)
+from darkdrawer.drawer.identify import Identifier, check_images, check_touch, choose
 from darkdrawer.drawer.layout import (
     DRAWER_SLIDE_RANGE,
     MAX_OBJECTS,

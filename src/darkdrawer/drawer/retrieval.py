@@ -18,11 +18,9 @@ import contextlib
 import numpy as np
 
 from darkdrawer.drawer.agent import Agent, EpisodeOver, Found, Hand
+from darkdrawer.drawer.baseline import PixelTemplateIdentifier
 from darkdrawer.drawer.env import DrawerRetrievalEnv
-from darkdrawer.drawer.identify import (
-    Identifier,
-    PixelTemplateIdentifier,
-)
+from darkdrawer.drawer.identify import Identifier
 from darkdrawer.drawer.layout import MAX_OBJECTS
 from darkdrawer.drawer.policy import Policy, policy_for
 from darkdrawer.drawer.recording import Recorded

@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from darkdrawer import artefacts, cluster, lerobot, processes, stats
-from darkdrawer.drawer.identify import Identifier, PixelTemplateIdentifier, check_images
+from darkdrawer.drawer.baseline import PixelTemplateIdentifier
+from darkdrawer.drawer.identify import Identifier, check_images
 from darkdrawer.drawer.layout import check_p
 from darkdrawer.drawer.policy import Policy, policy_for
 from darkdrawer.drawer.recording import Recording
