@@ -91,6 +91,29 @@ def test_the_drawer_defaults_to_the_best_shipped_model_of_its_mode():
         shipped.path("nosuch")
 
 
+def test_the_drawers_policy_is_its_modes_for_its_model_with_the_flags_over_it():
+    """The policy a drawer command resolves once: the free mode's chosen one, aimed as the best
+    free model's store was (felt), the flags over it; the clamped mode refuses the touch
+    grasp by name."""
+    from darkdrawer.cli import build_parser
+    from darkdrawer.cli.drawer import _drawer_setup
+
+    def policy(*argv):
+        args = build_parser(only=["retrieve"]).parse_args(["retrieve", "--workers", "1", *argv])
+        return _drawer_setup(args, "retrieve")[4]
+
+    free = policy("--mode", "free")
+    assert (free.aim, free.explorations, free.margin, free.touch_grasp) == ("felt", 5, 0.2,
+                                                                            False)
+    again = policy("--mode", "free", "--explorations", "2", "--margin", "inf", "--touch-grasp")
+    assert (again.explorations, again.margin, again.touch_grasp) == (2, float("inf"), True)
+    assert again.to_json()["margin"] is None  # JSON has no inf
+    clamped = policy("--mode", "clamped")
+    assert (clamped.aim, clamped.explorations) == ("centre", 1)
+    with pytest.raises(ValueError, match="touch_grasp is the free mode's"):
+        policy("--mode", "clamped", "--touch-grasp")
+
+
 def test_the_readmes_python_runs_the_drawer(capsys):
     """The README's lines of Python, as they are: a shipped model, the env, one drawer."""
     text = README.read_text()
