@@ -110,11 +110,11 @@ def _drawer_arguments(p: argparse.ArgumentParser, trials: str) -> None:
                         "default: the modes' chosen grasps)")
     p.add_argument("--explorations", type=at_least(1), default=None,
                    help="explore the nearest two compartments up to this many times each "
-                        "before choosing (default: the mode's, 1 clamped, 2 free)")
+                        "before choosing (default: the mode's, 1 clamped, 5 free)")
     p.add_argument("--margin", type=float, default=None,
                    help="... while the second's distance to the query is within MARGIN "
-                        "(relative) of the first's (default: the mode's; 0: never again; inf: "
-                        "up to --explorations every time)")
+                        "(relative) of the first's (default: the mode's, 0.2 free; 0: never "
+                        "again; inf: up to --explorations every time)")
     p.add_argument("--touch-grasp", action="store_true",
                    help="free mode: close, lift and grasp again by touch (the closed loop)")
     _workers_argument(p)

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from darkdrawer.drawer.mode import CLAMPED, scene_mode
-from darkdrawer.drawer.policy import AIMS
+from darkdrawer.drawer.policy import AIMS, check_aim
 from darkdrawer.objects import check_folder_options
 from darkdrawer.sim import routine, warp_backend
 
@@ -51,11 +51,7 @@ class GenerateConfig:
         if self.routine != routine.ROUTINE_NAME and not clamped:
             raise ValueError(f"routine must be {routine.ROUTINE_NAME!r} in the free drawer's "
                              "scene (its agent explores with the paper's routine)")
-        if self.aim not in AIMS:
-            raise ValueError(f"aim must be one of {', '.join(AIMS)}, got {self.aim!r}")
-        if self.aim != AIMS[0] and clamped:
-            raise ValueError(f"aim must be {AIMS[0]!r} in the fixed scene (the object is "
-                             "clamped at the centre)")
+        check_aim(self.aim, clamped, "the fixed scene (the object is clamped at the centre)")
         if self.backend == "warp" and not clamped:
             raise ValueError("the warp backend simulates the fixed scene only (the free "
                              "drawer's agent steps in Python)")

@@ -235,9 +235,7 @@ class Agent:
                  policy: Policy | None = None):
         self.hand, self.cfg = body, cfg or DrawerConfig()
         self.policy = policy or policy_for(self.cfg.mode)
-        if self.policy.mode is not self.cfg.mode:
-            raise ValueError(f"a {self.policy.mode} policy in a {self.cfg.mode} drawer")
-        self.policy.validate()
+        self.policy.validate(self.cfg.mode)
         # the exploration routine's targets (steps, 16) about home
         self.routine = routine.controls(self.policy.steps, routine.named(self.policy.routine))
         self.cur = rest_pose()
@@ -428,8 +426,9 @@ class Agent:
         it out, hold it up; try again (up to ``attempts``, default the mode's ``attempts``)
         while nothing is felt in the hand: the attempts made."""
         self.attempts = 0
-        self.correction = (np.zeros(2), 0.0)  # the grasp by touch's: (2,) m, height fraction
-        self.corrections = [self.correction]  # each attempt's, and the next's
+        # the grasp by touch's corrections, each attempt's and then the next's: (shift (2,) m,
+        # height fraction lower)
+        self.corrections = [(np.zeros(2), 0.0)]
         for attempt in range(1, (attempts or self.policy.attempts) + 1):
             self.attempts = attempt  # kept as it goes, for an attempt the env ends
             if self.grasp(reach if reach is not None and attempt == 1 else self.reach(found),
@@ -479,7 +478,7 @@ class Agent:
         attempts before learnt; lift only on the thumb's and GRIP_FINGERS fingers' touch,
         slowly, and let go on a slip; hold it up: whether the hand feels anything at the end.
         On a failure the next attempt's correction is set from what the close felt."""
-        shift, deeper = self.correction
+        shift, deeper = self.corrections[-1]
         grasp = replace(grasp, height=float(np.clip(grasp.height - deeper, 0.05, 0.9)))
         closed = self.free_grasp(grasp, Reach(at=reach.at + shift, top=reach.top))
         thumb = closed[THUMB].sum() > GRIP_FORCE
@@ -502,16 +501,16 @@ class Agent:
         """The next attempt's correction from what a failed close felt: SHIFT along the
         pinch towards the side that alone touched (the thumb's or the fingers'), else (both
         touched and it slipped, or neither touched) DEEPER."""
-        shift, deeper = self.correction
+        shift, deeper = self.corrections[-1]
         if thumb == (fingers > 0):
-            self.correction = (shift, deeper + DEEPER)
+            correction = (shift, deeper + DEEPER)
         else:
             at = self.hand.sensor_positions()[:, :2]
             axis = (at[THUMB].mean(axis=0)
                     - at[FINGER_SENSORS[0] + FINGER_SENSORS[1]].mean(axis=0))
             axis /= max(float(np.linalg.norm(axis)), 1e-9)
-            self.correction = (shift + SHIFT * (axis if thumb else -axis), deeper)
-        self.corrections.append(self.correction)
+            correction = (shift + SHIFT * (axis if thumb else -axis), deeper)
+        self.corrections.append(correction)
 
     def let_go(self) -> None:
         """Open the hand where it is, then lift to travel height."""

@@ -71,8 +71,11 @@ class Policy:
     aim: str = "centre"  # where the free mode runs it (AIMS)
     steps: int = routines.DEFAULT_STEPS  # control steps of one exploration
 
-    def validate(self) -> None:
-        """Raise ValueError naming the first bad setting."""
+    def validate(self, drawer: Mode | None = None) -> None:
+        """Raise ValueError naming the first bad setting (or that the policy is another mode's
+        than the ``drawer``'s it is to run in)."""
+        if drawer is not None and self.mode is not get_mode(drawer):
+            raise ValueError(f"a {self.mode} policy for the {get_mode(drawer)} drawer")
         if not isinstance(self.grasp, self.mode.grasp_class):
             raise ValueError(f"the {self.mode} mode runs a {self.mode.grasp_class.__name__}, "
                              f"got a {type(self.grasp).__name__}")
@@ -83,11 +86,8 @@ class Policy:
             raise ValueError(f"margin is a relative distance >= 0 (0: never), got {self.margin}")
         if self.touch_grasp and self.mode.clamped:
             raise ValueError("touch_grasp is the free mode's (the clamp hands the object over)")
-        if self.aim not in AIMS:
-            raise ValueError(f"aim must be one of {', '.join(AIMS)}, got {self.aim!r}")
-        if self.aim != AIMS[0] and self.mode.clamped:
-            raise ValueError(f"aim must be {AIMS[0]!r} in the clamped mode (its clamp holds the "
-                             "object at the centre)")
+        check_aim(self.aim, self.mode.clamped, "the clamped mode (its clamp holds the object at "
+                  "the centre)")
         routines.named(self.routine)  # an unknown name: ValueError
         if self.steps < len(routines.ROUTINE):
             raise ValueError(f"steps must be >= {len(routines.ROUTINE)}, got {self.steps}")
@@ -97,6 +97,15 @@ class Policy:
         out = {k: v for k, v in asdict(self).items() if k not in ("mode", "grasp")}
         out["margin"] = None if math.isinf(self.margin) else self.margin  # JSON has no inf
         return {"mode": self.mode.name, "grasp": self.grasp.to_json(), **out}
+
+
+def check_aim(aim: str, clamped: bool, there: str) -> None:
+    """Raise ValueError unless ``aim`` is one of AIMS, and the centre's where the object is
+    ``clamped`` (``there`` names that place in the message)."""
+    if aim not in AIMS:
+        raise ValueError(f"aim must be one of {', '.join(AIMS)}, got {aim!r}")
+    if aim != AIMS[0] and clamped:
+        raise ValueError(f"aim must be {AIMS[0]!r} in {there}")
 
 
 def tuned_grasp(mode: Mode | str) -> Grasp | FreeGrasp:

@@ -120,9 +120,7 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
     if policy is not None:
-        policy.validate()
-        if policy.mode is not cfg.mode:
-            raise ValueError(f"a {policy.mode} policy for the {cfg.mode} drawer")
+        policy.validate(cfg.mode)
     options.validate()
     for named in (video, video_success):  # as named, and as written: .mp4 (.gif: no ffmpeg)
         for path in () if named is None else (Path(named), Path(named).with_suffix(".mp4"),
