@@ -602,6 +602,40 @@ def test_an_ambiguous_choice_explores_the_nearest_two_again():
         assert steps_more > steps_once + 2 * (n - 1) * routine.DEFAULT_STEPS
 
 
+class Emptying(drawer.Agent):
+    """An agent whose drawer has each object taken out (put on the floor beside it) before
+    every visit after its first ``keep`` visits."""
+
+    def __init__(self, d, data, keep, *args):
+        super().__init__(*args)
+        self.d, self.data, self.keep, self.visits = d, data, keep, 0
+
+    def visit(self, c):
+        self.visits += 1
+        if self.visits > self.keep:
+            joint = self.d.model.joint(f"object_{self.d.compartments.index(c)}_free")
+            self.data.qpos[joint.qposadr[0]:joint.qposadr[0] + 3] = (2.0 + c, 2.0, 0.5)
+            self.data.qvel[joint.dofadr[0]:joint.dofadr[0] + 6] = 0.0
+        return super().visit(c)
+
+
+def test_a_compartment_felt_empty_again_is_explored_no_more():
+    """Sequentially, a compartment felt empty on a re-visit keeps the explorations it had,
+    its embedding their mean: three explorations allowed, the nearest two emptied after
+    their second, decide as two explorations did."""
+    cfg = drawer.DrawerConfig(mode="free")
+    ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
+    runs = {}
+    searched = drawer.MAX_OBJECTS + 2  # the search's visits (every compartment), 2 re-visits
+    for explorations, keep in ((2, 99), (3, searched)):
+        d, data = drawer.trial_drawer(TRIO, TRIO_TRIAL, cfg)
+        agent = Emptying(d, data, keep, hand_in(d, data), cfg, drawer.policy_for(
+            "free", explorations=explorations, margin=np.inf))
+        pick, distances = agent.decide(ident)
+        runs[explorations] = (pick.compartment, distances, sorted(agent.explorations))
+    assert runs[3] == runs[2] and runs[2][2] == [1, 2, 2]
+
+
 def test_a_free_grasps_attempts_follow_its_regrasp_rule(tmp_path):
     """"same" repeats the tuned grasp; "turn" and "vary" change the pronation, or the pinch
     point's height and place, attempt by attempt, and come back to the tuned grasp's numbers

@@ -391,29 +391,30 @@ class Agent:
         the nearest: the chosen compartment's Found (None: all felt empty) and the distances by
         compartment. Sequentially (the policy's ``explorations`` and ``margin``): while the
         second nearest is within ``margin`` (relative) of the nearest and either has fewer
-        than ``explorations`` explorations, both are explored again; a compartment's embedding
-        is the mean of its explorations'."""
+        than ``explorations`` explorations, both are explored again (one felt empty on a visit is
+        explored no more); a compartment's embedding is the mean of its explorations'."""
         found = self.search()
         explored = [f for f in found if f.touch is not None]
         if not explored:
             return None, {}
         q = embed_query(identifier, self.hand.query())
         embeddings = [[e] for e in embed_touch(identifier, np.stack([f.touch for f in explored]))]
+        settled = set()  # felt empty on a visit: explored no more, its embedding as it stands
         while True:
             k, dist = nearest(q, np.stack([np.mean(e, axis=0) for e in embeddings]))
             if len(explored) < 2:
                 break
             pair = np.argsort(dist, kind="stable")[:2]
-            again = [j for j in pair if len(embeddings[j]) < self.policy.explorations]
+            again = [j for j in pair
+                     if len(embeddings[j]) < self.policy.explorations and j not in settled]
             margin = self.policy.margin  # inf: never sure while explorations remain
             sure = np.isfinite(margin) and dist[pair[1]] - dist[pair[0]] >= margin * dist[pair[0]]
             if not again or sure:
                 break
             for j in again:
                 touch = self.visit(explored[j].compartment).touch
-                if touch is None:  # felt empty now: no more explorations of it
-                    embeddings[j] += [embeddings[j][-1]] * (self.policy.explorations
-                                                            - len(embeddings[j]))
+                if touch is None:
+                    settled.add(j)
                 else:
                     embeddings[j].append(embed_touch(identifier, touch[None])[0])
         self.explorations = [len(e) for e in embeddings]
