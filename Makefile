@@ -19,18 +19,20 @@ $(STAMP): pyproject.toml
 
 DD := $(VENV)/bin/darkdrawer
 
-# The drawer runs the shipped models (`darkdrawer models`), the best of each mode.
+# The drawer runs the shipped models (`darkdrawer models`), the best of each mode; the free
+# drawer, the headline, on the README's 200 drawers (its command), so that its rate is the
+# README's; the clamped one on 10.
 demo: $(STAMP)
 	$(DD) show --object mug --out $(OUT)/show
 	$(DD) probe --episodes 20
 	$(DD) reproduce --quick --out $(OUT)/quick
 	$(DD) retrieve --mode clamped --p 3 --trials 10 --video-success $(OUT)/clamped-success.mp4 --video-failures $(OUT)/clamped-failures
-	$(DD) retrieve --mode free --p 3 --trials 10 --video-success $(OUT)/free-success.mp4 --video-failures $(OUT)/free-failures
+	$(DD) retrieve --mode free --p 3 --trials 200 --video-success $(OUT)/free-success.mp4 --video-failures $(OUT)/free-failures
 	@echo
 	@echo "darkdrawer demo: what it made, in $(OUT)/"
 	@echo "  an episode in pictures:   $(OUT)/show/ (scene.png, image.png, touch.png, routine.mp4)"
 	@echo "  the paper's tables (quick profile): $(OUT)/quick/report.md"
-	@echo "  the drawer, clamped and free (shipped models, 10 drawers each, p = 3):"
+	@echo "  the drawer at p = 3 with the shipped models, clamped (10 drawers) and free (the README's 200):"
 	@echo "    a success: $(OUT)/clamped-success.mp4, $(OUT)/free-success.mp4"
 	@echo "    the first failure of each cause: $(OUT)/clamped-failures/, $(OUT)/free-failures/"
 

@@ -121,3 +121,16 @@ def test_the_readmes_python_runs_the_drawer(capsys):
     exec(compile(block.group(1), "README.md", "exec"), {})  # noqa: S102 - the README's own code
     outcome = capsys.readouterr().out
     assert "success" in outcome
+
+
+def test_the_demo_runs_the_commands_the_manual_lists():
+    """`make demo`'s commands are the ones Getting started lists, the free drawer the
+    README's 200 drawers."""
+    root = README.parent
+    recipe = re.search(r"^demo:.*?\n((?:\t.*\n)+)", (root / "Makefile").read_text(), re.M)
+    made = [line.strip().replace("$(DD)", "darkdrawer").replace("$(OUT)", "runs/demo")
+            for line in recipe.group(1).splitlines() if "$(DD)" in line]
+    manual = (root / "docs" / "getting-started.md").read_text()
+    listed = re.search(r"`make demo` runs.*?```bash\n(.*?)```", manual, re.S).group(1)
+    assert made == listed.strip().splitlines()
+    assert "retrieve --mode free --p 3 --trials 200" in "\n".join(made)
