@@ -2,7 +2,7 @@
 levers"): raw touch 1-NN, leave-one-out, over 40 shapes x 5 free-scene explorations of
 procedural-val, one process per aim.
 
-    python scripts/aim_screen.py [centre felt]
+    python scripts/aim_screen.py [centre felt hand]
 """
 
 import sys

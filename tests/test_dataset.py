@@ -225,11 +225,12 @@ def test_free_drawer_scene_store_is_valid_faithful_and_worker_invariant(tmp_path
     assert (a["touch"].sum(axis=(1, 2)) > 0).sum() > 12
 
 
-def test_a_felt_aim_is_recorded_and_explored_with(tmp_path):
-    """A drawer-free store explored about where the claw felt each object records its aim,
-    and so does a model trained on it, so that the drawer's agent aims as it did; its
-    episodes are the agent's felt visit for the stored seed: the same seeds as the centre's
-    store, touched otherwise. A store of the centre's aim records none (as before aims)."""
+@pytest.mark.parametrize("aim", ["felt", "hand"])
+def test_an_aim_is_recorded_and_explored_with(tmp_path, aim):
+    """A drawer-free store explored about where the claw felt each object (or in hand) records
+    its aim, and so does a model trained on it, so that the drawer's agent aims as it did; its
+    episodes are the agent's visit for the stored seed: the same seeds as the centre's store,
+    touched otherwise. A store of the centre's aim records none (as before aims)."""
     from types import SimpleNamespace
 
     from darkdrawer.drawer import policy_for
@@ -238,19 +239,19 @@ def test_a_felt_aim_is_recorded_and_explored_with(tmp_path):
 
     cfg = GenerateConfig(object_set="procedural:3", episodes_per_object=2, steps=60, seed=2,
                          unit_size=2, scene="drawer-free")
-    centre, felt = (generate(c, tmp_path / f"{c.aim}.zarr", RunOptions(workers=1),
-                             show_progress=False) for c in (cfg, replace(cfg, aim="felt")))
+    centre, aimed = (generate(c, tmp_path / f"{c.aim}.zarr", RunOptions(workers=1),
+                              show_progress=False) for c in (cfg, replace(cfg, aim=aim)))
     assert "aim" not in zarr.open_group(str(centre), mode="r").attrs["config"]
-    assert zarr.open_group(str(felt), mode="r").attrs["config"]["aim"] == "felt"
-    a, b = load_episodes(centre), load_episodes(felt)
-    assert (a.aim, b.aim) == ("centre", "felt")
+    assert zarr.open_group(str(aimed), mode="r").attrs["config"]["aim"] == aim
+    a, b = load_episodes(centre), load_episodes(aimed)
+    assert (a.aim, b.aim) == ("centre", aim)
     assert np.array_equal(a.seed, b.seed) and not np.array_equal(a.touch, b.touch)
     obj = load_object_set("procedural:3").objects[1]
     touch = free_episode(obj, *draw_placement(np.random.default_rng(b.seed[3])), steps=60,
-                         aim="felt")[0]
+                         aim=aim)[0]
     np.testing.assert_array_equal(b.touch[3], touch)
     model = SimpleNamespace(checkpoint=checkpoint_meta(b))
-    assert (model.checkpoint["aim"], policy_for("free", model).aim) == ("felt", "felt")
+    assert (model.checkpoint["aim"], policy_for("free", model).aim) == (aim, aim)
 
 
 def test_bad_config_is_refused(tmp_path):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from darkdrawer import drawer
-from darkdrawer.drawer.layout import SLIDE_Z
+from darkdrawer.drawer.layout import PITCH, SLIDE_Z
 from darkdrawer.drawer.scene import FINGER_MCP, LIFT_INTENT
 from darkdrawer.objects import ObjectSet, load_object_set
 from darkdrawer.options import RunOptions
@@ -456,8 +456,9 @@ class StepOnly:
 LEVERS = {"aim": "felt", "explorations": 3, "touch_grasp": True}
 
 
-@pytest.mark.parametrize(("mode", "levers"), [("clamped", {}), ("free", {}), ("free", LEVERS)],
-                         ids=["clamped", "free", "free-levers"])
+@pytest.mark.parametrize(("mode", "levers"), [("clamped", {}), ("free", {}), ("free", LEVERS),
+                                               ("free", {"aim": "hand"})],
+                         ids=["clamped", "free", "free-levers", "free-in-hand"])
 def test_the_agent_reaches_the_simulation_only_through_the_env(mode, levers):
     """The whole agent (search, choice, grasps) driven through nothing but ``env.step`` and the
     first observation decides exactly as ``run_trial``: an agent that read the simulator (an
@@ -634,6 +635,63 @@ def test_a_compartment_felt_empty_again_is_explored_no_more():
         pick, distances = agent.decide(ident)
         runs[explorations] = (pick.compartment, distances, sorted(agent.explorations))
     assert runs[3] == runs[2] and runs[2][2] == [1, 2, 2]
+
+
+def test_an_object_felt_in_hand_is_lifted_inside_the_drawer_and_put_back():
+    """The routine in hand: the can, grasped where the claw felt it, is touched through most
+    of the routine, rises no more than the routine's lift (the env ends no episode: nothing is
+    out), and lies in its compartment again afterwards, the hand away from it."""
+    cfg = drawer.DrawerConfig(mode="free")
+    d, data = drawer.trial_drawer(TRIO, TRIO_TRIAL, cfg)
+    c = TRIO_TRIAL.compartments[TRIO_TRIAL.objects.index("can")]
+    body = d.bodies[d.compartments.index(c)]
+    rest, heights = data.xpos[body].copy(), []
+    agent = drawer.Agent(hand_in(d, data, on_step=lambda: heights.append(data.xpos[body][2])),
+                         cfg, drawer.policy_for("free", aim="hand"))
+    touch = agent.feel_in_hand(agent.felt_reach(c, agent.locate(c)))
+    assert touch.shape == (routine.DEFAULT_STEPS, 19) and not agent.hand.ended
+    assert (touch.sum(axis=1) > 0.05).mean() > 0.9
+    assert 0.0 < max(heights) - rest[2] < 1.5 * routine.HELD_LIFT
+    after = data.xpos[body]
+    assert after[2] < rest[2] + 0.01
+    assert (np.abs(after[:2] - drawer.compartment_centres()[c]) < np.divide(PITCH, 2)).all()
+    assert agent.hand.step(agent.cur).sum() == 0.0  # the hand has let go and lifted away
+
+
+class HandTemplates(TemplateIdentifier):
+    """A stand-in checker of touch felt in hand: templates, its checkpoint's aim "hand"."""
+
+    checkpoint = {"aim": "hand"}
+
+
+def test_the_in_hand_check_chooses_between_the_nearest_two_felt_in_hand():
+    """With an in-hand check, the search's nearest two are felt in hand, and the checker's
+    distances (to its template) choose between them, the search's distances unchanged;
+    a checker of touch not felt in hand, the clamped mode and the touch-query ceiling are
+    refused."""
+    from darkdrawer.drawer.identify import InHandCheck
+
+    cfg = drawer.DrawerConfig(mode="free")
+    ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
+    d, data = drawer.trial_drawer(TRIO, TRIO_TRIAL, cfg)
+    plain = drawer.Agent(hand_in(d, data), cfg, drawer.policy_for("free", explorations=1))
+    first, distances = plain.decide(ident)
+    second = sorted(distances, key=distances.get)[1]
+    d, data = drawer.trial_drawer(TRIO, TRIO_TRIAL, cfg)
+    agent = drawer.Agent(hand_in(d, data), cfg, drawer.policy_for("free", explorations=1))
+    checker = HandTemplates(np.zeros((1, 19)))
+    pick, again = agent.decide(InHandCheck(ident, checker))
+    assert again == distances and set(agent.checked) == {first.compartment, second}
+    assert pick.compartment == min(agent.checked, key=agent.checked.get)
+    with pytest.raises(ValueError, match="felt in hand"):
+        InHandCheck(ident, TemplateIdentifier(np.zeros((1, 19))))
+    clamped = drawer.DrawerConfig(mode="clamped")
+    d, data = drawer.trial_drawer(TRIO, TRIO_TRIAL, clamped)
+    with pytest.raises(ValueError, match="free mode's"):
+        drawer.Agent(hand_in(d, data), clamped).decide(InHandCheck(ident, checker))
+    with pytest.raises(ValueError, match="without the in-hand check"):
+        drawer.retrieve(PAIR, InHandCheck(ident, checker), p=2, touch_query=True,
+                        progress=False, cfg=cfg)
 
 
 def test_a_free_grasps_attempts_follow_its_regrasp_rule(tmp_path):

@@ -174,9 +174,10 @@ def _generate_arguments(p: argparse.ArgumentParser) -> None:
                    help="the exploration routine: the paper's (the default), or "
                         "palpate-grasp-turns (six grasp rotations for its three; a model trained "
                         "on it explores the drawer with it; the fixed scene only)")
-    p.add_argument("--aim", choices=("centre", "felt"), default=GenerateConfig.aim,
+    p.add_argument("--aim", default=GenerateConfig.aim,
                    help="the drawer-free scene: run the routine about the compartment's centre "
-                        "(the default) or about the object as the claw felt it; a model "
+                        "(centre, the default) or about the object as the claw felt it (felt), "
+                        "or the routine in hand once it is grasped there (hand); a model "
                         "trained on the store explores the drawer so")
     p.add_argument("--out", required=True,
                    help="the store: a folder (data/default.zarr) or a URL (s3://bucket/x.zarr, "

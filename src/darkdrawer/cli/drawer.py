@@ -53,6 +53,7 @@ def _drawer_setup(args, command: str):
     of a drawer command's arguments; a warning when the checkpoint explored another scene."""
     from darkdrawer import shipped
     from darkdrawer.drawer import DrawerConfig, load_grasp, policy_for
+    from darkdrawer.drawer.identify import InHandCheck
     from darkdrawer.methods.protocol import check_drawer_objects
     from darkdrawer.methods.registry import load_model
 
@@ -63,6 +64,13 @@ def _drawer_setup(args, command: str):
                   else load_model(name, verify=options.verify))
     if identifier is not None:
         check_drawer_objects(identifier.checkpoint, objects, args.split)
+    if args.check_in_hand is not None:
+        if identifier is None or args.mode != "free":
+            raise ValueError("--check-in-hand checks a learned model's choice in the free "
+                             "drawer: give --checkpoint (or a shipped one) and --mode free")
+        checker = load_model(args.check_in_hand, verify=options.verify)
+        check_drawer_objects(checker.checkpoint, objects, args.split)
+        identifier = InHandCheck(identifier, checker)
     grasps = dict(load_grasp(path) for path in args.grasp or ())
     cfg = DrawerConfig(mode=args.mode)
     mismatch = cfg.mode.mismatch(identifier.checkpoint) if identifier else None
@@ -117,6 +125,9 @@ def _drawer_arguments(p: argparse.ArgumentParser, trials: str) -> None:
                         "again; inf: up to --explorations every time)")
     p.add_argument("--touch-grasp", action="store_true",
                    help="free mode: close, lift and grasp again by touch (the closed loop)")
+    p.add_argument("--check-in-hand", default=None, metavar="CHECKPOINT",
+                   help="free mode: feel the nearest two in hand and let this model (trained "
+                        "on a store of `generate --aim hand`) choose between them")
     _workers_argument(p)
     _executor_arguments(p)
     _device_argument(p, "where a checkpoint's networks run")
@@ -161,10 +172,13 @@ def cmd_retrieve(args) -> int:
     rows = [[k, " ".join(d["objects"]), d["target"] or "?", d["chosen"], d["identified"],
              d["grasped"]] for k, d in enumerate(result["decisions"][:args.show])]
     print(_table(rows, ["trial", "drawer", "target", "chosen", "identified", "grasped"]))
-    who = ("pixel-template baseline" if identifier is None else
-           f"shipped model {identifier.checkpoint['shipped']}, method {identifier.method.name}"
-           if identifier.checkpoint.get("shipped") else
-           f"method {identifier.method.name}, checkpoint {identifier.checkpoint['directory']}")
+    model = getattr(identifier, "identifier", identifier)  # an in-hand check's search model
+    who = ("pixel-template baseline" if model is None else
+           f"shipped model {model.checkpoint['shipped']}, method {model.method.name}"
+           if model.checkpoint.get("shipped") else
+           f"method {model.method.name}, checkpoint {model.checkpoint['directory']}")
+    if model is not identifier:
+        who += f", checked in hand by {args.check_in_hand}"
     query = "the target's touch (the touch-query ceiling)" if args.touch_query else "its image"
     print(f"\n{args.trials} trials, p={args.p}, {args.mode} mode, {args.split} objects of "
           f"{objects.name!r} ({who}; query: {query}; chance {1 / args.p:.3f}):")

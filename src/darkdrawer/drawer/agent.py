@@ -23,7 +23,9 @@ From rest at home it visits all six compartments along a snake (``search``):
 
 Once every compartment is searched it ``decide``s: the compartment whose touch embeds nearest
 the query image, after exploring the nearest two again while they are within the policy's
-margin of each other (up to its ``explorations``).
+margin of each other (up to its ``explorations``); with an in-hand check (identify.InHandCheck)
+it then feels the nearest two in hand (``feel_in_hand``: grasped, lifted a few centimetres
+inside the drawer, the routine in hand, put back) and the check's model chooses between them.
 
 To retrieve the chosen compartment's object it ``reach``es it: clamped, it returns to that
 compartment's dock; free, exploring may have pushed the object a few centimetres, so the claw
@@ -94,6 +96,9 @@ TOUCH_LIFT_STEPS = 160
 SLIP_FRACTION = 0.2
 SHIFT = 0.01  # m
 DEEPER = 0.15
+RELEASE_RISE = 0.03  # m the hand rises while it opens to put an object back
+FLEXION = [hand.CONTROLS.index(j) for j in ("thumb_MCP", "thumb_PIP", "thumb_DIP", "index_MCP",
+                                            "middle_MCP", "ring_MCP", "pinky_MCP")]
 THUMB = [k for k, n in enumerate(hand.TOUCH_SENSORS) if n.startswith("S_thumb")]
 FINGER_SENSORS = [[k for k, n in enumerate(hand.TOUCH_SENSORS) if n.startswith(f"S_{f}_")]
                   for f in hand.FINGERS]
@@ -241,6 +246,7 @@ class Agent:
         self.cur = rest_pose()
         self.found: list[Found] = []  # what search has felt so far
         self.explorations: list[int] = []  # decide: explorations of each explored compartment
+        self.checked: dict[int, float] = {}  # check_in_hand: the checker's distances
         self.attempts = 0  # grasps retrieve has begun
         self.claw = rest_pose()  # the locating pose (16,): CLAW on the rest pose
         self.claw[[hand.ACTUATOR_NAMES.index(f"A_{k}") for k in CLAW]] = list(CLAW.values())
@@ -380,10 +386,43 @@ class Agent:
 
     def explore_free(self, c: int, top: float | None = None) -> np.ndarray:
         """Free mode: aim at compartment ``c`` (aim_dock, from the ``top`` found), open the
-        hand, move to the dock, run the routine: its touch (T, 19) N."""
+        hand, move to the dock, run the routine: its touch (T, 19) N. Aim "hand": feel the
+        object in hand instead (feel_in_hand, where the claw felt it)."""
+        if self.policy.aim == "hand":
+            return self.feel_in_hand(self.felt_reach(c, top))
         dock = self.aim_dock(c, top)
         self.lower_to(dock)
         return self.routine_at(dock)
+
+    def felt_reach(self, c: int, top: float | None = None) -> Reach:
+        """Free mode: where the object in compartment ``c`` lies, by ``feel`` (each probe from
+        FEEL_ABOVE over the ``top`` ``locate`` found, else from FEEL_START); nothing felt: the
+        centre, FREE_CENTRE_HEIGHT."""
+        felt = self.feel(c, FEEL_START if top is None else min(FEEL_START, top + FEEL_ABOVE))
+        if felt is None:
+            return Reach(at=compartment_centres()[c], top=FREE_CENTRE_HEIGHT)
+        return Reach(at=felt[0], top=felt[1])
+
+    def feel_in_hand(self, reach: Reach) -> np.ndarray:
+        """Free mode: grasp the object at ``reach`` (the policy's first grasp), run the routine
+        in hand (routine.held_controls: lifted a few centimetres, inside the drawer), put it
+        back down and let go: the routine's touch (T, 19) N."""
+        self.free_grasp(self.policy.grasp.attempt(1), reach)
+        grip = self.cur.copy()
+        touch = self.play(routine.held_controls(grip, self.policy.steps), record=True)
+        self.put_back(grip)
+        return touch
+
+    def put_back(self, grip: np.ndarray) -> None:
+        """Lower a held object to where the grip ``grip`` (16,) took it, open the digits'
+        flexion (abduction kept, so that no digit sweeps across it) while rising RELEASE_RISE,
+        then lift to travel height."""
+        self.go(grip[SLIDES], VERTICAL_SPEED, grip)
+        opened = grip.copy()
+        opened[FLEXION] = 0.0
+        opened[SLIDE_Z] += RELEASE_RISE
+        self.play(ramp(self.cur, opened, CLOSE_STEPS // 2))
+        self.go((*self.cur[SLIDES][:2], 0.0), VERTICAL_SPEED)
 
     # -- the choice -----------------------------------------------------------------------
     def decide(self, identifier) -> tuple[Found | None, dict[int, float]]:
@@ -418,7 +457,24 @@ class Agent:
                 else:
                     embeddings[j].append(embed_touch(identifier, touch[None])[0])
         self.explorations = [len(e) for e in embeddings]
+        checker = getattr(identifier, "checker", None)  # an InHandCheck's
+        if checker is not None and len(explored) > 1:
+            k = self.check_in_hand(checker, explored, dist)
         return explored[k], {f.compartment: float(x) for f, x in zip(explored, dist, strict=True)}
+
+    def check_in_hand(self, checker, explored: list[Found], dist: np.ndarray) -> int:
+        """Free mode: feel the objects of the nearest two of ``explored`` (by ``dist`` (p,))
+        in hand, and choose between them by ``checker``'s distances from the query (kept in
+        ``checked`` by compartment): the index in ``explored`` chosen."""
+        if self.cfg.mode.clamped:
+            raise ValueError("the in-hand check is the free mode's (the clamp holds the object)")
+        pair = np.argsort(dist, kind="stable")[:2]
+        touch = np.stack([self.feel_in_hand(self.felt_reach(explored[j].compartment))
+                          for j in pair])
+        i, near = nearest(embed_query(checker, self.hand.query()), embed_touch(checker, touch))
+        self.checked = {explored[j].compartment: float(x) for j, x in zip(pair, near,
+                                                                          strict=True)}
+        return int(pair[i])
 
     # -- retrieval ------------------------------------------------------------------------
     def retrieve(self, found: Found, reach: Reach | None = None,
@@ -442,10 +498,7 @@ class Agent:
         (exploring may have moved it; nothing felt: the centre, FREE_CENTRE_HEIGHT)."""
         if self.cfg.mode.clamped:
             return Reach(dock=self.dock(found.compartment))
-        felt = self.feel(found.compartment, FEEL_START)
-        if felt is None:
-            return Reach(at=compartment_centres()[found.compartment], top=FREE_CENTRE_HEIGHT)
-        return Reach(at=felt[0], top=felt[1])
+        return self.felt_reach(found.compartment)
 
     def grasp(self, reach: Reach, attempt: int = 1) -> bool:
         """Run the mode's grasp from ``reach`` (the ``attempt``-th), lift the object out, hold

@@ -3,10 +3,11 @@ found and explored by the agent exactly as in a free-mode trial.
 
 Each episode drops the object in a random z-rotation at a random offset (up to FREE_OFFSET)
 from the centre of compartment EPISODE_COMPARTMENT, settles it, and runs the agent's free-mode
-visit (``Agent.locate``, ``Agent.aim_dock``, then the routine; the routine runs even in the
-rare episode where the descent felt nothing, since the label is known). The stored pose is the
-object's orientation when the hand moves to the routine's start, so that its image is the one
-a query shows. The physics depends on (object, pose, offset) alone, so episodes are
+visit (``Agent.locate``, ``Agent.aim_dock``, then the routine; aim "hand": ``Agent.felt_reach``,
+then the routine in hand, ``Agent.feel_in_hand``; the routine runs even in the rare episode
+where the descent felt nothing, since the label is known). The stored pose is the object's
+orientation when the hand moves to the routine's start (to the grasp), so that its image is
+the one a query shows. The physics depends on (object, pose, offset) alone, so episodes are
 independent of one another and of how many processes run them.
 """
 
@@ -57,9 +58,15 @@ def free_episode(obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
     env, obs = DrawerRetrievalEnv.around(drawer, data)  # no target: the episode only runs
     policy = policy_for(drawer.cfg.mode, steps=steps, routine=explore, aim=aim)
     agent = Agent(Hand(env, obs), drawer.cfg, policy)
-    dock = agent.aim_dock(EPISODE_COMPARTMENT, agent.locate(EPISODE_COMPARTMENT))
-    start = data.xquat[drawer.bodies[0]].copy()  # the label's pose: the harness's, not the agent's
-    agent.lower_to(dock)
-    touch = agent.routine_at(dock)
+    top = agent.locate(EPISODE_COMPARTMENT)
+    if aim == "hand":
+        reach = agent.felt_reach(EPISODE_COMPARTMENT, top)
+        start = data.xquat[drawer.bodies[0]].copy()  # the label's pose: the harness's
+        touch = agent.feel_in_hand(reach)
+    else:
+        dock = agent.aim_dock(EPISODE_COMPARTMENT, top)
+        start = data.xquat[drawer.bodies[0]].copy()
+        agent.lower_to(dock)
+        touch = agent.routine_at(dock)
     stable = not scene.unstable(data)
     return touch, start / np.linalg.norm(start), bool(stable and np.isfinite(touch).all())

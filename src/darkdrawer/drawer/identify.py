@@ -26,6 +26,33 @@ class Identifier(Protocol):
         """Embedding of B explorations' per-step touch: (B, T, 19) float32 N -> (B, D)."""
 
 
+class InHandCheck:
+    """The search's ``identifier`` with a ``checker`` trained on touch felt in hand (a store of
+    the aim "hand"): the agent feels the nearest two compartments' objects in hand and the
+    checker chooses between them (Agent.check_in_hand). It embeds as the identifier does."""
+
+    def __init__(self, identifier: Identifier, checker: Identifier):
+        aim = (getattr(checker, "checkpoint", None) or {}).get("aim", "centre")
+        if aim != "hand":
+            raise ValueError("the in-hand check needs a model trained on touch felt in hand (a "
+                             f"store of `generate --aim hand`), got one of the aim {aim!r}")
+        self.identifier, self.checker = identifier, checker
+        self.checkpoint = getattr(identifier, "checkpoint", None)  # the search's metadata
+
+    def embed_query(self, images: np.ndarray) -> np.ndarray:
+        """The identifier's: (B, 64, 64) uint8 -> (B, D)."""
+        return self.identifier.embed_query(images)
+
+    def embed_touch(self, touch: np.ndarray) -> np.ndarray:
+        """The identifier's: (B, T, 19) N -> (B, D)."""
+        return self.identifier.embed_touch(touch)
+
+    def to(self, device: str) -> InHandCheck:
+        """Both networks moved to ``device``, where they have any."""
+        moved = [m.to(device) if hasattr(m, "to") else m for m in (self.identifier, self.checker)]
+        return InHandCheck(*moved)
+
+
 def check_images(images: np.ndarray) -> np.ndarray:
     """Return ``images`` if they are (B, 64, 64) uint8, else raise a clear ValueError."""
     images = np.asarray(images)

@@ -52,9 +52,11 @@ ATTEMPTS = {"clamped": 1, "free": 5}
 # levers"): free (5, 0.2) with its felt-aim model; clamped 1, the search alone.
 EXPLORATIONS = {"clamped": 1, "free": 5}
 MARGIN = {"clamped": 0.0, "free": 0.2}
-# where the free mode runs its routine: about the compartment's centre, or about where the
-# claw felt the object (Agent.feel); a store records its episodes' aim, a checkpoint its store's
-AIMS = ("centre", "felt")
+# where the free mode explores: the routine about the compartment's centre, or about where the
+# claw felt the object (Agent.feel), or the routine in hand (routine.HELD) once it is grasped
+# where it was felt and lifted a few centimetres (Agent.feel_in_hand); a store records its
+# episodes' aim, a checkpoint its store's
+AIMS = ("centre", "felt", "hand")
 
 
 @dataclass(frozen=True)

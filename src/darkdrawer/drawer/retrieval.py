@@ -20,7 +20,7 @@ import numpy as np
 from darkdrawer.drawer.agent import Agent, EpisodeOver, Found, Hand
 from darkdrawer.drawer.baseline import PixelTemplateIdentifier
 from darkdrawer.drawer.env import DrawerRetrievalEnv
-from darkdrawer.drawer.identify import Identifier
+from darkdrawer.drawer.identify import Identifier, InHandCheck
 from darkdrawer.drawer.layout import MAX_OBJECTS
 from darkdrawer.drawer.policy import Policy, policy_for
 from darkdrawer.drawer.recording import Recorded
@@ -102,6 +102,9 @@ def other_exploration(obj: ObjectModel, policy: Policy, rng: np.random.Generator
 def identifier_record(identifier) -> dict:
     """What produced a result: a learned model's checkpoint (its folder, method and digest), or
     the baseline by name."""
+    if isinstance(identifier, InHandCheck):
+        return {**identifier_record(identifier.identifier),
+                "check_in_hand": identifier_record(identifier.checker)}
     if callable(getattr(identifier, "record", None)):  # a learned model (methods.base.Model)
         return identifier.record()
     if isinstance(identifier, PixelTemplateIdentifier):
@@ -184,6 +187,7 @@ def judge(trial: Trial, agent: Agent, pick: Found | None, distances: dict[int, f
         "chosen_compartment": chosen_c, "felt_empty": felt_empty,
         "empty_correct": felt_empty == sorted(set(range(MAX_OBJECTS)) - set(trial.compartments)),
         "distances": {str(c): round(x, 4) for c, x in distances.items()},
+        "checked_in_hand": {str(c): round(x, 4) for c, x in agent.checked.items()},
         "identified": chosen == trial.target if known else None,
         "grasped": bool(grasped), "grasp_attempts": agent.attempts,
         "success": bool(outcome["success"]) if known else None,

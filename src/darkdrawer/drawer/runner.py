@@ -18,7 +18,7 @@ import numpy as np
 
 from darkdrawer import artefacts, cluster, lerobot, processes, stats
 from darkdrawer.drawer.baseline import PixelTemplateIdentifier
-from darkdrawer.drawer.identify import Identifier, check_images
+from darkdrawer.drawer.identify import Identifier, InHandCheck, check_images
 from darkdrawer.drawer.layout import check_p
 from darkdrawer.drawer.policy import Policy, policy_for
 from darkdrawer.drawer.recording import Recording
@@ -117,6 +117,9 @@ def retrieve(objects, identifier: Identifier | None = None, p: int = 3, split: s
         query = check_images(np.asarray(query)[None])[0]
         if touch_query:
             raise ValueError("touch_query replaces the query image: give one or the other")
+    if touch_query and isinstance(identifier, InHandCheck):
+        raise ValueError("the touch-query ceiling is the search's identifier's: run it without "
+                         "the in-hand check")
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
     if policy is not None:

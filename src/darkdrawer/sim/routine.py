@@ -102,6 +102,45 @@ def _turns(routine: tuple[Keyframe, ...]) -> tuple[Keyframe, ...]:
     return routine[:first] + turns + routine[first + 3:]
 
 
+# The routine in hand (the drawer's aim "hand", Agent.feel_in_hand): from a grip, each pose a
+# change of the grip's targets (rad, m). The object is lifted a few centimetres, still inside
+# the drawer, squeezed, turned and flexed with the wrist, rolled against the thumb, and
+# loosened and gripped again, then held; the agent puts it back after it.
+HELD_LIFT = 0.04  # m, slide_z above the grip
+
+
+_FINGERS_MCP = ("index_MCP", "middle_MCP", "ring_MCP", "pinky_MCP")
+FIRM = 0.2  # rad, the fingers' and thumb's flexion beyond the grip while the object is held
+
+
+def _held(firm: float = FIRM, **pose: float) -> dict[str, float]:
+    """A held pose: lifted, the digits flexed ``firm`` beyond the grip, then ``pose``."""
+    return {"slide_z": HELD_LIFT, **dict.fromkeys(_FINGERS_MCP, firm),
+            "thumb_MCP": firm, "thumb_PIP": firm, **pose}
+
+
+HELD = (
+    Keyframe("lift", 6, _held()),
+    Keyframe("squeeze", 6, _held(1.5 * FIRM)),
+    Keyframe("ease", 4, _held()),
+    Keyframe("pronate", 6, _held(wrist_PRO=0.3)),
+    Keyframe("supinate", 6, _held(wrist_PRO=-0.3)),
+    Keyframe("flex", 6, _held(wrist_FLEX=0.3)),
+    Keyframe("roll_thumb", 5, _held(thumb_ABD=-0.2)),
+    Keyframe("loosen", 4, _held(FIRM / 2)),
+    Keyframe("regrip", 5, _held(1.5 * FIRM)),
+    Keyframe("hold", 3, _held()),
+)
+
+
+def held_controls(grip: np.ndarray, steps: int = DEFAULT_STEPS) -> np.ndarray:
+    """The routine in hand (HELD) from the grip's targets ``grip`` (16,): (steps, 16), rad
+    and m, each phase ramping from the last as the routine's do."""
+    grip = np.asarray(grip, np.float64)
+    return _through(grip, [grip + np.array([k.pose.get(n, 0.0) for n in hand.CONTROLS])
+                           for k in HELD], steps, HELD)
+
+
 # Named routines a dataset may be explored with (GenerateConfig.routine; the store records the
 # name, version and phases): name -> (keyframes, version).
 ROUTINES: dict[str, tuple[tuple[Keyframe, ...], int]] = {
@@ -139,19 +178,24 @@ def phase_bounds(steps: int = DEFAULT_STEPS,
 
 def controls(steps: int = DEFAULT_STEPS, routine: tuple[Keyframe, ...] = ROUTINE) -> np.ndarray:
     """The routine's actuator targets for each control step: (steps, 16), rad and m."""
-    if steps < len(routine):
-        raise ValueError(f"an episode needs at least {len(routine)} steps, got {steps}")
-    lo, hi = _ctrl_limits()
+    return _through(pose_vector({}), [pose_vector(k.pose) for k in routine], steps, routine)
+
+
+def _through(first: np.ndarray, targets: list[np.ndarray], steps: int,
+             keyframes: tuple[Keyframe, ...]) -> np.ndarray:
+    """Targets (steps, 16) from ``first`` through each keyframe's phase: a ramp over RAMP of
+    the phase to its target (16,), then held; clipped to the actuators' range."""
+    if steps < len(keyframes):
+        raise ValueError(f"an episode needs at least {len(keyframes)} steps, got {steps}")
     out = np.empty((steps, len(hand.ACTUATOR_NAMES)))
-    previous = pose_vector({})
-    for (_, start, end), key in zip(phase_bounds(steps, routine), routine, strict=True):
-        target = pose_vector(key.pose)
+    previous = first
+    for (_, start, end), target in zip(phase_bounds(steps, keyframes), targets, strict=True):
         n = end - start
         ramp = max(1, int(round(RAMP * n)))
         w = np.minimum(np.arange(1, n + 1) / ramp, 1.0)[:, None]
         out[start:end] = previous + w * (target - previous)
         previous = target
-    return np.clip(out, lo, hi)
+    return np.clip(out, *_ctrl_limits())
 
 
 def _ctrl_limits() -> tuple[np.ndarray, np.ndarray]:
