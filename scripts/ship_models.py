@@ -6,10 +6,11 @@ what it is, how it was made and what it measured (darkdrawer.shipped).
         --evaluate EVAL.json --evaluated-with "darkdrawer evaluate ..." \
         --drawer RETRIEVE.json --drawer-with "darkdrawer retrieve ..." --band 0.02 [--best]
 
-EVAL.json is `evaluate --out`'s, RETRIEVE.json `retrieve --json`'s (200 drawers at p = 3);
-the check figure (evaluation.retrieval.novel_map on shipped.check_store) is computed
-here, and ``--band``
-is how far another processor may move it (measured under scripts/capped-kernels.sh).
+A float16 copy (scripts/half_checkpoint.py) ships as it is, its figures measured on it; the
+card says which (``parameters``). EVAL.json is `evaluate --out`'s, RETRIEVE.json `retrieve
+--json`'s (200 drawers at p = 3); the check figure (evaluation.retrieval.novel_map on
+shipped.check_store) is computed here, and ``--band`` is how far another processor may move
+it (measured under scripts/capped-kernels.sh).
 """
 
 import argparse
@@ -17,6 +18,8 @@ import json
 import shutil
 import tempfile
 from pathlib import Path
+
+from safetensors.torch import load_file
 
 import darkdrawer
 from darkdrawer import shipped
@@ -58,8 +61,12 @@ def main() -> None:
     out.mkdir(parents=True)
     for name in (F1_FILE, F2_FILE, CONFIG_FILE, DIGEST_FILE):
         shutil.copy2(Path(model.checkpoint["directory"]) / name, out / name)
+    params = {k for k, _ in model.f1.named_parameters()}
+    dtype = {str(v.dtype).removeprefix("torch.") for k, v in load_file(
+        str(out / F1_FILE)).items() if k in params}
     card = {
         "name": args.name, "method": model.method.name, "mode": args.mode,
+        "parameters": "/".join(sorted(dtype)),  # float16: scripts/half_checkpoint.py's copy
         "best_for": args.mode if args.best else None,
         "trained_with": args.trained_with,
         "store": {"path": args.store, "generated_with": args.generated_with,

@@ -57,9 +57,10 @@ def check_stores(tmp_path_factory):
 def test_a_shipped_model_loads_by_name_and_gives_its_recorded_figure(name, check_stores):
     """By name, verified, its method's networks (a change of architecture fails to load it);
     on the check store of its mode, its recorded figure within the card's band, the same
-    twice. Measured: clamped 0.8329 natively and under capped kernels, free (felt) 0.62831 and
-    0.62829; the band, 0.02, is 30 times the larger move seen (0.0006, the centre-aimed free
-    model's)."""
+    twice. Measured natively and under capped kernels: joint-sequence 0.8329 both,
+    joint-sequence-free-felt 0.62831 and 0.62829, paper (float16) 0.31082 both,
+    paper-free-felt (float16) 0.25479 and 0.25446; the band, 0.02, is 30 times the largest move
+    seen (0.0006, the centre-aimed free model's)."""
     card = shipped.cards()[name]
     model = darkdrawer.load_model(name)
     assert model.checkpoint["shipped"] == name and model.method.name == card["method"]
