@@ -19,7 +19,8 @@ From rest at home it visits all six compartments along a snake (``search``):
   above the floor in any descent: the compartment is empty. Otherwise the hand lifts, opens
   and runs the routine about the compartment's centre, or (the policy's aim "felt") about
   where the claw's FEEL_GRID descents found the object, as the free-mode training data of
-  its identifier did; the object's centre taken at FREE_CENTRE_HEIGHT.
+  its identifier did; the object's centre taken at FREE_CENTRE_HEIGHT. Aim "hand": it grasps
+  the object there and runs the routine in hand instead (``feel_in_hand``), then puts it back.
 
 Once every compartment is searched it ``decide``s: the compartment whose touch embeds nearest
 the query image, after exploring the nearest two again while they are within the policy's
