@@ -377,13 +377,12 @@ class Agent:
 
     def aim_dock(self, c: int, top: float | None = None) -> np.ndarray:
         """Free mode: the dock (3,) m slide targets the routine runs about at compartment
-        ``c``: its centre's (aim "centre"), or the object's centroid's as ``feel`` finds it
-        (aim "felt", each probe from FEEL_ABOVE over the ``top`` ``locate`` found; the centre's
-        where nothing is felt)."""
+        ``c``: its centre's (aim "centre"), or the object's centroid's as ``felt_reach`` finds
+        it (aim "felt", from the ``top`` ``locate`` found; the centre's where nothing is
+        felt)."""
         if self.policy.aim == "centre":
             return self.free_dock(c)
-        felt = self.feel(c, FEEL_START if top is None else min(FEEL_START, top + FEEL_ABOVE))
-        return self.free_dock(c, None if felt is None else felt[0])
+        return self.free_dock(c, self.felt_reach(c, top).at)
 
     def explore_free(self, c: int, top: float | None = None) -> np.ndarray:
         """Free mode: aim at compartment ``c`` (aim_dock, from the ``top`` found), open the
