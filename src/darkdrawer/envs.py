@@ -25,13 +25,29 @@ import numpy as np
 from gymnasium import spaces
 
 from darkdrawer.drawer.env import SEARCH_HEIGHT, SEARCH_RADIUS, DrawerRetrievalEnv
+from darkdrawer.drawer.episodes import FreeExplorer, draw_placement
+from darkdrawer.drawer.scene import DRAWER_CAMERA
 from darkdrawer.objects import load_object_set
-from darkdrawer.sim import hand, observe, render, routine, scene
+from darkdrawer.sim import hand, observe, primitives, render, routine
+from darkdrawer.sim import scene as scene_lib
 
-__all__ = ["SEARCH_HEIGHT", "SEARCH_RADIUS", "DrawerRetrievalEnv", "ExploreEnv", "simulate_image"]
+__all__ = ["ACTIONS", "SCENES", "SEARCH_HEIGHT", "SEARCH_RADIUS", "DrawerRetrievalEnv",
+           "ExploreEnv", "simulate_image"]
+
+SCENES = ("clamped", "free")  # the dataset's scene (on its ball joint), or lying free in the drawer
+ACTIONS = ("targets", "primitives")  # 16 actuator targets a step, or one grid primitive
+
 
 class ExploreEnv(gym.Env):
-    """Explore one object held as in the dataset (the exploration scene) for ``steps`` steps.
+    """Explore one object for ``steps`` control steps, held as in the dataset (``scene``
+    "clamped") or lying free as it fell in a compartment of the drawer ("free").
+
+    ``actions`` "targets": each step applies the 16 actuator targets for 0.01 s and observes
+    the touch (19,) and ``qpos`` (25,). "primitives": each step is one grid primitive
+    (sim/primitives.py: MultiDiscrete kind, dx, dy, dz), PRIMITIVE_STEPS control steps about
+    the routine's start, and observes its touch (PRIMITIVE_STEPS, 19) N; the free scene offers
+    primitives only, its hand docked where the felt aim docks for the routine. ``run(primitive)``
+    moves through any Primitive (of any length) and returns its touch.
 
     ``reward_fn(obs, info) -> float`` is an optional reward hook (information gain, say); the
     reward is 0 without it. ``info["object"]`` names the object, ``info["label"]`` indexes it
@@ -44,62 +60,118 @@ class ExploreEnv(gym.Env):
     def __init__(self, object_set: str = "default", split: str = "all", obj: str | None = None,
                  seed: int | None = None, steps: int = routine.DEFAULT_STEPS, rotation: str = "z",
                  reward_fn: Callable[[dict, dict], float] | None = None, image: bool = False,
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, scene: str = "clamped",
+                 actions: str = "targets"):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        for name, value, allowed in (("scene", scene, SCENES), ("actions", actions, ACTIONS)):
+            if value not in allowed:
+                raise ValueError(f"{name} must be one of {', '.join(allowed)}, got {value!r}")
+        if (scene, actions) == ("free", "targets"):
+            raise ValueError("the free scene acts by primitives (actions='primitives'); for "
+                             "actuator targets in the drawer, use DrawerRetrieval-v0")
         self.objects = load_object_set(object_set)
         self.pool = self.objects.split(split)
         if obj is not None:
             self.pool[obj]  # noqa: B018 - a KeyError that lists the names
-        scene.random_poses(np.random.default_rng(0), 0, rotation)  # checks ``rotation``
+        scene_lib.random_poses(np.random.default_rng(0), 0, rotation)  # checks ``rotation``
         self.obj_name, self.steps, self.rotation = obj, int(steps), rotation
         self.reward_fn, self.image, self.render_mode = reward_fn, image, render_mode
-        slide = dict.fromkeys((s for s, _ in hand.SLIDES), hand.SLIDE_RANGE)
-        self.observation_space = spaces.Dict({"touch": observe.touch_space(),
-                                              "qpos": observe.qpos_space(slide)})
-        self.model = scene.build_model(self.pool[obj or self.pool.names[0]])
-        self.action_space = observe.action_space(self.model)
-        self._qlow, self._qhigh = (self.observation_space["qpos"].low,
-                                   self.observation_space["qpos"].high)
+        self.scene, self.actions = scene, actions
+        if actions == "targets":
+            slide = dict.fromkeys((s for s, _ in hand.SLIDES), hand.SLIDE_RANGE)
+            self.observation_space = spaces.Dict({"touch": observe.touch_space(),
+                                                  "qpos": observe.qpos_space(slide)})
+            self._qlow, self._qhigh = (self.observation_space["qpos"].low,
+                                       self.observation_space["qpos"].high)
+        else:
+            self.observation_space = spaces.Dict({"touch": spaces.Box(
+                0.0, np.inf, (primitives.PRIMITIVE_STEPS, len(hand.TOUCH_SENSORS)), np.float32)})
+        self.model = scene_lib.build_model(self.pool[obj or self.pool.names[0]])
+        self.action_space = (observe.action_space(self.model) if actions == "targets"
+                             else spaces.MultiDiscrete(primitives.GRID_SHAPE))
         self.data: mujoco.MjData | None = None
         self._renderer = None
         self._info_now: dict = {}
         self._seed = seed
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Pick the object (unless fixed) and a random pose; the hand at home at rest."""
+        """Pick the object (``options["object"]``, else the constructor's, else at random) and
+        a random pose (free: a drop pose and offset, then the hand docked); the hand at rest."""
         super().reset(seed=seed if seed is not None else self._seed)
         self._seed = None  # the constructor's seed seeds the first reset only
-        label = (self.pool.names.index(self.obj_name) if self.obj_name is not None
+        name = (options or {}).get("object", self.obj_name)
+        if name is not None:
+            self.pool[name]  # noqa: B018 - a KeyError that lists the names
+        label = (self.pool.names.index(name) if name is not None
                  else int(self.np_random.integers(len(self.pool))))
         obj = self.pool.objects[label]
-        self.model = scene.build_model(obj)
-        self._qpos = observe.hand_qpos_index(self.model)
-        pose = scene.random_poses(self.np_random, 1, self.rotation)[0]
-        self.data = scene.initial_state(self.model, pose)
-        self._io = observe.HandIO(self.data, self._qpos, (self._qlow, self._qhigh))
+        image_model = scene_lib.build_model(obj)
+        if self.scene == "free":
+            self._free = FreeExplorer(obj, *draw_placement(self.np_random, self.rotation))
+            self.model, self.data, pose = self._free.model, self._free.data, self._free.pose
+        else:
+            self.model = image_model
+            pose = scene_lib.random_poses(self.np_random, 1, self.rotation)[0]
+            self.data = scene_lib.initial_state(self.model, pose)
+            self._io = observe.HandIO(self.data, observe.hand_qpos_index(self.model),
+                                      (self._qlow, self._qhigh) if self.actions == "targets"
+                                      else (-np.inf, np.inf))
+            self._last = None  # the last primitive's targets (16,)
         self._t = 0
         self._info_now = {"object": obj.name, "label": label, "pose": pose}
         if self.image:
-            self._info_now["image"] = simulate_image(self.model, pose)
+            self._info_now["image"] = simulate_image(image_model, pose)
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-        return self._obs(), self._info(0)
+        obs = (self._obs() if self.actions == "targets"
+               else {"touch": np.zeros(self.observation_space["touch"].shape, np.float32)})
+        return obs, self._info(0)
 
     def step(self, action):
-        """Apply the 16 actuator targets for one control step (0.01 s)."""
+        """Actions "targets": apply the 16 actuator targets for one control step (0.01 s).
+        "primitives": move through the grid primitive ``action`` (4,)."""
         if self.data is None:
             raise RuntimeError("call reset() before step()")
-        self._io.act(action)
-        mujoco.mj_step(self.model, self.data)
-        self._t += 1
-        obs, info = self._obs(), self._info(self._t)
+        if self.actions == "primitives":
+            obs = {"touch": self.run(primitives.from_grid(action))}
+            info = self._info(self._t)
+        else:
+            self._io.act(action)
+            mujoco.mj_step(self.model, self.data)
+            self._t += 1
+            obs, info = self._obs(), self._info(self._t)
         reward = float(self.reward_fn(obs, info)) if self.reward_fn is not None else 0.0
         return obs, reward, False, info["unstable"] or self._t >= self.steps, info
 
+    def run(self, primitive: primitives.Primitive, frames: list | None = None) -> np.ndarray:
+        """Move through ``primitive`` (actions "primitives"): its touch (steps, 19) float32 N;
+        with ``frames``, a rendered frame appended to it at the video's rate."""
+        if self.actions != "primitives":
+            raise RuntimeError("run() moves through primitives: make the env with "
+                               "actions='primitives'")
+        if self.data is None:
+            raise RuntimeError("call reset() before run()")
+        self._t += primitive.steps
+        each = round(1 / (render.VIDEO_FPS * self.model.opt.timestep))  # steps a frame
+        film = None if frames is None else (lambda: frames.append(self.render()))
+        if self.scene == "free":
+            return self._free.run(primitive, each, film)
+        ctrl = primitives.controls([primitive], self._last)
+        self._last = primitive.target()
+        touch = np.empty((len(ctrl), len(hand.TOUCH_SENSORS)), np.float32)
+        for t, c in enumerate(ctrl):
+            self._io.act(c)
+            mujoco.mj_step(self.model, self.data)
+            touch[t] = self._io.touch
+            if film is not None and (t + 1) % each == 0:
+                film()
+        return touch
+
     def _info(self, steps: int) -> dict:
-        info = {**self._info_now, "steps": steps, "unstable": self._io.unstable(),
+        unstable = (self._free.unstable() if self.scene == "free" else self._io.unstable())
+        info = {**self._info_now, "steps": steps, "unstable": unstable,
                 "pose": self._info_now["pose"].copy()}  # arrays copied: the caller's to change
         if self.image:
             info["image"] = info["image"].copy()
@@ -114,7 +186,8 @@ class ExploreEnv(gym.Env):
         if self.render_mode != "rgb_array" or self.data is None:
             return None
         if self._renderer is None:
-            self._renderer = render.FigureRenderer(self.model, show_sites=False)
+            camera = DRAWER_CAMERA if self.scene == "free" else scene_lib.SCENE_CAMERA
+            self._renderer = render.FigureRenderer(self.model, camera=camera, show_sites=False)
         return self._renderer.frame(self.data)
 
     def close(self):

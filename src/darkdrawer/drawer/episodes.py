@@ -13,6 +13,8 @@ independent of one another and of how many processes run them.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import mujoco
 import numpy as np
 
@@ -24,7 +26,7 @@ from darkdrawer.drawer.policy import AIMS, policy_for
 from darkdrawer.drawer.scene import Drawer, DrawerConfig
 from darkdrawer.lru import LruCache
 from darkdrawer.objects import ObjectModel
-from darkdrawer.sim import routine, scene
+from darkdrawer.sim import primitives, routine, scene
 
 EPISODE_COMPARTMENT = 4  # row 1, middle column: the hand touches no wall from any compartment
 CACHE_SIZE = 8  # compiled one-object drawers kept (episodes visit objects in order)
@@ -43,12 +45,11 @@ def draw_placement(rng: np.random.Generator, rotation: str = "z") -> tuple[np.nd
     return scene.random_poses(rng, 1, rotation)[0], rng.uniform(-FREE_OFFSET, FREE_OFFSET, 2)
 
 
-def free_episode(obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
-                 steps: int = routine.DEFAULT_STEPS, explore: str = routine.ROUTINE_NAME,
-                 aim: str = AIMS[0]) -> tuple[np.ndarray, np.ndarray, bool]:
-    """One free-mode episode, explored with the routine named ``explore`` about where ``aim``
-    (policy.AIMS) puts it: touch (steps, 19) float32 N, the pose (4,) at the routine's start,
-    and whether the simulation stayed stable."""
+def placed(obj: ObjectModel, pose: np.ndarray, offset: np.ndarray, explorer=None,
+           **policy) -> tuple[Agent, mujoco.MjData, Drawer]:
+    """``obj`` dropped in pose ``pose`` (4,) at ``offset`` (2,) m from EPISODE_COMPARTMENT's
+    centre and settled, with an agent of the free mode's policy (``policy`` overrides; its
+    ``explorer``, agent.Explorer) at home: the agent, the simulation's data and the drawer."""
     drawer = _drawer(obj)
     data = mujoco.MjData(drawer.model)
     qpos = drawer.model.qpos0.copy()
@@ -56,8 +57,19 @@ def free_episode(obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
     qpos[drawer.free_quat[0]] = pose
     drawer.reset(data, qpos)
     env, obs = DrawerRetrievalEnv.around(drawer, data)  # no target: the episode only runs
-    policy = policy_for(drawer.cfg.mode, steps=steps, routine=explore, aim=aim)
-    agent = Agent(Hand(env, obs), drawer.cfg, policy)
+    agent = Agent(Hand(env, obs), drawer.cfg, policy_for(drawer.cfg.mode, **policy), explorer)
+    return agent, data, drawer
+
+
+def free_episode(obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
+                 steps: int = routine.DEFAULT_STEPS, explore: str = routine.ROUTINE_NAME,
+                 aim: str = AIMS[0], explorer=None) -> tuple[np.ndarray, np.ndarray, bool]:
+    """One free-mode episode, explored with the routine named ``explore`` (or by ``explorer``'s
+    primitives, agent.Explorer) about where ``aim`` (policy.AIMS) puts it: touch (steps, 19)
+    float32 N, the pose (4,) at the routine's start, and whether the simulation stayed
+    stable."""
+    agent, data, drawer = placed(obj, pose, offset, explorer, steps=steps, routine=explore,
+                                 aim=aim)
     top = agent.locate(EPISODE_COMPARTMENT)
     if aim == "hand":
         reach = agent.felt_reach(EPISODE_COMPARTMENT, top)
@@ -67,6 +79,41 @@ def free_episode(obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
         dock = agent.aim_dock(EPISODE_COMPARTMENT, top)
         start = data.xquat[drawer.bodies[0]].copy()
         agent.lower_to(dock)
-        touch = agent.routine_at(dock)
+        touch = agent.routine_at(dock) if explorer is None else agent.explore_at(dock)
     stable = not scene.unstable(data)
     return touch, start / np.linalg.norm(start), bool(stable and np.isfinite(touch).all())
+
+
+class FreeExplorer:
+    """Primitives (sim/primitives.py) in the free scene: ``obj`` dropped as ``free_episode``
+    drops it, found and docked at as the agent of aim ``aim`` docks for its routine; then each
+    ``run`` moves about that dock as the routine would."""
+
+    def __init__(self, obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
+                 aim: str = "felt"):
+        self.agent, self.data, drawer = placed(obj, pose, offset, aim=aim)
+        self.model = drawer.model
+        self.dock = self.agent.aim_dock(EPISODE_COMPARTMENT,
+                                        self.agent.locate(EPISODE_COMPARTMENT))
+        start = self.data.xquat[drawer.bodies[0]]
+        self.pose = start / np.linalg.norm(start)  # (4,) the object's, as the routine starts
+        self.agent.lower_to(self.dock)
+        self._last = None  # the last primitive's targets (16,), about the dock
+
+    def run(self, primitive: primitives.Primitive, each: int = 0,
+            then: Callable[[], None] | None = None) -> np.ndarray:
+        """Move through ``primitive``: its touch (steps, 19) float32 N; ``then()`` after every
+        ``each`` steps (a film's frames), the same motion."""
+        ctrl = self.agent.primitive_at(self.dock, primitive, self._last)
+        self._last = primitive.target()
+        if then is None:
+            return self.agent.play(ctrl, record=True)
+        touch = []
+        for start in range(0, len(ctrl), each):
+            touch.append(self.agent.play(ctrl[start:start + each], record=True))
+            then()
+        return np.concatenate(touch)
+
+    def unstable(self) -> bool:
+        """Whether the simulation has gone unstable."""
+        return scene.unstable(self.data)
