@@ -11,9 +11,10 @@ import warnings
 from collections.abc import Container
 
 import darkdrawer  # noqa: F401  (chooses the GL backend before mujoco is imported)
-from darkdrawer.cli import bench, data, drawer, experiments
+from darkdrawer.cli import bench, data, drawer, experiments, exploration
 
-GROUPS = (data, bench, experiments, drawer)  # in the order `darkdrawer --help` lists them
+# in the order `darkdrawer --help` lists them
+GROUPS = (data, bench, experiments, drawer, exploration)
 
 
 def build_parser(only: Container[str] | None = None) -> argparse.ArgumentParser:
