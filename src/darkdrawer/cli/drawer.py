@@ -60,8 +60,18 @@ def _drawer_setup(args, command: str):
     options = _pool_options(args)
     objects = _object_set(args, options)
     name = args.checkpoint or shipped.best(args.mode)  # None: no shipped model for the mode
-    identifier = (None if name in (None, shipped.BASELINE)
-                  else load_model(name, verify=options.verify))
+    if args.explore is not None:
+        if args.mode != "free" or not getattr(args, "touch_query", False) or args.checkpoint \
+                or args.check_in_hand:
+            raise ValueError("--explore RUN explores the free drawer by a learned policy and "
+                             "identifies from touch: give --mode free --touch-query, and no "
+                             "--checkpoint or --check-in-hand")
+        from darkdrawer.exploration.identify import ExplorationIdentifier
+
+        identifier = ExplorationIdentifier(args.explore)
+    else:
+        identifier = (None if name in (None, shipped.BASELINE)
+                      else load_model(name, verify=options.verify))
     if identifier is not None:
         check_drawer_objects(identifier.checkpoint, objects, args.split)
     if args.check_in_hand is not None:
@@ -128,6 +138,9 @@ def _drawer_arguments(p: argparse.ArgumentParser, trials: str) -> None:
     p.add_argument("--check-in-hand", default=None, metavar="CHECKPOINT",
                    help="free mode: feel the nearest two in hand and let this model (trained "
                         "on a store of `generate --aim hand`) choose between them")
+    p.add_argument("--explore", default=None, metavar="RUN",
+                   help="free mode, with --touch-query: explore by a learned policy "
+                        "(`explore-train --out RUN`) and identify by its set encoder")
     _workers_argument(p)
     _executor_arguments(p)
     _device_argument(p, "where a checkpoint's networks run")
@@ -174,6 +187,7 @@ def cmd_retrieve(args) -> int:
     print(_table(rows, ["trial", "drawer", "target", "chosen", "identified", "grasped"]))
     model = getattr(identifier, "identifier", identifier)  # an in-hand check's search model
     who = ("pixel-template baseline" if model is None else
+           f"learned exploration {args.explore}" if args.explore else
            f"shipped model {model.checkpoint['shipped']}, method {model.method.name}"
            if model.checkpoint.get("shipped") else
            f"method {model.method.name}, checkpoint {model.checkpoint['directory']}")

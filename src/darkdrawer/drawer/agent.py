@@ -45,6 +45,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -64,7 +65,7 @@ from darkdrawer.drawer.layout import (
 )
 from darkdrawer.drawer.policy import Policy, policy_for
 from darkdrawer.drawer.scene import LIFT_INTENT, RAISE_STEPS, DrawerConfig, dock_slides
-from darkdrawer.sim import hand, observe, routine, scene
+from darkdrawer.sim import hand, observe, primitives, routine, scene
 
 TRAVEL_SPEED = 0.35  # m/s, horizontal travel between compartments
 VERTICAL_SPEED = 0.25  # m/s, lifting and descending
@@ -234,12 +235,22 @@ def move_ctrl(cur: np.ndarray, slides, speed: float,
     return ramp(cur, stop, max(1, int(np.ceil(dist / speed / scene.TIMESTEP))))
 
 
+class Explorer(Protocol):
+    """A learned exploration (exploration/): the next primitive from what each one felt."""
+
+    def next(self, felt: list[tuple[primitives.Primitive, np.ndarray]],
+             steps_left: int) -> primitives.Primitive | None:
+        """The next primitive after ``felt`` (each primitive and its touch (steps, 19) N), or
+        None to stop; it must fit ``steps_left``."""
+
+
 class Agent:
     """The scripted searcher: ``search`` every compartment, then ``retrieve`` one."""
 
     def __init__(self, body: Hand, cfg: DrawerConfig | None = None,
-                 policy: Policy | None = None):
+                 policy: Policy | None = None, explorer: Explorer | None = None):
         self.hand, self.cfg = body, cfg or DrawerConfig()
+        self.explorer = explorer  # free mode: explores by its primitives instead of the routine
         self.policy = policy or policy_for(self.cfg.mode)
         self.policy.validate(self.cfg.mode)
         # the exploration routine's targets (steps, 16) about home
@@ -319,6 +330,25 @@ class Agent:
         ctrl[:, SLIDES] += dock
         return self.play(ctrl, record=True)
 
+    def primitive_at(self, dock: np.ndarray, primitive: primitives.Primitive,
+                     last: np.ndarray | None = None) -> np.ndarray:
+        """Targets (steps, 16) of ``primitive`` about ``dock`` (3,) m, from the last one's
+        targets ``last`` (16,) about it (None: the routine's start)."""
+        ctrl = primitives.controls([primitive], last)
+        ctrl[:, SLIDES] += dock
+        return ctrl
+
+    def explore_at(self, dock: np.ndarray) -> np.ndarray:
+        """Explore about ``dock`` (3,) m by the explorer's primitives within the policy's steps:
+        their touch (T, 19) N."""
+        felt, last, left = [], None, self.policy.steps
+        while (p := self.explorer.next(felt, left)) is not None and p.steps <= left:
+            felt.append((p, self.play(self.primitive_at(dock, p, last), record=True)))
+            last, left = p.target(), left - p.steps
+        if not felt:
+            raise ValueError(f"the explorer chose no primitive within {self.policy.steps} steps")
+        return np.concatenate([t for _, t in felt])
+
     def probe(self, xy) -> np.ndarray | None:
         """Free mode: descend the claw at slide targets ``xy`` (2,) m until the first touch:
         that touch (19,) N, or None when nothing was felt down to LOCATE_CLEARANCE."""
@@ -392,7 +422,7 @@ class Agent:
             return self.feel_in_hand(self.felt_reach(c, top))
         dock = self.aim_dock(c, top)
         self.lower_to(dock)
-        return self.routine_at(dock)
+        return self.routine_at(dock) if self.explorer is None else self.explore_at(dock)
 
     def felt_reach(self, c: int, top: float | None = None) -> Reach:
         """Free mode: where the object in compartment ``c`` lies, by ``feel`` (each probe from

@@ -118,17 +118,18 @@ def tuned_grasp(mode: Mode | str) -> Grasp | FreeGrasp:
 
 def policy_for(mode: Mode | str, identifier=None, *, grasps: dict | None = None,
                **overrides) -> Policy:
-    """The policy of ``mode``: its defaults, the routine and aim of ``identifier``'s
-    checkpoint (the paper's routine and the centre without one), a grasp of ``grasps`` (mode
-    or name -> grasp) for the mode, then ``overrides`` by field name (None: the default);
-    validated."""
+    """The policy of ``mode``: its defaults, the routine, aim and steps of ``identifier``'s
+    checkpoint (the paper's routine, the centre and 500 steps without one), a grasp of
+    ``grasps`` (mode or name -> grasp) for the mode, then ``overrides`` by field name (None:
+    the default); validated."""
     mode = get_mode(mode)
     checkpoint = getattr(identifier, "checkpoint", None) or {}
     grasp = next((g for k, g in (grasps or {}).items() if get_mode(k) is mode),
                  tuned_grasp(mode))
     policy = Policy(mode, grasp, ATTEMPTS[mode.name], EXPLORATIONS[mode.name],
                     MARGIN[mode.name], routine=checkpoint.get("routine", routines.ROUTINE_NAME),
-                    aim=checkpoint.get("aim", AIMS[0]))
+                    aim=checkpoint.get("aim", AIMS[0]),
+                    steps=checkpoint.get("steps", routines.DEFAULT_STEPS))
     policy = replace(policy, **{k: v for k, v in overrides.items() if v is not None})
     policy.validate()
     return policy

@@ -78,6 +78,7 @@ class TouchQuery:
     def __init__(self, identifier: Identifier, touch: np.ndarray):
         self.identifier, self.touch = identifier, np.asarray(touch, np.float32)[None]
         self.checkpoint = getattr(identifier, "checkpoint", None)  # its metadata, if any
+        self.explorer = getattr(identifier, "explorer", None)  # a learned exploration's
 
     def embed_query(self, images: np.ndarray) -> np.ndarray:
         """The target's other exploration, embedded: (B, 64, 64) -> (B, D)."""
@@ -88,15 +89,18 @@ class TouchQuery:
         return self.identifier.embed_touch(touch)
 
 
-def other_exploration(obj: ObjectModel, policy: Policy, rng: np.random.Generator) -> np.ndarray:
+def other_exploration(obj: ObjectModel, policy: Policy, rng: np.random.Generator,
+                      explorer=None) -> np.ndarray:
     """An exploration of ``obj`` as the policy's mode's dataset explores it (its routine,
-    steps and aim), in a fresh random pose (free: and placement): touch (steps, 19) float32 N."""
+    steps and aim; free: or by ``explorer``, agent.Explorer), in a fresh random pose (free: and
+    placement): touch (steps, 19) float32 N."""
     if policy.mode.clamped:
         return simulate.run_episodes(obj, scene.random_poses(rng, 1), policy.steps, 1,
                                      explore=policy.routine).touch[0]
     from darkdrawer.drawer.episodes import draw_placement, free_episode  # noqa: PLC0415
 
-    return free_episode(obj, *draw_placement(rng), policy.steps, policy.routine, policy.aim)[0]
+    return free_episode(obj, *draw_placement(rng), policy.steps, policy.routine, policy.aim,
+                        explorer)[0]
 
 
 def identifier_record(identifier) -> dict:
@@ -157,7 +161,8 @@ def run_agent(env, obs: dict, identifier: Identifier, *, cfg: DrawerConfig | Non
     env's, ``policy`` to the mode's for ``identifier`` (policy_for); ``on_step()`` is called
     after every step, ``on_choice(pick, distances)`` once the choice is made."""
     cfg = cfg or env.unwrapped.cfg
-    agent = Agent(Hand(env, obs, on_step), cfg, policy or policy_for(cfg.mode, identifier))
+    agent = Agent(Hand(env, obs, on_step), cfg, policy or policy_for(cfg.mode, identifier),
+                  getattr(identifier, "explorer", None))
     pick, distances = None, {}
     with contextlib.suppress(EpisodeOver):
         pick, distances = agent.decide(identifier)

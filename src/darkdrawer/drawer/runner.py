@@ -68,8 +68,8 @@ def _problem(pool, identifier, trial: Trial, touch_seed: list[int] | None, polic
     if touch_seed is None:
         return identifier
     obj = pool[trial.objects[trial.target]]
-    return TouchQuery(identifier,
-                      other_exploration(obj, policy, np.random.default_rng(touch_seed)))
+    return TouchQuery(identifier, other_exploration(obj, policy, np.random.default_rng(touch_seed),
+                                                    getattr(identifier, "explorer", None)))
 
 
 def _worker_trial(args) -> tuple[dict, list | None]:
