@@ -18,6 +18,7 @@ nav:
   - The paper's experiments: paper.md
   - Methods: methods.md
   - The drawer and the envs: drawer.md
+  - Learned exploration: exploration.md
   - Protocol: protocol.md
   - Results: results.md
   - Selection log: selection-log.md
