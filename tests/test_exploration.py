@@ -79,6 +79,10 @@ def test_explore_env_by_primitives(scene):
         runs.append(np.stack(out))
         assert len(out) == 20 and info["steps"] == 500  # the routine's budget, 25 steps each
     np.testing.assert_array_equal(*runs)  # the same seed: the same touch
+    short = envs.ExploreEnv(obj="mug", scene=scene, actions="primitives", steps=160)
+    short.reset(seed=0)
+    ends = [short.step(np.array([0, 1, 1, 0]))[3] for _ in range(6)]
+    assert ends == [False] * 5 + [True]  # truncated when the next would pass the budget
     with pytest.raises(ValueError, match="free scene acts by primitives"):
         envs.ExploreEnv(scene="free")
     with pytest.raises(ValueError, match="actions must be one of"):
@@ -88,10 +92,10 @@ def test_explore_env_by_primitives(scene):
 
 
 class _Replay:
-    """An env that holds nothing but a label and the touch of each step (and the budget)."""
+    """An env that holds nothing but a label and the touch of each step."""
 
-    def __init__(self, label, touches, steps):
-        self.label, self.touches, self.steps = label, touches, steps
+    def __init__(self, label, touches):
+        self.label, self.touches = label, touches
         self.action_space = envs.ExploreEnv(actions="primitives").action_space
 
     def reset(self, seed=None):
@@ -100,8 +104,7 @@ class _Replay:
 
     def step(self, action):
         self.t += 1
-        return ({"touch": self.touches[self.t - 1]}, 0.0, False, self.t == len(self.touches),
-                {"steps": self.t * primitives.PRIMITIVE_STEPS})
+        return {"touch": self.touches[self.t - 1]}, 0.0, False, self.t == len(self.touches), {}
 
 
 def test_the_reward_reads_the_touch_and_the_label_alone():
@@ -126,7 +129,7 @@ def test_the_reward_reads_the_touch_and_the_label_alone():
     raw = envs.ExploreEnv("procedural:4", "train", actions="primitives", steps=75)
     _, info = raw.reset(seed=2)
     touches = [raw.step(a)[0]["touch"] for a in actions]
-    replayed, _ = rollout(training.BeliefEnv(net, cfg, env=_Replay(info["label"], touches, 75)))
+    replayed, _ = rollout(training.BeliefEnv(net, cfg, env=_Replay(info["label"], touches)))
     assert replayed == rewards
     label, tokens = live.label, live.tokens
     np.testing.assert_allclose(sum(rewards), evidence.log_likelihood(net, np.array(tokens), label)

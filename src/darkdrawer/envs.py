@@ -106,12 +106,11 @@ class ExploreEnv(gym.Env):
         label = (self.pool.names.index(name) if name is not None
                  else int(self.np_random.integers(len(self.pool))))
         obj = self.pool.objects[label]
-        image_model = scene_lib.build_model(obj)
         if self.scene == "free":
             self._free = FreeExplorer(obj, *draw_placement(self.np_random, self.rotation))
             self.model, self.data, pose = self._free.model, self._free.data, self._free.pose
         else:
-            self.model = image_model
+            self.model = scene_lib.build_model(obj)
             pose = scene_lib.random_poses(self.np_random, 1, self.rotation)[0]
             self.data = scene_lib.initial_state(self.model, pose)
             self._io = observe.HandIO(self.data, observe.hand_qpos_index(self.model),
@@ -121,7 +120,7 @@ class ExploreEnv(gym.Env):
         self._t = 0
         self._info_now = {"object": obj.name, "label": label, "pose": pose}
         if self.image:
-            self._info_now["image"] = simulate_image(image_model, pose)
+            self._info_now["image"] = simulate_image(scene_lib.build_model(obj), pose)
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
@@ -137,13 +136,15 @@ class ExploreEnv(gym.Env):
         if self.actions == "primitives":
             obs = {"touch": self.run(primitives.from_grid(action))}
             info = self._info(self._t)
+            over = self._t + primitives.PRIMITIVE_STEPS > self.steps  # no room for another
         else:
             self._io.act(action)
             mujoco.mj_step(self.model, self.data)
             self._t += 1
             obs, info = self._obs(), self._info(self._t)
+            over = self._t >= self.steps
         reward = float(self.reward_fn(obs, info)) if self.reward_fn is not None else 0.0
-        return obs, reward, False, info["unstable"] or self._t >= self.steps, info
+        return obs, reward, False, info["unstable"] or over, info
 
     def run(self, primitive: primitives.Primitive, frames: list | None = None) -> np.ndarray:
         """Move through ``primitive`` (actions "primitives"): its touch (steps, 19) float32 N;

@@ -107,7 +107,8 @@ def belief(net: evidence.EvidenceNet, tokens: list[np.ndarray]) -> np.ndarray:
 class BeliefEnv(gym.Env):
     """ExploreEnv over primitives (``env``, default the config's), seen through the classifier:
     observes ``belief``, rewarded by IdentificationReward from each primitive's touch and the
-    episode's label; of ``env`` it reads those two, its steps and its action space alone."""
+    episode's label; of ``env`` it reads those two, its episode's end and its action space
+    alone."""
 
     def __init__(self, net: evidence.EvidenceNet, cfg: ExploreTrainConfig, env=None):
         from darkdrawer.envs import ExploreEnv  # noqa: PLC0415
@@ -126,12 +127,10 @@ class BeliefEnv(gym.Env):
 
     def step(self, action):
         """One grid primitive: the new belief, the gain in log p(label)."""
-        obs, _, terminated, truncated, info = self.env.step(action)
+        obs, _, terminated, truncated, _ = self.env.step(action)
         self.tokens.append(evidence.token(primitives.from_grid(action), obs["touch"]))
         reward = self.reward(self.tokens, self.label)
-        left = self.env.steps - info["steps"]
-        return (belief(self.net, self.tokens), reward, terminated,
-                truncated or left < primitives.PRIMITIVE_STEPS, {})
+        return belief(self.net, self.tokens), reward, terminated, truncated, {}
 
 
 def _belief_env(net_state: dict, cfg_json: dict, seed: int):
