@@ -4,6 +4,7 @@ alone, explorations independent of the workers, and the two commands end to end.
 import json
 import warnings
 
+import imageio.v2 as imageio
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -12,6 +13,7 @@ from darkdrawer import envs
 from darkdrawer.cli import main
 from darkdrawer.drawer import episodes
 from darkdrawer.exploration import evaluate, evidence, rollouts, training
+from darkdrawer.exploration.film import film
 from darkdrawer.exploration.identify import ExplorationIdentifier
 from darkdrawer.objects import load_object_set
 from darkdrawer.sim import primitives, routine
@@ -46,6 +48,13 @@ def test_the_routines_touch_from_primitives_equals_the_routines():
     got = np.concatenate([explorer.run(p) for p in primitives.routine_primitives()])
     np.testing.assert_array_equal(got, expected)
     assert expected.sum() > 0
+    filmed, frames = episodes.FreeExplorer(mug, pose, offset), []
+    got, done = [], 0
+    for p in primitives.routine_primitives():  # filmed: played in pieces, the same touch
+        got.append(filmed.run(p, 4, lambda: frames.append(None), done))
+        done += p.steps
+    np.testing.assert_array_equal(np.concatenate(got), expected)
+    assert len(frames) == 500 // 4
 
 
 def test_the_grid_and_its_refusals():
@@ -212,6 +221,11 @@ def test_a_learned_exploration_runs_in_the_free_drawer(tmp_path, capsys):
     result = json.loads(capsys.readouterr().out)
     assert result["identifier"]["kind"] == "learned-exploration"
     assert result["policy"]["steps"] == training.QUICK.budget and result["trials"] == 1
+    video = film(run, tmp_path / "side-by-side.mp4", obj="can", routine_steps=50)
+    frames = imageio.mimread(video)
+    # a frame each 4 steps of the longer side (the learned run's 75 steps; the routine's 50
+    # hold their last frame)
+    assert len(frames) == 1 + 75 // 4 and frames[0].shape == (480, 1280, 3)
     (run / "identifier.pt").unlink()
     with pytest.raises(FileNotFoundError, match="identifier.pt"):
         ExplorationIdentifier(run)

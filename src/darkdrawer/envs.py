@@ -154,11 +154,11 @@ class ExploreEnv(gym.Env):
                                "actions='primitives'")
         if self.data is None:
             raise RuntimeError("call reset() before run()")
-        self._t += primitive.steps
+        done, self._t = self._t, self._t + primitive.steps
         each = round(1 / (render.VIDEO_FPS * self.model.opt.timestep))  # steps a frame
         film = None if frames is None else (lambda: frames.append(self.render()))
         if self.scene == "free":
-            return self._free.run(primitive, each, film)
+            return self._free.run(primitive, each, film, done)
         ctrl = primitives.controls([primitive], self._last)
         self._last = primitive.target()
         touch = np.empty((len(ctrl), len(hand.TOUCH_SENSORS)), np.float32)
@@ -166,7 +166,7 @@ class ExploreEnv(gym.Env):
             self._io.act(c)
             mujoco.mj_step(self.model, self.data)
             touch[t] = self._io.touch
-            if film is not None and (t + 1) % each == 0:
+            if film is not None and (done + t + 1) % each == 0:
                 film()
         return touch
 

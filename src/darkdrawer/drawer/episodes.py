@@ -100,18 +100,21 @@ class FreeExplorer:
         self.agent.lower_to(self.dock)
         self._last = None  # the last primitive's targets (16,), about the dock
 
-    def run(self, primitive: primitives.Primitive, each: int = 0,
-            then: Callable[[], None] | None = None) -> np.ndarray:
+    def run(self, primitive: primitives.Primitive, each: int = 1,
+            then: Callable[[], None] | None = None, done: int = 0) -> np.ndarray:
         """Move through ``primitive``: its touch (steps, 19) float32 N; ``then()`` after every
-        ``each`` steps (a film's frames), the same motion."""
+        step whose count from the episode's ``done`` steps is a multiple of ``each`` (a film's
+        frames), the same motion."""
         ctrl = self.agent.primitive_at(self.dock, primitive, self._last)
         self._last = primitive.target()
         if then is None:
             return self.agent.play(ctrl, record=True)
+        cuts = [c - done for c in range(done + each - done % each, done + len(ctrl) + 1, each)]
         touch = []
-        for start in range(0, len(ctrl), each):
-            touch.append(self.agent.play(ctrl[start:start + each], record=True))
-            then()
+        for start, end in zip([0, *cuts], [*cuts, len(ctrl)], strict=True):
+            touch.append(self.agent.play(ctrl[start:end], record=True))
+            if end in cuts:
+                then()
         return np.concatenate(touch)
 
     def unstable(self) -> bool:
