@@ -112,6 +112,8 @@ class FreeExplorer:
         cuts = [c - done for c in range(done + each - done % each, done + len(ctrl) + 1, each)]
         touch = []
         for start, end in zip([0, *cuts], [*cuts, len(ctrl)], strict=True):
+            if end == start:  # the primitive ended on a frame
+                continue
             touch.append(self.agent.play(ctrl[start:end], record=True))
             if end in cuts:
                 then()
