@@ -44,8 +44,8 @@ class ExploreEnv(gym.Env):
 
     ``actions`` "targets": each step applies the 16 actuator targets for 0.01 s and observes
     the touch (19,) and ``qpos`` (25,). "primitives": each step is one grid primitive
-    (sim/primitives.py: MultiDiscrete kind, dx, dy, dz), PRIMITIVE_STEPS control steps about
-    the routine's start, and observes its touch (PRIMITIVE_STEPS, 19) N; the free scene offers
+    (sim/primitives.py: MultiDiscrete kind, dx, dy, dz), ``primitive_steps`` control steps
+    about the routine's start, and observes its touch (primitive_steps, 19) N; the free scene offers
     primitives only, its hand docked where the felt aim docks for the routine. ``run(primitive)``
     moves through any Primitive (of any length) and returns its touch.
 
@@ -61,7 +61,7 @@ class ExploreEnv(gym.Env):
                  seed: int | None = None, steps: int = routine.DEFAULT_STEPS, rotation: str = "z",
                  reward_fn: Callable[[dict, dict], float] | None = None, image: bool = False,
                  render_mode: str | None = None, scene: str = "clamped",
-                 actions: str = "targets"):
+                 actions: str = "targets", primitive_steps: int = primitives.PRIMITIVE_STEPS):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         for name, value, allowed in (("scene", scene, SCENES), ("actions", actions, ACTIONS)):
@@ -77,7 +77,9 @@ class ExploreEnv(gym.Env):
         scene_lib.random_poses(np.random.default_rng(0), 0, rotation)  # checks ``rotation``
         self.obj_name, self.steps, self.rotation = obj, int(steps), rotation
         self.reward_fn, self.image, self.render_mode = reward_fn, image, render_mode
-        self.scene, self.actions = scene, actions
+        if primitive_steps < 1:
+            raise ValueError(f"primitive_steps must be >= 1, got {primitive_steps}")
+        self.scene, self.actions, self.primitive_steps = scene, actions, int(primitive_steps)
         if actions == "targets":
             slide = dict.fromkeys((s for s, _ in hand.SLIDES), hand.SLIDE_RANGE)
             self.observation_space = spaces.Dict({"touch": observe.touch_space(),
@@ -86,7 +88,7 @@ class ExploreEnv(gym.Env):
                                        self.observation_space["qpos"].high)
         else:
             self.observation_space = spaces.Dict({"touch": spaces.Box(
-                0.0, np.inf, (primitives.PRIMITIVE_STEPS, len(hand.TOUCH_SENSORS)), np.float32)})
+                0.0, np.inf, (self.primitive_steps, len(hand.TOUCH_SENSORS)), np.float32)})
         self.model = scene_lib.build_model(self.pool[obj or self.pool.names[0]])
         self.action_space = (observe.action_space(self.model) if actions == "targets"
                              else spaces.MultiDiscrete(primitives.GRID_SHAPE))
@@ -134,9 +136,9 @@ class ExploreEnv(gym.Env):
         if self.data is None:
             raise RuntimeError("call reset() before step()")
         if self.actions == "primitives":
-            obs = {"touch": self.run(primitives.from_grid(action))}
+            obs = {"touch": self.run(primitives.from_grid(action, self.primitive_steps))}
             info = self._info(self._t)
-            over = self._t + primitives.PRIMITIVE_STEPS > self.steps  # no room for another
+            over = self._t + self.primitive_steps > self.steps  # no room for another
         else:
             self._io.act(action)
             mujoco.mj_step(self.model, self.data)

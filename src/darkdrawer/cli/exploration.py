@@ -24,7 +24,8 @@ def cmd_explore_train(args) -> int:
     if args.quick:
         cfg = training.quick(cfg)
     overrides = {k: v for k, v in (("timesteps", args.timesteps), ("budget", args.budget),
-                                   ("object_set", args.objects), ("n_envs", args.envs))
+                                   ("object_set", args.objects), ("n_envs", args.envs),
+                                   ("primitive_steps", args.primitive_steps))
                  if v is not None}
     workers = 1 if args.quick and args.workers is None else args.workers  # no spawn: seconds
     figures = training.train(args.out, replace(cfg, **overrides), overwrite=args.overwrite,
@@ -46,6 +47,8 @@ def _explore_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--objects", default=None,
                    help="training shapes, an object set whose train split is used (default "
                         "procedural:300; never the novel objects)")
+    p.add_argument("--primitive-steps", type=at_least(1), default=None,
+                   help="control steps a grid primitive takes (default 25)")
     p.add_argument("--envs", type=at_least(1), default=None,
                    help="envs PPO steps at once, one process each when more than one "
                         "(default 2)")

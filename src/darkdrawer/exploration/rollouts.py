@@ -56,7 +56,10 @@ class Routine:
 
 
 class RandomPrimitives:
-    """Grid primitives drawn uniformly, seeded per episode."""
+    """Grid primitives of ``steps`` control steps drawn uniformly, seeded per episode."""
+
+    def __init__(self, steps: int = primitives.PRIMITIVE_STEPS):
+        self.steps = steps
 
     def reset(self, seed: int) -> None:
         """Start an episode drawing from ``seed``."""
@@ -64,9 +67,10 @@ class RandomPrimitives:
 
     def act(self, tokens: list[np.ndarray], steps_left: int) -> primitives.Primitive | None:
         """A uniform grid primitive, or None when none fits ``steps_left``."""
-        if steps_left < primitives.PRIMITIVE_STEPS:
+        if steps_left < self.steps:
             return None
-        return primitives.from_grid([self.rng.integers(n) for n in primitives.GRID_SHAPE])
+        return primitives.from_grid([self.rng.integers(n) for n in primitives.GRID_SHAPE],
+                                    self.steps)
 
 
 def make_policy(spec: PolicySpec, budget: int):

@@ -46,6 +46,7 @@ class ExploreTrainConfig:
     scene: str = "free"
     object_set: str = "procedural:300"  # its "train" split: training shapes only
     budget: int = 150  # control steps an episode (6 grid primitives): a third of the routine's
+    primitive_steps: int = primitives.PRIMITIVE_STEPS  # control steps a grid primitive takes
     reward_episodes: int = 6  # random-primitive episodes of each shape for the classifier
     timesteps: int = 40_000  # primitives PPO trains on
     n_envs: int = 2
@@ -62,9 +63,9 @@ class ExploreTrainConfig:
     def __post_init__(self):
         if self.scene not in SCENES:
             raise ValueError(f"scene must be one of {', '.join(SCENES)}, got {self.scene!r}")
-        if self.budget < primitives.PRIMITIVE_STEPS:
-            raise ValueError(f"budget must hold one primitive ({primitives.PRIMITIVE_STEPS} "
-                             f"steps), got {self.budget}")
+        if not 1 <= self.primitive_steps <= self.budget:
+            raise ValueError(f"the budget ({self.budget} steps) must hold one primitive of "
+                             f"primitive_steps >= 1 ({self.primitive_steps})")
         for name in ("reward_episodes", "timesteps", "n_envs", "n_steps", "batch_size",
                      "n_epochs", "save_every"):
             if getattr(self, name) < 1:
@@ -113,8 +114,10 @@ class BeliefEnv(gym.Env):
     def __init__(self, net: evidence.EvidenceNet, cfg: ExploreTrainConfig, env=None):
         from darkdrawer.envs import ExploreEnv  # noqa: PLC0415
         self.env = env if env is not None else ExploreEnv(
-            cfg.object_set, "train", scene=cfg.scene, actions="primitives", steps=cfg.budget)
-        self.net, self.reward = net, IdentificationReward(net)
+            cfg.object_set, "train", scene=cfg.scene, actions="primitives", steps=cfg.budget,
+            primitive_steps=cfg.primitive_steps)
+        self.net, self.reward, self.primitive_steps = net, IdentificationReward(net), \
+            cfg.primitive_steps
         self.observation_space = spaces.Box(-np.inf, np.inf, (net.cfg.dim,), np.float32)
         self.action_space = self.env.action_space
 
@@ -128,7 +131,8 @@ class BeliefEnv(gym.Env):
     def step(self, action):
         """One grid primitive: the new belief, the gain in log p(label)."""
         obs, _, terminated, truncated, _ = self.env.step(action)
-        self.tokens.append(evidence.token(primitives.from_grid(action), obs["touch"]))
+        self.tokens.append(evidence.token(primitives.from_grid(action, self.primitive_steps),
+                                          obs["touch"]))
         reward = self.reward(self.tokens, self.label)
         return belief(self.net, self.tokens), reward, terminated, truncated, {}
 
@@ -147,7 +151,10 @@ def _belief_env(net_state: dict, cfg_json: dict, seed: int):
 def _same_run(cfg: ExploreTrainConfig):
     def same(path: Path) -> bool:
         saved = read_json(path / "config.json")
-        return saved is not None and saved == json.loads(json.dumps(cfg.to_json()))
+        try:  # a field added since the run was made reads as its default
+            return saved is not None and ExploreTrainConfig.from_json(saved) == cfg
+        except (TypeError, KeyError):
+            return False
     return same
 
 
@@ -176,7 +183,7 @@ def train(out: str | Path, cfg: ExploreTrainConfig = ExploreTrainConfig(),
             "from": done, "to": timesteps, "seconds": round(time.perf_counter() - start, 1),
             "ppo_seconds": round(ppo_seconds, 1),
             "primitives_per_s": round((timesteps - done) / ppo_seconds, 1),
-            "control_steps_per_s": round((timesteps - done) * primitives.PRIMITIVE_STEPS
+            "control_steps_per_s": round((timesteps - done) * cfg.primitive_steps
                                          / ppo_seconds, 1)})
     figures["timesteps"] = timesteps
     (out / "train.json").write_text(json.dumps(figures, indent=2))
@@ -285,10 +292,10 @@ class LearnedPolicy:
 
     def act(self, tokens: list[np.ndarray], steps_left: int) -> primitives.Primitive | None:
         """The policy's next grid primitive, or None when none fits ``steps_left``."""
-        if steps_left < primitives.PRIMITIVE_STEPS:
+        if steps_left < self.cfg.primitive_steps:
             return None
         action, _ = self.model.predict(belief(self.net, tokens), deterministic=True)
-        return primitives.from_grid(action)
+        return primitives.from_grid(action, self.cfg.primitive_steps)
 
 
 def quick(cfg: ExploreTrainConfig) -> ExploreTrainConfig:

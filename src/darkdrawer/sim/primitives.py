@@ -76,12 +76,13 @@ class Primitive:
         return routine.pose_vector(self.pose())
 
 
-def from_grid(action) -> Primitive:
-    """The grid's primitive for ``action`` (4,) ints: kind, dx, dy and dz indices (GRID_SHAPE)."""
+def from_grid(action, steps: int = PRIMITIVE_STEPS) -> Primitive:
+    """The grid's primitive for ``action`` (4,) ints: kind, dx, dy and dz indices (GRID_SHAPE),
+    over ``steps`` control steps."""
     a = np.asarray(action, dtype=np.int64).reshape(-1)
     if a.shape != (4,) or (a < 0).any() or (a >= GRID_SHAPE).any():
         raise ValueError(f"a grid action is 4 indices below {GRID_SHAPE}, got {action!r}")
-    return Primitive(GRID_KINDS[a[0]], GRID_DX[a[1]], GRID_DY[a[2]], GRID_DZ[a[3]])
+    return Primitive(GRID_KINDS[a[0]], GRID_DX[a[1]], GRID_DY[a[2]], GRID_DZ[a[3]], steps)
 
 
 def grid_size() -> int:
