@@ -41,7 +41,7 @@ def _explore_train_arguments(p: argparse.ArgumentParser) -> None:
                                                 "interrupted run there resumes)")
     p.add_argument("--scene", choices=("free", "clamped"), default="free", help=SCENE_HELP)
     p.add_argument("--timesteps", type=at_least(1), default=None,
-                   help="primitives to train on (default 40000; --quick: 64)")
+                   help="primitives to train on (default 60000; --quick: 64)")
     p.add_argument("--budget", type=at_least(1), default=None,
                    help="control steps an episode (default 150: six primitives)")
     p.add_argument("--objects", default=None,
@@ -61,7 +61,8 @@ def _explore_train_arguments(p: argparse.ArgumentParser) -> None:
 def cmd_explore_eval(args) -> int:
     """`darkdrawer explore-eval`: touch-query identification of the routine, random
     primitives and a learned run, at matched budgets; exit status."""
-    from darkdrawer.exploration import evaluate, rollouts
+    from darkdrawer.exploration import evaluate, rollouts, training
+    from darkdrawer.sim import primitives
 
     cfg = evaluate.QUICK if args.quick else evaluate.ExploreEvalConfig()
     overrides = {k: v for k, v in (("budgets", args.budgets and tuple(args.budgets)),
@@ -69,8 +70,11 @@ def cmd_explore_eval(args) -> int:
     if args.objects == "test" or not args.quick:
         overrides["eval_set"], overrides["eval_split"] = evaluate.POOLS[args.objects]
     cfg = replace(cfg, scene=args.scene, seed=args.seed, **overrides)
-    specs = [rollouts.PolicySpec("routine"), rollouts.PolicySpec("random")]
-    specs += [rollouts.PolicySpec("learned", run) for run in args.checkpoint]
+    learned = [rollouts.PolicySpec("learned", run) for run in args.checkpoint]
+    lengths = dict.fromkeys([primitives.PRIMITIVE_STEPS, *(
+        training.LearnedPolicy.config(run).primitive_steps for run in args.checkpoint)])
+    specs = [rollouts.PolicySpec("routine"),  # random primitives of each learned run's length
+             *(rollouts.PolicySpec("random", primitive_steps=n) for n in lengths), *learned]
     workers = 1 if args.quick and args.workers is None else args.workers  # no spawn: seconds
     results = evaluate.evaluate(args.out, specs, cfg, workers=workers)
     print(evaluate.table(results), end="")

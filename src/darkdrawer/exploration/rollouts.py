@@ -25,10 +25,12 @@ POLICIES = ("routine", "random", "learned")
 
 @dataclass(frozen=True)
 class PolicySpec:
-    """Which policy explores: its kind (POLICIES) and, for "learned", its run folder."""
+    """Which policy explores: its kind (POLICIES), for "learned" its run folder, for "random"
+    its primitives' control steps."""
 
     kind: str
     run: str | None = None
+    primitive_steps: int = primitives.PRIMITIVE_STEPS
 
     def __post_init__(self):
         if self.kind not in POLICIES:
@@ -38,7 +40,11 @@ class PolicySpec:
 
     def name(self) -> str:
         """How tables and files name it."""
-        return self.kind if self.run is None else f"learned:{Path(self.run).name}"
+        if self.run is not None:
+            return f"learned:{Path(self.run).name}"
+        if self.kind == "random" and self.primitive_steps != primitives.PRIMITIVE_STEPS:
+            return f"random:{self.primitive_steps}"
+        return self.kind
 
 
 class Routine:
@@ -78,7 +84,7 @@ def make_policy(spec: PolicySpec, budget: int):
     if spec.kind == "routine":
         return Routine(budget)
     if spec.kind == "random":
-        return RandomPrimitives()
+        return RandomPrimitives(spec.primitive_steps)
     from darkdrawer.exploration.training import LearnedPolicy  # noqa: PLC0415 - SB3
     return LearnedPolicy(spec.run)
 

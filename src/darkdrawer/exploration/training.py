@@ -48,7 +48,7 @@ class ExploreTrainConfig:
     budget: int = 150  # control steps an episode (6 grid primitives): a third of the routine's
     primitive_steps: int = primitives.PRIMITIVE_STEPS  # control steps a grid primitive takes
     reward_episodes: int = 6  # random-primitive episodes of each shape for the classifier
-    timesteps: int = 40_000  # primitives PPO trains on
+    timesteps: int = 60_000  # primitives PPO trains on
     n_envs: int = 2
     n_steps: int = 256  # per env between updates
     batch_size: int = 64
@@ -283,9 +283,17 @@ class LearnedPolicy:
         if not (run / "ppo.zip").is_file() or not (run / "evidence.pt").is_file():
             raise FileNotFoundError(f"{run}: not a trained exploration run (explore-train "
                                     "writes ppo.zip and evidence.pt there)")
-        self.cfg = ExploreTrainConfig.from_json(json.loads((run / "config.json").read_text()))
+        self.cfg = self.config(run)
         self.net = evidence.EvidenceNet.load(torch.load(run / "evidence.pt", weights_only=True))
         self.model = ppo_class().load(run / "ppo.zip", device="cpu")
+
+    @staticmethod
+    def config(run: str | Path) -> ExploreTrainConfig:
+        """The config a run was trained with (FileNotFoundError: not a run)."""
+        path = Path(run) / "config.json"
+        if not path.is_file():
+            raise FileNotFoundError(f"{run}: not an exploration run (no config.json)")
+        return ExploreTrainConfig.from_json(json.loads(path.read_text()))
 
     def reset(self, seed: int) -> None:
         """Start an episode (the policy is deterministic)."""
