@@ -11,7 +11,7 @@ from darkdrawer.drawer.layout import PITCH, SLIDE_Z
 from darkdrawer.drawer.scene import FINGER_MCP, LIFT_INTENT
 from darkdrawer.objects import ObjectSet, load_object_set
 from darkdrawer.options import RunOptions
-from darkdrawer.sim import hand, render, routine, scene, simulate
+from darkdrawer.sim import hand, primitives, render, routine, scene, simulate
 
 OBJECTS = load_object_set("default")
 PAIR = ObjectSet("pair", (OBJECTS["can"], OBJECTS["star"]))  # two very different objects
@@ -456,9 +456,33 @@ class StepOnly:
 LEVERS = {"aim": "felt", "explorations": 3, "touch_grasp": True}
 
 
+class FeltExplorer:
+    """A closed-loop explorer (agent.Explorer): a press, then a grip where the last primitive
+    felt something and a press beside it where it did not; four primitives at most."""
+
+    def __init__(self):
+        self.chosen = []
+
+    def next(self, felt, steps_left):
+        if len(felt) == 4 or steps_left < 25:
+            return None
+        touched = bool(felt) and felt[-1][1].sum() > 1.0
+        self.chosen.append("grip" if touched else "press")
+        return primitives.Primitive(self.chosen[-1], dx=0.01 * len(felt))
+
+
+class ExploringTemplates(TemplateIdentifier):
+    """The templates, with an explorer of its own (as a learned exploration's identifier)."""
+
+    def __init__(self, templates):
+        super().__init__(templates)
+        self.explorer = FeltExplorer()
+
+
 @pytest.mark.parametrize(("mode", "levers"), [("clamped", {}), ("free", {}), ("free", LEVERS),
-                                               ("free", {"aim": "hand"})],
-                         ids=["clamped", "free", "free-levers", "free-in-hand"])
+                                               ("free", {"aim": "hand"}),
+                                               ("free", {"aim": "felt", "steps": 100})],
+                         ids=["clamped", "free", "free-levers", "free-in-hand", "free-explorer"])
 def test_the_agent_reaches_the_simulation_only_through_the_env(mode, levers):
     """The whole agent (search, choice, grasps) driven through nothing but ``env.step`` and the
     first observation decides exactly as ``run_trial``: an agent that read the simulator (an
@@ -466,7 +490,8 @@ def test_the_agent_reaches_the_simulation_only_through_the_env(mode, levers):
     of the free agent."""
     cfg = drawer.DrawerConfig(mode=mode)
     policy = drawer.policy_for(mode, **levers)
-    ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
+    kind = ExploringTemplates if "steps" in levers else TemplateIdentifier
+    ident = kind(np.linspace(0.0, 1.0, 19)[None])
     trial = TRIO_TRIAL
     env = drawer.DrawerRetrievalEnv(TRIO, split="all", p=None, cfg=cfg)
     obs, info = env.reset(options={"trial": trial})
@@ -474,7 +499,8 @@ def test_the_agent_reaches_the_simulation_only_through_the_env(mode, levers):
     # the fixed geometry the agent uses is what the env publishes, and the same for any drawer
     np.testing.assert_array_equal(info["centres"], drawer.compartment_centres())
     np.testing.assert_array_equal(info["docks"], [drawer.dock_slides(c, cfg) for c in range(6)])
-    agent = drawer.Agent(drawer.Hand(StepOnly(env), obs), cfg, policy)
+    agent = drawer.Agent(drawer.Hand(StepOnly(env), obs), cfg, policy,
+                         getattr(ident, "explorer", None))
     pick, distances = None, {}
     with contextlib.suppress(drawer.EpisodeOver):
         pick, distances = agent.decide(ident)
@@ -482,6 +508,8 @@ def test_the_agent_reaches_the_simulation_only_through_the_env(mode, levers):
     alone = drawer.retrieval.judge(trial, agent, pick, distances, env.outcome())
     assert alone == drawer.run_trial(TRIO, trial, None, ident, policy, cfg)
     assert alone["chosen_compartment"] in trial.compartments and alone["felt_empty"] == [1, 2, 3]
+    if "steps" in levers:  # the explorer explored, closing its loop on what it felt
+        assert {"press", "grip"} <= set(ident.explorer.chosen)
 
 
 def test_a_steps_info_holds_no_ground_truth():
