@@ -7,22 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
-from darkdrawer.exploration import evidence, rollouts
+from darkdrawer.exploration import rollouts
 from darkdrawer.sim import render, routine
 
 
-def _frames(env, policy, budget: int, seed: int, obj: str) -> list[np.ndarray]:
-    """One episode of ``policy`` in ``env`` (rendering), its frames (H, W, 3) uint8."""
-    env.reset(seed=seed, options={"object": obj})
-    policy.reset(seed)
-    frames, tokens, used = [env.render()], [], 0
-    while (p := policy.act(tokens, budget - used)) is not None and used + p.steps <= budget:
-        tokens.append(evidence.token(p, env.run(p, frames)))
-        used += p.steps
-    return frames
-
-
-def film(run: str | Path, path: str | Path, obj: str = "mug", object_set: str = "default",
+def film(run: str | Path, path: str | Path, obj: str = "teapot", object_set: str = "default",
          seed: int = 0, routine_steps: int = routine.DEFAULT_STEPS) -> Path:
     """The routine (``routine_steps`` control steps, left) and the learned run's policy (its
     training budget, right) exploring ``obj``: the video written (MP4, or GIF without ffmpeg)."""
@@ -32,8 +21,10 @@ def film(run: str | Path, path: str | Path, obj: str = "mug", object_set: str = 
     sides = []
     for policy, steps in ((rollouts.Routine(routine_steps), routine_steps), (learned, budget)):
         env = ExploreEnv(object_set, scene=scene, actions="primitives", steps=steps,
-                         render_mode="rgb_array")
-        sides.append(_frames(env, policy, steps, seed, obj))
+                         render_mode="rgb_array", primitive_steps=learned.cfg.primitive_steps)
+        frames: list[np.ndarray] = []
+        rollouts.run_episode(env, policy, steps, seed, obj, frames)
+        sides.append(frames)
         env.close()
     n = max(map(len, sides))
     sides = [s + [s[-1]] * (n - len(s)) for s in sides]  # the shorter one holds its last frame

@@ -94,14 +94,19 @@ def episode_seed(seed: int, obj: str, episode: int) -> int:
     return zlib.crc32(f"{seed}:{obj}:{episode}".encode())
 
 
-def run_episode(env, policy, budget: int, seed: int, obj: str) -> list[np.ndarray]:
-    """One episode of ``policy`` in ``env`` (ExploreEnv, primitives) on ``obj``: its tokens."""
+def run_episode(env, policy, budget: int, seed: int, obj: str,
+                frames: list | None = None) -> list[np.ndarray]:
+    """One episode of ``policy`` in ``env`` (ExploreEnv, primitives) on ``obj``: its tokens;
+    with ``frames``, the env's rendered frames appended to it (the first, then the video's
+    rate)."""
     env.reset(seed=seed, options={"object": obj})
     policy.reset(seed)
+    if frames is not None:
+        frames.append(env.render())
     tokens: list[np.ndarray] = []
     used = 0
     while (p := policy.act(tokens, budget - used)) is not None and used + p.steps <= budget:
-        tokens.append(evidence.token(p, env.unwrapped.run(p)))
+        tokens.append(evidence.token(p, env.unwrapped.run(p, frames)))
         used += p.steps
     return tokens
 
