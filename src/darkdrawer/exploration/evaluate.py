@@ -21,7 +21,7 @@ from darkdrawer.artefacts import Kind, claim
 from darkdrawer.exploration import evidence, rollouts
 from darkdrawer.stats import wilson
 
-RESULTS = Kind("exploration evaluation", True, lambda p: (p / "results.json").is_file()
+RESULTS = Kind("learned-exploration evaluation", True, lambda p: (p / "results.json").is_file()
                or (p / "explorations").is_dir())
 POOLS = {"validation": ("procedural-val:40", "novel"), "test": ("default", "novel")}  # (set, split)
 

@@ -32,7 +32,7 @@ from darkdrawer.exploration import evidence, rollouts
 from darkdrawer.progress import progress
 from darkdrawer.sim import primitives
 
-RUN = Kind("exploration run", True, lambda p: (p / "config.json").is_file())
+RUN = Kind("learned-exploration run", True, lambda p: (p / "config.json").is_file())
 ARTEFACTS = ("reward-explorations.npz", "evidence.pt", "ppo.zip", "policy-explorations.npz",
              "identifier.pt")  # a run's files, in the order train writes them
 SCENES = ("clamped", "free")
