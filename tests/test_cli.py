@@ -138,7 +138,7 @@ def test_objects_out_draws_each_objects_collision_parts(tmp_path, capsys, monkey
 
 COMMANDS = ["hand", "objects", "show", "probe", "generate", "inspect", "export", "bench",
             "methods", "models", "reproduce", "train", "evaluate", "retrieve", "record",
-            "tune-grasp", "grasp-score"]
+            "tune-grasp", "grasp-score", "explore-train", "explore-eval"]
 
 
 @pytest.mark.parametrize("command", COMMANDS)
