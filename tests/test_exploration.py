@@ -3,6 +3,7 @@ alone, explorations independent of the workers, and the two commands end to end.
 
 import json
 import warnings
+from dataclasses import replace
 
 import imageio.v2 as imageio
 import numpy as np
@@ -12,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 from darkdrawer import envs
 from darkdrawer.cli import main
 from darkdrawer.drawer import episodes
-from darkdrawer.exploration import evaluate, evidence, rollouts, training
+from darkdrawer.exploration import evaluate, evidence, learned, rollouts, training
 from darkdrawer.exploration.film import film
 from darkdrawer.exploration.identify import ExplorationIdentifier
 from darkdrawer.objects import load_object_set
@@ -124,12 +125,12 @@ def test_the_reward_reads_the_touch_and_the_label_alone():
     fake = rng.gamma(1.0, 1.0, (12, 3, evidence.TOKEN_DIM)).astype(np.float32)
     net = evidence.fit(fake, np.full(12, 3), np.arange(12) % 4, 4,
                        evidence.EvidenceConfig(epochs=2))
-    cfg = training.replace(training.QUICK, scene="clamped", object_set="procedural:4", budget=75)
+    cfg = replace(learned.QUICK, scene="clamped", object_set="procedural:4", budget=75)
     actions = [np.array([2, 0, 1, 0]), np.array([7, 1, 1, 1]), np.array([3, 2, 0, 0])]
 
     def rollout(env):
         belief, _ = env.reset(seed=2)
-        np.testing.assert_array_equal(belief, training.belief(net, []))
+        np.testing.assert_array_equal(belief, learned.belief(net, []))
         out = [env.step(a) for a in actions]
         assert out[-1][3]  # truncated at the budget
         return [r for _, r, *_ in out], env
@@ -180,7 +181,7 @@ def test_explore_train_and_eval_quick_end_to_end(tmp_path, capsys):
     assert {"config.json", "evidence.pt", "ppo.zip", "train.json", "tb"} <= {
         p.name for p in run.iterdir()}
     first = json.loads((run / "train.json").read_text())
-    assert first["timesteps"] >= training.QUICK.timesteps
+    assert first["timesteps"] >= learned.QUICK.timesteps
     assert main(["explore-train", "--quick", "--scene", "clamped", "--out", str(run)]) == 0
     again = json.loads((run / "train.json").read_text())
     assert again["timesteps"] == first["timesteps"] and len(again["sessions"]) == 1  # nothing new
@@ -188,7 +189,7 @@ def test_explore_train_and_eval_quick_end_to_end(tmp_path, capsys):
                  "--out", str(run)]) == 2  # another run's settings: refused, nothing lost
     assert "--overwrite" in capsys.readouterr().err
 
-    policy = training.LearnedPolicy(run)
+    policy = learned.LearnedPolicy(run)
     env = envs.ExploreEnv("procedural:8", "train", scene="clamped", actions="primitives",
                           steps=75)
     tokens = rollouts.run_episode(env, policy, 75, 0, env.pool.names[0])
@@ -220,7 +221,7 @@ def test_a_learned_exploration_runs_in_the_free_drawer(tmp_path, capsys):
     assert main([*base, "--mode", "free", "--touch-query", "--explorations", "1"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["identifier"]["kind"] == "learned-exploration"
-    assert result["policy"]["steps"] == training.QUICK.budget and result["trials"] == 1
+    assert result["policy"]["steps"] == learned.QUICK.budget and result["trials"] == 1
     video = film(run, tmp_path / "side-by-side.mp4", obj="can", routine_steps=50)
     frames = imageio.mimread(video)
     # a frame each 4 steps of the longer side (the learned run's 75 steps; the routine's 50
@@ -230,4 +231,4 @@ def test_a_learned_exploration_runs_in_the_free_drawer(tmp_path, capsys):
     with pytest.raises(FileNotFoundError, match="identifier.pt"):
         ExplorationIdentifier(run)
     with pytest.raises(FileNotFoundError, match="not a trained exploration run"):
-        training.LearnedPolicy(tmp_path)
+        learned.LearnedPolicy(tmp_path)

@@ -18,11 +18,11 @@ SCENE_HELP = "free: the object lies as it fell in the drawer (default); clamped:
 
 def cmd_explore_train(args) -> int:
     """`darkdrawer explore-train`: train (or resume) a learned exploration; exit status."""
-    from darkdrawer.exploration import training
+    from darkdrawer.exploration import learned, training
 
-    cfg = training.ExploreTrainConfig(scene=args.scene, seed=args.seed)
+    cfg = learned.ExploreTrainConfig(scene=args.scene, seed=args.seed)
     if args.quick:
-        cfg = training.quick(cfg)
+        cfg = learned.quick(cfg)
     overrides = {k: v for k, v in (("timesteps", args.timesteps), ("budget", args.budget),
                                    ("object_set", args.objects), ("n_envs", args.envs),
                                    ("primitive_steps", args.primitive_steps))
@@ -61,7 +61,7 @@ def _explore_train_arguments(p: argparse.ArgumentParser) -> None:
 def cmd_explore_eval(args) -> int:
     """`darkdrawer explore-eval`: touch-query identification of the routine, random
     primitives and a learned run, at matched budgets; exit status."""
-    from darkdrawer.exploration import evaluate, rollouts, training
+    from darkdrawer.exploration import evaluate, learned, rollouts
     from darkdrawer.sim import primitives
 
     cfg = evaluate.QUICK if args.quick else evaluate.ExploreEvalConfig()
@@ -70,11 +70,11 @@ def cmd_explore_eval(args) -> int:
     if args.objects == "test" or not args.quick:
         overrides["eval_set"], overrides["eval_split"] = evaluate.POOLS[args.objects]
     cfg = replace(cfg, scene=args.scene, seed=args.seed, **overrides)
-    learned = [rollouts.PolicySpec("learned", run) for run in args.checkpoint]
+    runs = [rollouts.PolicySpec("learned", run) for run in args.checkpoint]
     lengths = dict.fromkeys([primitives.PRIMITIVE_STEPS, *(
-        training.LearnedPolicy.config(run).primitive_steps for run in args.checkpoint)])
+        learned.LearnedPolicy.config(run).primitive_steps for run in args.checkpoint)])
     specs = [rollouts.PolicySpec("routine"),  # random primitives of each learned run's length
-             *(rollouts.PolicySpec("random", primitive_steps=n) for n in lengths), *learned]
+             *(rollouts.PolicySpec("random", primitive_steps=n) for n in lengths), *runs]
     workers = 1 if args.quick and args.workers is None else args.workers  # no spawn: seconds
     results = evaluate.evaluate(args.out, specs, cfg, workers=workers)
     print(evaluate.table(results), end="")

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from darkdrawer.exploration import evidence
-from darkdrawer.exploration.training import LearnedPolicy
+from darkdrawer.exploration.learned import LearnedPolicy
 from darkdrawer.sim import primitives, routine
 
 

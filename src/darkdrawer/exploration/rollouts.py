@@ -85,7 +85,7 @@ def make_policy(spec: PolicySpec, budget: int):
         return Routine(budget)
     if spec.kind == "random":
         return RandomPrimitives(spec.primitive_steps)
-    from darkdrawer.exploration.training import LearnedPolicy  # noqa: PLC0415 - SB3
+    from darkdrawer.exploration.learned import LearnedPolicy  # noqa: PLC0415 - SB3
     return LearnedPolicy(spec.run)
 
 
