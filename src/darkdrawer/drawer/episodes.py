@@ -68,30 +68,30 @@ def free_episode(obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
     primitives, agent.Explorer) about where ``aim`` (policy.AIMS) puts it: touch (steps, 19)
     float32 N, the pose (4,) at the routine's start, and whether the simulation stayed
     stable."""
-    agent, data, drawer = placed(obj, pose, offset, explorer, steps=steps, routine=explore,
-                                 aim=aim)
-    top = agent.locate(EPISODE_COMPARTMENT)
     if aim == "hand":
-        reach = agent.felt_reach(EPISODE_COMPARTMENT, top)
+        agent, data, drawer = placed(obj, pose, offset, steps=steps, routine=explore, aim=aim)
+        reach = agent.felt_reach(EPISODE_COMPARTMENT, agent.locate(EPISODE_COMPARTMENT))
         start = data.xquat[drawer.bodies[0]].copy()  # the label's pose: the harness's
+        start /= np.linalg.norm(start)
         touch = agent.feel_in_hand(reach)
     else:
-        dock = agent.aim_dock(EPISODE_COMPARTMENT, top)
-        start = data.xquat[drawer.bodies[0]].copy()
-        agent.lower_to(dock)
-        touch = agent.routine_at(dock) if explorer is None else agent.explore_at(dock)
+        docked = FreeExplorer(obj, pose, offset, aim, explorer, steps=steps, routine=explore)
+        agent, data, start = docked.agent, docked.data, docked.pose
+        touch = (agent.routine_at(docked.dock) if explorer is None
+                 else agent.explore_at(docked.dock))
     stable = not scene.unstable(data)
-    return touch, start / np.linalg.norm(start), bool(stable and np.isfinite(touch).all())
+    return touch, start, bool(stable and np.isfinite(touch).all())
 
 
 class FreeExplorer:
-    """Primitives (sim/primitives.py) in the free scene: ``obj`` dropped as ``free_episode``
-    drops it, found and docked at as the agent of aim ``aim`` docks for its routine; then each
-    ``run`` moves about that dock as the routine would."""
+    """The free scene docked for an exploration: ``obj`` dropped (``placed``), found and docked
+    at as the agent of aim ``aim`` docks for its routine (``policy`` overrides, ``explorer``
+    the agent's); then each ``run`` moves through a primitive about that dock as the routine
+    would. ``free_episode`` explores from here."""
 
     def __init__(self, obj: ObjectModel, pose: np.ndarray, offset: np.ndarray,
-                 aim: str = "felt"):
-        self.agent, self.data, drawer = placed(obj, pose, offset, aim=aim)
+                 aim: str = "felt", explorer=None, **policy):
+        self.agent, self.data, drawer = placed(obj, pose, offset, explorer, aim=aim, **policy)
         self.model = drawer.model
         self.dock = self.agent.aim_dock(EPISODE_COMPARTMENT,
                                         self.agent.locate(EPISODE_COMPARTMENT))
