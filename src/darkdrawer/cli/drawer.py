@@ -238,6 +238,8 @@ def cmd_tune_grasp(args) -> int:
     from darkdrawer.drawer.tune import tune_grasp
     from darkdrawer.jsonio import dumps_json
 
+    if args.portfolio is not None:
+        return _tune_portfolio(args)
     if args.out:
         artefacts.claim(args.out, artefacts.JSON)
     options = _pool_options(args)
@@ -249,12 +251,42 @@ def cmd_tune_grasp(args) -> int:
         return write_after(args.out, dumps_json(result))
     ranked = sorted(result["candidates"], key=lambda c: -c["success"])[:args.show]
     rows = [[f"{c['success']:.3f}", "-" if c["confirm_success"] is None
-             else f"{c['confirm_success']:.3f}", " ".join(f"{v:g}" for v in c["grasp"].values())]
-            for c in ranked]
+             else f"{c['confirm_success']:.3f}", _numbers(c["grasp"])] for c in ranked]
     print(_table(rows, ["search", "confirm", " ".join(result["grasp"])]))
     print(f"\nchosen as the {args.mode} grasp on {len(result['objects'])} training objects of "
           f"{objects.name!r}: success {result['confirm_success']:.3f} over {args.confirm} fresh "
           f"placements\n{json.dumps(result['grasp'])}")
+    return write_after(args.out, dumps_json(result))
+
+
+def _numbers(grasp: dict) -> str:
+    """A grasp's JSON as one table cell: its values, numbers by ``:g``."""
+    return " ".join(v if isinstance(v, str) else f"{v:g}" for v in grasp.values())
+
+
+def _tune_portfolio(args) -> int:
+    """`darkdrawer tune-grasp --portfolio K`: the free grasps tried in turn; exit status."""
+    from darkdrawer.drawer.tune import tune_portfolio
+    from darkdrawer.jsonio import dumps_json
+
+    if args.mode != "free" or args.rounds:
+        raise ValueError("--portfolio is the free mode's (--mode free), without --rounds")
+    if args.out:
+        artefacts.claim(args.out, artefacts.JSON)
+    options = _pool_options(args)
+    objects = _object_set(args, options)
+    result = tune_portfolio(objects, args.portfolio, args.candidates, args.trials, args.confirm,
+                            args.seed, progress=not args.json, options=options)
+    if args.json:
+        _print_json(result)
+        return write_after(args.out, dumps_json(result))
+    rows = [[k + 1, f"{c:.3f}", _numbers(g)] for k, (c, g) in
+            enumerate(zip(result["coverage"], result["grasp"]["portfolio"], strict=True))]
+    print(_table(rows, ["attempt", "lifted by now", " ".join(result["grasp"]["portfolio"][0])]))
+    print(f"\nthe free portfolio of {args.portfolio} on {len(result['objects'])} training objects "
+          f"of {objects.name!r}: success {result['confirm_success']:.3f} within "
+          f"{args.portfolio} attempts over {args.confirm} fresh placements, against "
+          f"{result['confirm_first_alone']:.3f} for its first grasp alone")
     return write_after(args.out, dumps_json(result))
 
 
@@ -269,6 +301,9 @@ def _tune_grasp_arguments(p: argparse.ArgumentParser) -> None:
                    help="refinement rounds: perturbations of the best four (default 0)")
     p.add_argument("--confirm", type=at_least(1), default=48,
                    help="fresh placements the best five are scored on again (default 48)")
+    p.add_argument("--portfolio", type=at_least(1), default=None, metavar="K",
+                   help="free mode: K grasps tried in turn, the mode's chosen grasp first, each "
+                        "next the candidate lifting most of what those before it miss")
     _seed_argument(p, "the candidates and placements")
     p.add_argument("--out", default=None, help="write the result (and the grasp) as JSON here")
     p.add_argument("--show", type=int, default=10, help="candidates listed in the table")

@@ -50,7 +50,7 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from darkdrawer.drawer.grasping import CLOSE_STEPS, WEDGE_STEPS, FreeGrasp
+from darkdrawer.drawer.grasping import CLOSE_STEPS, WEDGE_STEPS, FreeGrasp, Grasp
 from darkdrawer.drawer.identify import embed_query, embed_touch, nearest
 from darkdrawer.drawer.layout import (
     DRAWER_SLIDE_RANGE,
@@ -536,10 +536,10 @@ class Agent:
         grasp = self.policy.grasp
         if self.policy.touch_grasp:
             return self.touch_grasp(grasp.attempt(attempt), reach)
-        if isinstance(grasp, FreeGrasp):
-            self.free_grasp(grasp.attempt(attempt), reach)
-        else:
+        if isinstance(grasp, Grasp):
             self.play(grasp.controls(reach.dock))
+        else:
+            self.free_grasp(grasp.attempt(attempt), reach)
         self.play(self.lift(LIFT_STEPS))
         return self.hold()
 

@@ -12,7 +12,10 @@ and ``dy`` from where the claw felt it; the thumb and fingers close while the ha
 ``press`` lower, and the wrist wedges. One free grasp serves every height, its depth relative
 to the height felt.
 
-Each class's SPACE is the box tune.py searches in; the chosen numbers are mode.py's TUNED.
+``Portfolio`` (free) is free grasps tried in turn while the hand comes up empty, each chosen
+for the placements the ones before it miss (tune.tune_portfolio).
+
+Each class's SPACE is the box tune.py searches in; the chosen numbers are policy.py's TUNED.
 """
 
 from __future__ import annotations
@@ -153,6 +156,25 @@ class FreeGrasp(_Hold):
         """Where the pinch point goes (3,) m, world frame, for an object felt at ``at`` (2,) m
         with its top ``top`` m above the floor."""
         return np.array([at[0] + self.dx, at[1] + self.dy, self.height * top])
+
+
+@dataclass(frozen=True)
+class Portfolio:
+    """Free grasps tried in turn: attempt k runs ``grasps[(k - 1) % len(grasps)]``."""
+
+    grasps: tuple[FreeGrasp, ...]
+
+    def __post_init__(self) -> None:
+        if not self.grasps or not all(isinstance(g, FreeGrasp) for g in self.grasps):
+            raise ValueError("a portfolio is one or more free grasps")
+
+    def attempt(self, k: int) -> FreeGrasp:
+        """The grasp of attempt ``k`` (1, 2, ...): the portfolio's, in turn."""
+        return self.grasps[(k - 1) % len(self.grasps)].attempt(1)
+
+    def to_json(self) -> dict:
+        """The first grasp's numbers by name, and every grasp's in ``portfolio``."""
+        return {**self.grasps[0].to_json(), "portfolio": [g.to_json() for g in self.grasps]}
 
 
 # how the free grasp's attempts differ (FreeGrasp.attempt): "same" every time; "turn": the

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from darkdrawer.drawer.grasping import FreeGrasp, Grasp
+from darkdrawer.drawer.grasping import FreeGrasp, Grasp, Portfolio
 
 
 @dataclass(frozen=True)
@@ -41,8 +41,14 @@ class Mode:
         """The box the mode's grasp is searched in: name -> (low, high)."""
         return self.grasp_class.SPACE
 
-    def make(self, values: dict) -> Grasp | FreeGrasp:
-        """The mode's grasp with these numbers by name (a free grasp: and its ``regrasp``)."""
+    def make(self, values: dict) -> Grasp | FreeGrasp | Portfolio:
+        """The mode's grasp with these numbers by name (a free grasp: and its ``regrasp``; a
+        free portfolio: each grasp's in ``portfolio``)."""
+        if "portfolio" in values:
+            if self.grasp_class is not FreeGrasp:
+                raise ValueError(f"a portfolio is the free mode's grasp, not the {self.name} "
+                                 "mode's")
+            return Portfolio(tuple(self.make(g) for g in values["portfolio"]))
         rule = {"regrasp": values["regrasp"]} if "regrasp" in values else {}
         return self.grasp_class(**{k: float(values[k]) for k in self.space}, **rule)
 
@@ -84,8 +90,8 @@ def scene_mode(scene: str) -> Mode:
     return SCENES[scene]
 
 
-def load_grasp(path: str | Path) -> tuple[Mode, Grasp | FreeGrasp]:
-    """A mode and its grasp from a JSON file of ``tune-grasp --out``."""
+def load_grasp(path: str | Path) -> tuple[Mode, Grasp | FreeGrasp | Portfolio]:
+    """A mode and its grasp (or portfolio) from a JSON file of ``tune-grasp --out``."""
     raw = json.loads(Path(path).read_text())
     name = (raw.get("mode") or raw.get("kind")) if isinstance(raw, dict) else None
     numbers = raw.get("grasp", {}) if isinstance(raw, dict) else {}

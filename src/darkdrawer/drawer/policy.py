@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, replace
 
-from darkdrawer.drawer.grasping import FreeGrasp, Grasp
+from darkdrawer.drawer.grasping import FreeGrasp, Grasp, Portfolio
 from darkdrawer.drawer.mode import Mode, get_mode
 from darkdrawer.sim import routine as routines
 
@@ -64,7 +64,7 @@ class Policy:
     """Every setting of the scripted agent (agent.py) in one drawer mode."""
 
     mode: Mode
-    grasp: Grasp | FreeGrasp  # of the class the mode runs (Mode.grasp_class)
+    grasp: Grasp | FreeGrasp | Portfolio  # of the class the mode runs (Mode.grasp_class)
     attempts: int = 1  # grasps tried while the hand comes up empty
     explorations: int = 1  # the most explorations of one compartment before the choice
     margin: float = 0.0  # explore the nearest two again while the second is within it
@@ -78,7 +78,9 @@ class Policy:
         than the ``drawer``'s it is to run in)."""
         if drawer is not None and self.mode is not get_mode(drawer):
             raise ValueError(f"a {self.mode} policy for the {get_mode(drawer)} drawer")
-        if not isinstance(self.grasp, self.mode.grasp_class):
+        runs = self.mode.grasp_class
+        if not (isinstance(self.grasp, runs) or runs is FreeGrasp
+                and isinstance(self.grasp, Portfolio)):
             raise ValueError(f"the {self.mode} mode runs a {self.mode.grasp_class.__name__}, "
                              f"got a {type(self.grasp).__name__}")
         for name in ("attempts", "explorations"):

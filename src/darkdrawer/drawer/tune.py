@@ -26,7 +26,8 @@ from darkdrawer import processes
 from darkdrawer.drawer.agent import Agent, EpisodeOver, Hand
 from darkdrawer.drawer.env import DrawerRetrievalEnv
 from darkdrawer.drawer.mode import Mode, get_mode
-from darkdrawer.drawer.policy import policy_for
+from darkdrawer.drawer.grasping import Portfolio
+from darkdrawer.drawer.policy import policy_for, tuned_grasp
 from darkdrawer.drawer.scene import DrawerConfig
 from darkdrawer.drawer.trial import Trial, sample_trial, trial_drawer
 from darkdrawer.lru import LruCache
@@ -38,6 +39,7 @@ TOP = 5  # candidates re-scored on fresh placements
 PARENTS = 4  # candidates a refinement round perturbs
 REFINE_SCALE = 0.1  # perturbations' std, as a fraction of each number's search range
 PREPARED = 128  # placements a worker keeps prepared (visited and reached) between rounds
+PORTFOLIO_STREAMS = (3, 4)  # placement streams of a portfolio's search and its confirmation
 _POOL: dict = {}
 
 
@@ -85,17 +87,24 @@ def _task(args) -> list[bool]:
     return [placement.grasp(g, attempts, touch_grasp) for g in grasps]
 
 
-def _scores(ex, bar, grasps: list, placements: list[tuple], attempts: int = 1,
-            touch_grasp: bool = False) -> list[float]:
-    """Each of ``grasps``' success over ``placements`` (within ``attempts``, by touch with
-    ``touch_grasp``), the placements mapped over executor ``ex``, progress bar ``bar``
-    advanced by a grasp each."""
+def _flags(ex, bar, grasps: list, placements: list[tuple], attempts: int = 1,
+           touch_grasp: bool = False) -> np.ndarray:
+    """Whether each of ``grasps`` succeeds on each of ``placements`` (within ``attempts``, by
+    touch with ``touch_grasp``): (placements, grasps) bool, the placements mapped over
+    executor ``ex``, progress bar ``bar`` advanced by a grasp each."""
     flags = []
     for ok in ex.map(_task, [(key, t, grasps, attempts, touch_grasp)
                              for key, t in placements]):
         flags.append(ok)
         bar.update(len(grasps))
-    return [float(x) for x in np.mean(flags, axis=0)]
+    return np.array(flags, dtype=bool).reshape(len(placements), len(grasps))
+
+
+def _scores(ex, bar, grasps: list, placements: list[tuple], attempts: int = 1,
+            touch_grasp: bool = False) -> list[float]:
+    """Each of ``grasps``' success over ``placements`` (as ``_flags``)."""
+    return [float(x) for x in _flags(ex, bar, grasps, placements, attempts,
+                                     touch_grasp).mean(axis=0)]
 
 
 def _placements(names, n: int, seed: int, stream: int) -> list[tuple]:
@@ -179,3 +188,54 @@ def score_grasp(objects, grasp, mode: Mode | str, trials: int = 96, seed: int = 
             "touch_grasp": touch_grasp,
             "grasp": grasp.to_json(), "success_first_attempt": out["first"],
             "success_within_attempts": out["within"]}
+
+
+def complement(flags: np.ndarray, first: int, size: int) -> list[int]:
+    """``size`` columns of ``flags`` ((placements, candidates) bool), ``first`` first, each next
+    the one that succeeds on the most placements that none before it did (ties: on the most
+    placements; then the lowest index): their indices."""
+    chosen, covered = [first], flags[:, first].copy()
+    total = flags.sum(axis=0)
+    while len(chosen) < min(size, flags.shape[1]):
+        gain = flags[~covered].sum(axis=0) * (flags.shape[0] + 1) + total
+        gain[chosen] = -1
+        chosen.append(int(np.argmax(gain)))
+        covered |= flags[:, chosen[-1]]
+    return chosen
+
+
+def tune_portfolio(objects, size: int = 5, candidates: int = 384, trials: int = 96,
+                   confirm: int = 96, seed: int = 0, first=None, progress: bool = True,
+                   options: RunOptions = IN_PROCESS) -> dict:
+    """A free portfolio of ``size`` grasps on the training split of ObjectSet ``objects``:
+    ``first`` (default: the free mode's chosen grasp), then, one by one, the grasp of
+    ``candidates`` uniform draws that lifts the most of ``trials`` placements the grasps before
+    it miss (``complement``); then the portfolio and ``first`` alone, each within ``size``
+    attempts, on ``confirm`` fresh placements. The portfolio, its coverage and both scores."""
+    mode = get_mode("free")
+    cfg = DrawerConfig(mode=mode)
+    options.validate()
+    if min(size, candidates, trials, confirm) < 1:
+        raise ValueError("size, candidates, trials and confirm must be >= 1")
+    pool = objects.split("train")
+    first = first or tuned_grasp(mode)
+    rng = np.random.default_rng([seed, 2])
+    grasps = [first] + [mode.sample(rng) for _ in range(candidates)]
+    search, fresh = (_placements(pool.names, n, seed, stream)
+                     for n, stream in zip((trials, confirm), PORTFOLIO_STREAMS, strict=True))
+    total = len(grasps) * trials + 2 * confirm
+    with progress_bar(total, "tune-grasp (free portfolio)", "grasp", enabled=progress) as bar, \
+            processes.pool(options.workers, _init, (pool, cfg), options.executor,
+                           options.address) as ex:
+        flags = _flags(ex, bar, grasps, search)
+        chosen = complement(flags, 0, size)
+        portfolio = Portfolio(tuple(grasps[i] for i in chosen))
+        alone, together = _scores(ex, bar, [first, portfolio], fresh, attempts=size)
+    covered = np.maximum.accumulate(flags[:, chosen], axis=1).mean(axis=0)
+    return {"kind": mode.name, "mode": mode.name, "object_set": objects.name, "split": "train",
+            "seed": seed, "objects": list(pool.names), "space": {k: list(v) for k, v in
+                                                                  mode.space.items()},
+            "candidates": candidates, "trials": trials, "confirm": confirm, "size": size,
+            "grasp": portfolio.to_json(),
+            "coverage": [float(c) for c in covered],
+            "confirm_success": together, "confirm_first_alone": alone}
