@@ -745,3 +745,91 @@ def test_a_free_grasps_attempts_follow_its_regrasp_rule(tmp_path):
     assert drawer.load_grasp(path)[1].regrasp == "vary"
     with pytest.raises(ValueError, match="regrasp must be one of"):
         dataclasses.replace(tuned, regrasp="wiggle")
+
+
+def test_a_free_portfolio_tries_its_grasps_in_turn(tmp_path):
+    """A portfolio runs its grasps one an attempt, in turn: one that never closes, then the
+    chosen grasp, lifts the lying bottle at the second attempt; it travels as a grasp JSON, and
+    the clamped mode refuses it."""
+    import dataclasses
+    import json
+
+    tuned = drawer.tuned_grasp("free")
+    never = dataclasses.replace(tuned, fingers=0.0, grip_abd=0.0, grip_mcp=0.0, grip_pip=0.0,
+                                grip_dip=0.0, press=0.0)
+    portfolio = drawer.Portfolio((never, tuned))
+    assert [portfolio.attempt(k) for k in (1, 2, 3)] == [never, tuned, never]
+    cfg = drawer.DrawerConfig(mode="free")
+    d = drawer.Drawer([OBJECTS["bottle"]], [0], np.array([[1.0, 0.0, 0.0, 0.0]]), cfg)
+    data = mujoco.MjData(d.model)
+    d.reset(data)
+    agent = drawer.Agent(hand_in(d, data), cfg, drawer.policy_for("free",
+                                                                  grasps={"free": portfolio}))
+    assert agent.retrieve(agent.visit(0)) == 2 and d.retrieved(data, 0)
+    path = tmp_path / "portfolio.json"
+    path.write_text(json.dumps({"mode": "free", "grasp": portfolio.to_json()}))
+    assert drawer.load_grasp(path) == (drawer.MODES["free"], portfolio)
+    path.write_text(json.dumps({"mode": "clamped", "grasp": {
+        **drawer.tuned_grasp("clamped").to_json(), "portfolio": []}}))
+    with pytest.raises(ValueError, match="the free mode's grasp"):
+        drawer.load_grasp(path)
+    with pytest.raises(ValueError, match="runs a Grasp"):
+        drawer.policy_for("clamped", grasps={"clamped": portfolio})
+    with pytest.raises(ValueError, match="one or more free grasps"):
+        drawer.Portfolio(())
+
+
+def test_a_portfolio_adds_the_grasp_lifting_most_of_what_the_others_miss(tmp_path):
+    """complement: each next grasp lifts the most placements the ones before it miss (ties: the
+    most placements). tune-grasp --portfolio starts from the chosen grasp, and its coverage
+    never falls; the clamped mode refuses it."""
+    from darkdrawer.cli import main
+    from darkdrawer.drawer import tune
+
+    flags = np.array([[1, 1, 0, 0], [1, 1, 0, 1], [0, 0, 1, 1], [0, 1, 1, 0]], dtype=bool)
+    assert tune.complement(flags, 0, 3) == [0, 2, 1]  # 2 lifts both that 0 misses; then most
+    assert tune.complement(flags, 3, 9) == [3, 1, 0, 2]  # then a tie: the lowest index
+    out = tmp_path / "portfolio.json"
+    assert main(["tune-grasp", "--mode", "free", "--portfolio", "2", "--candidates", "2",
+                 "--trials", "2", "--confirm", "1", "--workers", "1", "--out", str(out),
+                 "--json"]) == 0
+    mode, portfolio = drawer.load_grasp(out)
+    import json
+
+    result = json.loads(out.read_text())
+    assert portfolio.grasps[0] == drawer.tuned_grasp("free") and len(portfolio.grasps) == 2
+    assert result["coverage"] == sorted(result["coverage"]) and len(result["coverage"]) == 2
+    assert {2 * c for c in result["coverage"]} <= {0, 1, 2}
+    assert main(["tune-grasp", "--mode", "clamped", "--portfolio", "2"]) == 2
+
+
+def test_a_clamped_miss_is_grasped_again_as_the_free_mode_grasps():
+    """Clamped, attempts after the first run the free mode's grasp where the claw feels the
+    object the clamp let go; one attempt (the default) has no fallback, and the free mode
+    refuses one."""
+    import dataclasses
+
+    assert drawer.policy_for("clamped").fallback is None
+    assert drawer.policy_for("clamped", attempts=3).fallback == drawer.tuned_grasp("free")
+    free_never = dataclasses.replace(drawer.tuned_grasp("free"), fingers=0.0, grip_abd=0.0,
+                                     grip_mcp=0.0, grip_pip=0.0, grip_dip=0.0, press=0.0)
+    policy = drawer.policy_for("clamped", attempts=3, grasps={"free": free_never})
+    assert policy.fallback == free_never and policy.to_json()["fallback"]["fingers"] == 0.0
+    with pytest.raises(ValueError, match="fallback is the clamped mode's"):
+        drawer.policy_for("free", fallback=free_never)
+    never = dataclasses.replace(drawer.tuned_grasp("clamped"), fingers=0.0, grip_abd=0.0,
+                                grip_mcp=0.0, grip_pip=0.0, grip_dip=0.0)
+    cfg = drawer.DrawerConfig(mode="clamped")
+    d = drawer.Drawer([OBJECTS["bottle"]], [0], np.array([[1.0, 0.0, 0.0, 0.0]]), cfg)
+    data = mujoco.MjData(d.model)
+    d.reset(data)
+    felt = []
+
+    class Feeling(drawer.Agent):
+        def felt_reach(self, c, top=None):
+            felt.append(c)
+            return super().felt_reach(c, top)
+
+    agent = Feeling(hand_in(d, data), cfg, dataclasses.replace(policy, grasp=never))
+    assert agent.retrieve(agent.visit(0)) == 3 and not d.retrieved(data, 0)
+    assert felt == [0, 0]  # the two free attempts felt where the object lay

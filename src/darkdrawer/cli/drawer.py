@@ -86,7 +86,8 @@ def _drawer_setup(args, command: str):
     mismatch = cfg.mode.mismatch(identifier.checkpoint) if identifier else None
     if mismatch:
         print(f"darkdrawer {command}: warning: {mismatch}", file=sys.stderr)
-    policy = policy_for(cfg.mode, identifier, grasps=grasps, explorations=args.explorations,
+    policy = policy_for(cfg.mode, identifier, grasps=grasps, attempts=args.attempts,
+                        explorations=args.explorations,
                         margin=args.margin, touch_grasp=args.touch_grasp or None)
     return options, objects, identifier, cfg, policy
 
@@ -126,6 +127,10 @@ def _drawer_arguments(p: argparse.ArgumentParser, trials: str) -> None:
     p.add_argument("--grasp", action="append", default=None,
                    help="a grasp JSON of `tune-grasp --out`, for its mode (repeatable; "
                         "default: the modes' chosen grasps)")
+    p.add_argument("--attempts", type=at_least(1), default=None,
+                   help="grasps tried while the hand comes up empty (default: the mode's, 1 "
+                        "clamped, 5 free); clamped, each after the first is the free mode's "
+                        "grasp where the claw feels the object the clamp let go")
     p.add_argument("--explorations", type=at_least(1), default=None,
                    help="explore the nearest two compartments up to this many times each "
                         "before choosing (default: the mode's, 1 clamped, 5 free)")

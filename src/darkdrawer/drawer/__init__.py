@@ -13,7 +13,7 @@ a LeRobot episode.
 from darkdrawer.drawer.agent import Agent, EpisodeOver, Found, Hand, HandModel
 from darkdrawer.drawer.baseline import PixelTemplateIdentifier
 from darkdrawer.drawer.env import DrawerRetrievalEnv
-from darkdrawer.drawer.grasping import FreeGrasp, Grasp
+from darkdrawer.drawer.grasping import FreeGrasp, Grasp, Portfolio
 from darkdrawer.drawer.identify import Identifier, check_images, check_touch, choose
 from darkdrawer.drawer.layout import (
     DRAWER_SLIDE_RANGE,
@@ -64,6 +64,7 @@ __all__ = [
     "MIN_OBJECTS", "MODES", "OFF", "OUT_HEIGHT", "RAISING", "RIM_HEIGHT", "SLIDES", "Agent",
     "Drawer", "DrawerConfig", "DrawerRetrievalEnv", "EpisodeOver", "Found", "FreeGrasp",
     "Grasp", "Hand", "HandModel", "Identifier", "Mode", "PixelTemplateIdentifier", "Policy",
+    "Portfolio",
     "TouchQuery", "Trial", "build_spec", "check_images", "check_p", "check_touch", "choose",
     "compartment_centres", "dock_slides", "draw_distances", "failure_cause", "get_mode",
     "hand_home", "load_grasp", "path_order", "policy_for", "query_image", "query_images",

@@ -516,10 +516,15 @@ class Agent:
         # the grasp by touch's corrections, each attempt's and then the next's: (shift (2,) m,
         # height fraction lower)
         self.corrections = [(np.zeros(2), 0.0)]
+        fallback = self.policy.fallback
         for attempt in range(1, (attempts or self.policy.attempts) + 1):
             self.attempts = attempt  # kept as it goes, for an attempt the env ends
-            if self.grasp(reach if reach is not None and attempt == 1 else self.reach(found),
-                          attempt):
+            if attempt > 1 and fallback is not None:  # clamped: the object lies free now
+                if self.free_attempt(fallback.attempt(attempt - 1),
+                                     self.felt_reach(found.compartment)):
+                    break
+            elif self.grasp(reach if reach is not None and attempt == 1 else self.reach(found),
+                            attempt):
                 break
         return self.attempts
 
@@ -538,8 +543,14 @@ class Agent:
             return self.touch_grasp(grasp.attempt(attempt), reach)
         if isinstance(grasp, Grasp):
             self.play(grasp.controls(reach.dock))
-        else:
-            self.free_grasp(grasp.attempt(attempt), reach)
+            self.play(self.lift(LIFT_STEPS))
+            return self.hold()
+        return self.free_attempt(grasp.attempt(attempt), reach)
+
+    def free_attempt(self, grasp: FreeGrasp, reach: Reach) -> bool:
+        """The free grasp ``grasp`` from ``reach``, lift the object out, hold it up: whether
+        the hand feels anything at the end."""
+        self.free_grasp(grasp, reach)
         self.play(self.lift(LIFT_STEPS))
         return self.hold()
 

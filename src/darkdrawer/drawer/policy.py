@@ -72,6 +72,10 @@ class Policy:
     routine: str = routines.ROUTINE_NAME  # the routine the identifier's touch was explored with
     aim: str = "centre"  # where the free mode runs it (AIMS)
     steps: int = routines.DEFAULT_STEPS  # control steps of one exploration
+    # clamped mode: what attempts after the first run. A missed clamped grasp has let the
+    # object go, so it lies free: the free mode's grasp, where the claw feels it (None: the
+    # clamped grasp again from the dock)
+    fallback: FreeGrasp | Portfolio | None = None
 
     def validate(self, drawer: Mode | None = None) -> None:
         """Raise ValueError naming the first bad setting (or that the policy is another mode's
@@ -88,6 +92,10 @@ class Policy:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.margin >= 0:
             raise ValueError(f"margin is a relative distance >= 0 (0: never), got {self.margin}")
+        if self.fallback is not None and not (self.mode.clamped and isinstance(
+                self.fallback, FreeGrasp | Portfolio)):
+            raise ValueError("fallback is the clamped mode's: a free grasp (or portfolio) "
+                             "for the attempts after its first")
         if self.touch_grasp and self.mode.clamped:
             raise ValueError("touch_grasp is the free mode's (the clamp hands the object over)")
         check_aim(self.aim, self.mode.clamped, "the clamped mode (its clamp holds the object at "
@@ -98,7 +106,8 @@ class Policy:
 
     def to_json(self) -> dict:
         """The settings by name, as a result JSON records them."""
-        out = {k: v for k, v in asdict(self).items() if k not in ("mode", "grasp")}
+        out = {k: v for k, v in asdict(self).items() if k not in ("mode", "grasp", "fallback")}
+        out["fallback"] = None if self.fallback is None else self.fallback.to_json()
         out["margin"] = None if math.isinf(self.margin) else self.margin  # JSON has no inf
         return {"mode": self.mode.name, "grasp": self.grasp.to_json(), **out}
 
@@ -112,7 +121,7 @@ def check_aim(aim: str, clamped: bool, there: str) -> None:
         raise ValueError(f"aim must be {AIMS[0]!r} in {there}")
 
 
-def tuned_grasp(mode: Mode | str) -> Grasp | FreeGrasp:
+def tuned_grasp(mode: Mode | str) -> Grasp | FreeGrasp | Portfolio:
     """The grasp chosen for ``mode`` (TUNED)."""
     mode = get_mode(mode)
     return mode.make(TUNED[mode.name]["grasp"])
@@ -123,11 +132,17 @@ def policy_for(mode: Mode | str, identifier=None, *, grasps: dict | None = None,
     """The policy of ``mode``: its defaults, the routine, aim and steps of ``identifier``'s
     checkpoint (the paper's routine, the centre and 500 steps without one), a grasp of
     ``grasps`` (mode or name -> grasp) for the mode, then ``overrides`` by field name (None:
-    the default); validated."""
+    the default); validated. A clamped policy of more than one attempt falls back on the free
+    mode's grasp of ``grasps`` (default its TUNED), or on the override ``fallback``."""
     mode = get_mode(mode)
     checkpoint = getattr(identifier, "checkpoint", None) or {}
-    grasp = next((g for k, g in (grasps or {}).items() if get_mode(k) is mode),
-                 tuned_grasp(mode))
+
+    def grasp_of(m: Mode):
+        return next((g for k, g in (grasps or {}).items() if get_mode(k) is m), tuned_grasp(m))
+
+    grasp = grasp_of(mode)
+    if mode.clamped and (overrides.get("attempts") or ATTEMPTS[mode.name]) > 1:
+        overrides.setdefault("fallback", grasp_of(get_mode("free")))
     policy = Policy(mode, grasp, ATTEMPTS[mode.name], EXPLORATIONS[mode.name],
                     MARGIN[mode.name], routine=checkpoint.get("routine", routines.ROUTINE_NAME),
                     aim=checkpoint.get("aim", AIMS[0]),

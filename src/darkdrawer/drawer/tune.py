@@ -25,8 +25,8 @@ import numpy as np
 from darkdrawer import processes
 from darkdrawer.drawer.agent import Agent, EpisodeOver, Hand
 from darkdrawer.drawer.env import DrawerRetrievalEnv
-from darkdrawer.drawer.mode import Mode, get_mode
 from darkdrawer.drawer.grasping import Portfolio
+from darkdrawer.drawer.mode import Mode, get_mode
 from darkdrawer.drawer.policy import policy_for, tuned_grasp
 from darkdrawer.drawer.scene import DrawerConfig
 from darkdrawer.drawer.trial import Trial, sample_trial, trial_drawer
