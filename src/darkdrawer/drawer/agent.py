@@ -34,8 +34,10 @@ probes a 3 x 3 grid about the centre (``feel``) for where the object lies and ho
 It then runs its mode's grasp from there (grasping.py: the clamped grasp from the dock, the
 free grasp placed by the hand's own kinematics at what was felt), lifts the object out and
 holds it up. When nothing is felt in the hand at the end of the hold, it feels for the object
-again and grasps again, up to the policy's ``attempts`` in all (the clamped mode grasps once,
-as its clamp hands the object over once); by touch (``touch_grasp``), it lifts only what the
+again and grasps again, up to the policy's ``attempts`` in all, a portfolio's grasps in turn
+(the clamped mode grasps once by default, as its clamp hands the object over once; given more
+attempts, the ones after the first are its ``fallback``, the free grasp where the claw feels
+the object the clamp let go); by touch (``touch_grasp``), it lifts only what the
 thumb and two fingers feel, lets go on a slip, and moves each attempt after what it felt.
 Every setting is the agent's Policy (policy.py).
 """
@@ -516,41 +518,34 @@ class Agent:
         # the grasp by touch's corrections, each attempt's and then the next's: (shift (2,) m,
         # height fraction lower)
         self.corrections = [(np.zeros(2), 0.0)]
-        fallback = self.policy.fallback
         for attempt in range(1, (attempts or self.policy.attempts) + 1):
             self.attempts = attempt  # kept as it goes, for an attempt the env ends
-            if attempt > 1 and fallback is not None:  # clamped: the object lies free now
-                if self.free_attempt(fallback.attempt(attempt - 1),
-                                     self.felt_reach(found.compartment)):
-                    break
-            elif self.grasp(reach if reach is not None and attempt == 1 else self.reach(found),
-                            attempt):
+            if self.grasp(reach if reach is not None and attempt == 1
+                          else self.reach(found, attempt), attempt):
                 break
         return self.attempts
 
-    def reach(self, found: Found) -> Reach:
-        """Clamped: dock at ``found``'s compartment; free: feel where its object is now
-        (exploring may have moved it; nothing felt: the centre, FREE_CENTRE_HEIGHT)."""
-        if self.cfg.mode.clamped:
+    def reach(self, found: Found, attempt: int = 1) -> Reach:
+        """Clamped: dock at ``found``'s compartment; free (and a clamped policy's fallback, from
+        the second ``attempt``): feel where its object is now (exploring may have moved it;
+        nothing felt: the centre, FREE_CENTRE_HEIGHT)."""
+        if self.cfg.mode.clamped and (attempt == 1 or self.policy.fallback is None):
             return Reach(dock=self.dock(found.compartment))
         return self.felt_reach(found.compartment)
 
     def grasp(self, reach: Reach, attempt: int = 1) -> bool:
-        """Run the mode's grasp from ``reach`` (the ``attempt``-th), lift the object out, hold
-        it up: whether the hand feels anything at the end."""
+        """Run the mode's grasp from ``reach`` (the ``attempt``-th; a portfolio's grasp in
+        turn; clamped after the first, the policy's fallback), lift the object out, hold it
+        up: whether the hand feels anything at the end."""
         grasp = self.policy.grasp
+        if attempt > 1 and self.policy.fallback is not None:  # clamped: the object lies free
+            grasp, attempt = self.policy.fallback, attempt - 1
         if self.policy.touch_grasp:
             return self.touch_grasp(grasp.attempt(attempt), reach)
         if isinstance(grasp, Grasp):
             self.play(grasp.controls(reach.dock))
-            self.play(self.lift(LIFT_STEPS))
-            return self.hold()
-        return self.free_attempt(grasp.attempt(attempt), reach)
-
-    def free_attempt(self, grasp: FreeGrasp, reach: Reach) -> bool:
-        """The free grasp ``grasp`` from ``reach``, lift the object out, hold it up: whether
-        the hand feels anything at the end."""
-        self.free_grasp(grasp, reach)
+        else:
+            self.free_grasp(grasp.attempt(attempt), reach)
         self.play(self.lift(LIFT_STEPS))
         return self.hold()
 
