@@ -250,7 +250,8 @@ def cmd_tune_grasp(args) -> int:
     options = _pool_options(args)
     objects = _object_set(args, options)
     result = tune_grasp(objects, args.mode, args.candidates, args.trials, args.confirm,
-                        args.seed, args.rounds, progress=not args.json, options=options)
+                        args.seed, args.rounds, progress=not args.json, options=options,
+                        felt_below=args.felt_below)
     if args.json:
         _print_json(result)
         return write_after(args.out, dumps_json(result))
@@ -258,9 +259,10 @@ def cmd_tune_grasp(args) -> int:
     rows = [[f"{c['success']:.3f}", "-" if c["confirm_success"] is None
              else f"{c['confirm_success']:.3f}", _numbers(c["grasp"])] for c in ranked]
     print(_table(rows, ["search", "confirm", " ".join(result["grasp"])]))
+    low = "" if args.felt_below is None else f", felt below {args.felt_below} m"
     print(f"\nchosen as the {args.mode} grasp on {len(result['objects'])} training objects of "
-          f"{objects.name!r}: success {result['confirm_success']:.3f} over {args.confirm} fresh "
-          f"placements\n{json.dumps(result['grasp'])}")
+          f"{objects.name!r}{low}: success {result['confirm_success']:.3f} over {args.confirm} "
+          f"fresh placements\n{json.dumps(result['best'])}")
     return write_after(args.out, dumps_json(result))
 
 
@@ -274,8 +276,9 @@ def _tune_portfolio(args) -> int:
     from darkdrawer.drawer.tune import tune_portfolio
     from darkdrawer.jsonio import dumps_json
 
-    if args.mode != "free" or args.rounds:
-        raise ValueError("--portfolio is the free mode's (--mode free), without --rounds")
+    if args.mode != "free" or args.rounds or args.felt_below is not None:
+        raise ValueError("--portfolio is the free mode's (--mode free), without --rounds or "
+                         "--felt-below")
     if args.out:
         artefacts.claim(args.out, artefacts.JSON)
     options = _pool_options(args)
@@ -309,6 +312,9 @@ def _tune_grasp_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--portfolio", type=at_least(1), default=None, metavar="K",
                    help="free mode: K grasps tried in turn, the mode's chosen grasp first, each "
                         "next the candidate lifting most of what those before it miss")
+    p.add_argument("--felt-below", type=float, default=None, metavar="H",
+                   help="free mode: tune on placements whose object the claw felt below H m "
+                        "alone (the low grasp of a height-chosen pair)")
     _seed_argument(p, "the candidates and placements")
     p.add_argument("--out", default=None, help="write the result (and the grasp) as JSON here")
     p.add_argument("--show", type=int, default=10, help="candidates listed in the table")

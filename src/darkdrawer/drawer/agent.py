@@ -52,7 +52,14 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from darkdrawer.drawer.grasping import CLOSE_STEPS, WEDGE_STEPS, FreeGrasp, Grasp
+from darkdrawer.drawer.grasping import (
+    CLOSE_STEPS,
+    WEDGE_STEPS,
+    ByHeight,
+    FreeGrasp,
+    Grasp,
+    Portfolio,
+)
 from darkdrawer.drawer.identify import embed_query, embed_touch, nearest
 from darkdrawer.drawer.layout import (
     DRAWER_SLIDE_RANGE,
@@ -220,6 +227,15 @@ class Found:
 
     compartment: int
     touch: np.ndarray | None  # (T, 19) N of the exploration; None: felt empty
+
+
+def free_attempt(grasp: FreeGrasp | Portfolio | ByHeight, attempt: int,
+                 reach: Reach) -> FreeGrasp:
+    """The free grasp of the ``attempt``-th try (1, 2, ...) at the object felt at ``reach``: a
+    grasp's by its regrasp rule, a portfolio's in turn, a height-chosen one's for its height."""
+    if isinstance(grasp, ByHeight):
+        grasp = grasp.at(reach.top)
+    return grasp.attempt(attempt)
 
 
 def ramp(start: np.ndarray, stop: np.ndarray, steps: int) -> np.ndarray:
@@ -439,7 +455,7 @@ class Agent:
         """Free mode: grasp the object at ``reach`` (the policy's first grasp), run the routine
         in hand (routine.held_controls: lifted a few centimetres, inside the drawer), put it
         back down and let go: the routine's touch (T, 19) N."""
-        self.free_grasp(self.policy.grasp.attempt(1), reach)
+        self.free_grasp(free_attempt(self.policy.grasp, 1, reach), reach)
         grip = self.cur.copy()
         touch = self.play(routine.held_controls(grip, self.policy.steps), record=True)
         self.put_back(grip)
@@ -535,17 +551,18 @@ class Agent:
 
     def grasp(self, reach: Reach, attempt: int = 1) -> bool:
         """Run the mode's grasp from ``reach`` (the ``attempt``-th; a portfolio's grasp in
-        turn; clamped after the first, the policy's fallback), lift the object out, hold it
-        up: whether the hand feels anything at the end."""
+        turn; a height-chosen one's for the height felt; clamped after the first, the policy's
+        fallback), lift the object out, hold it up: whether the hand feels anything at the
+        end."""
         grasp = self.policy.grasp
         if attempt > 1 and self.policy.fallback is not None:  # clamped: the object lies free
             grasp, attempt = self.policy.fallback, attempt - 1
-        if self.policy.touch_grasp:
-            return self.touch_grasp(grasp.attempt(attempt), reach)
         if isinstance(grasp, Grasp):
             self.play(grasp.controls(reach.dock))
+        elif self.policy.touch_grasp:
+            return self.touch_grasp(free_attempt(grasp, attempt, reach), reach)
         else:
-            self.free_grasp(grasp.attempt(attempt), reach)
+            self.free_grasp(free_attempt(grasp, attempt, reach), reach)
         self.play(self.lift(LIFT_STEPS))
         return self.hold()
 

@@ -13,7 +13,9 @@ and ``dy`` from where the claw felt it; the thumb and fingers close while the ha
 to the height felt.
 
 ``Portfolio`` (free) is free grasps tried in turn while the hand comes up empty, each chosen
-for the placements the ones before it miss (tune.tune_portfolio).
+for the placements the ones before it miss (tune.tune_portfolio). ``ByHeight`` (free) is two
+free grasps, one for objects felt low (tuned on such placements alone: tune-grasp
+--felt-below) and one for the rest.
 
 Each class's SPACE is the box tune.py searches in; the chosen numbers are policy.py's TUNED.
 """
@@ -175,6 +177,31 @@ class Portfolio:
     def to_json(self) -> dict:
         """The first grasp's numbers by name, and every grasp's in ``portfolio``."""
         return {**self.grasps[0].to_json(), "portfolio": [g.to_json() for g in self.grasps]}
+
+
+@dataclass(frozen=True)
+class ByHeight:
+    """Two free grasps chosen by the height felt: ``low`` for an object whose top the claw felt
+    below ``below`` m, ``high`` for the rest."""
+
+    low: FreeGrasp
+    high: FreeGrasp
+    below: float  # m above the floor
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.low, FreeGrasp) and isinstance(self.high, FreeGrasp)
+                and self.below > 0):
+            raise ValueError("a height-chosen grasp is two free grasps and a height > 0 m")
+
+    def at(self, top: float) -> FreeGrasp:
+        """The grasp for an object felt ``top`` m high."""
+        return self.low if top < self.below else self.high
+
+    def to_json(self) -> dict:
+        """The high grasp's numbers by name, and both grasps and the height in ``by_height``."""
+        return {**self.high.to_json(), "by_height": {"below": self.below,
+                                                     "low": self.low.to_json(),
+                                                     "high": self.high.to_json()}}
 
 
 # how the free grasp's attempts differ (FreeGrasp.attempt): "same" every time; "turn": the

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from darkdrawer.drawer.grasping import FreeGrasp, Grasp, Portfolio
+from darkdrawer.drawer.grasping import ByHeight, FreeGrasp, Grasp, Portfolio
 
 
 @dataclass(frozen=True)
@@ -41,14 +41,18 @@ class Mode:
         """The box the mode's grasp is searched in: name -> (low, high)."""
         return self.grasp_class.SPACE
 
-    def make(self, values: dict) -> Grasp | FreeGrasp | Portfolio:
+    def make(self, values: dict) -> Grasp | FreeGrasp | Portfolio | ByHeight:
         """The mode's grasp with these numbers by name (a free grasp: and its ``regrasp``; a
-        free portfolio: each grasp's in ``portfolio``)."""
+        free portfolio: each grasp's in ``portfolio``; a height-chosen one: ``by_height``)."""
+        for kind in ("portfolio", "by_height"):
+            if kind in values and self.grasp_class is not FreeGrasp:
+                raise ValueError(f"a {kind.replace('_', ' ')} grasp is the free mode's, not the "
+                                 f"{self.name} mode's")
         if "portfolio" in values:
-            if self.grasp_class is not FreeGrasp:
-                raise ValueError(f"a portfolio is the free mode's grasp, not the {self.name} "
-                                 "mode's")
             return Portfolio(tuple(self.make(g) for g in values["portfolio"]))
+        if "by_height" in values:
+            two = values["by_height"]
+            return ByHeight(self.make(two["low"]), self.make(two["high"]), float(two["below"]))
         rule = {"regrasp": values["regrasp"]} if "regrasp" in values else {}
         return self.grasp_class(**{k: float(values[k]) for k in self.space}, **rule)
 
@@ -90,7 +94,7 @@ def scene_mode(scene: str) -> Mode:
     return SCENES[scene]
 
 
-def load_grasp(path: str | Path) -> tuple[Mode, Grasp | FreeGrasp | Portfolio]:
+def load_grasp(path: str | Path) -> tuple[Mode, Grasp | FreeGrasp | Portfolio | ByHeight]:
     """A mode and its grasp (or portfolio) from a JSON file of ``tune-grasp --out``."""
     raw = json.loads(Path(path).read_text())
     name = (raw.get("mode") or raw.get("kind")) if isinstance(raw, dict) else None

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, replace
 
-from darkdrawer.drawer.grasping import FreeGrasp, Grasp, Portfolio
+from darkdrawer.drawer.grasping import ByHeight, FreeGrasp, Grasp, Portfolio
 from darkdrawer.drawer.mode import Mode, get_mode
 from darkdrawer.sim import routine as routines
 
@@ -64,7 +64,7 @@ class Policy:
     """Every setting of the scripted agent (agent.py) in one drawer mode."""
 
     mode: Mode
-    grasp: Grasp | FreeGrasp | Portfolio  # of the class the mode runs (Mode.grasp_class)
+    grasp: Grasp | FreeGrasp | Portfolio | ByHeight  # of the mode's class (Mode.grasp_class)
     attempts: int = 1  # grasps tried while the hand comes up empty
     explorations: int = 1  # the most explorations of one compartment before the choice
     margin: float = 0.0  # explore the nearest two again while the second is within it
@@ -75,7 +75,7 @@ class Policy:
     # clamped mode: what attempts after the first run. A missed clamped grasp has let the
     # object go, so it lies free: the free mode's grasp, where the claw feels it (None: the
     # clamped grasp again from the dock)
-    fallback: FreeGrasp | Portfolio | None = None
+    fallback: FreeGrasp | Portfolio | ByHeight | None = None
 
     def validate(self, drawer: Mode | None = None) -> None:
         """Raise ValueError naming the first bad setting (or that the policy is another mode's
@@ -84,7 +84,7 @@ class Policy:
             raise ValueError(f"a {self.mode} policy for the {get_mode(drawer)} drawer")
         runs = self.mode.grasp_class
         if not (isinstance(self.grasp, runs) or runs is FreeGrasp
-                and isinstance(self.grasp, Portfolio)):
+                and isinstance(self.grasp, Portfolio | ByHeight)):
             raise ValueError(f"the {self.mode} mode runs a {self.mode.grasp_class.__name__}, "
                              f"got a {type(self.grasp).__name__}")
         for name in ("attempts", "explorations"):
@@ -93,7 +93,7 @@ class Policy:
         if not self.margin >= 0:
             raise ValueError(f"margin is a relative distance >= 0 (0: never), got {self.margin}")
         if self.fallback is not None and not (self.mode.clamped and isinstance(
-                self.fallback, FreeGrasp | Portfolio)):
+                self.fallback, FreeGrasp | Portfolio | ByHeight)):
             raise ValueError("fallback is the clamped mode's: a free grasp (or portfolio) "
                              "for the attempts after its first")
         if self.touch_grasp and self.mode.clamped:
@@ -121,7 +121,7 @@ def check_aim(aim: str, clamped: bool, there: str) -> None:
         raise ValueError(f"aim must be {AIMS[0]!r} in {there}")
 
 
-def tuned_grasp(mode: Mode | str) -> Grasp | FreeGrasp | Portfolio:
+def tuned_grasp(mode: Mode | str) -> Grasp | FreeGrasp | Portfolio | ByHeight:
     """The grasp chosen for ``mode`` (TUNED)."""
     mode = get_mode(mode)
     return mode.make(TUNED[mode.name]["grasp"])

@@ -25,7 +25,7 @@ import numpy as np
 from darkdrawer import processes
 from darkdrawer.drawer.agent import Agent, EpisodeOver, Hand
 from darkdrawer.drawer.env import DrawerRetrievalEnv
-from darkdrawer.drawer.grasping import Portfolio
+from darkdrawer.drawer.grasping import ByHeight, Portfolio
 from darkdrawer.drawer.mode import Mode, get_mode
 from darkdrawer.drawer.policy import policy_for, tuned_grasp
 from darkdrawer.drawer.scene import DrawerConfig
@@ -39,6 +39,7 @@ TOP = 5  # candidates re-scored on fresh placements
 PARENTS = 4  # candidates a refinement round perturbs
 REFINE_SCALE = 0.1  # perturbations' std, as a fraction of each number's search range
 PREPARED = 128  # placements a worker keeps prepared (visited and reached) between rounds
+LOW_DRAWS = 8  # tune-grasp --felt-below: placements drawn for each one kept
 PORTFOLIO_STREAMS = (3, 4)  # placement streams of a portfolio's search and its confirmation
 _POOL: dict = {}
 
@@ -113,6 +114,29 @@ def _placements(names, n: int, seed: int, stream: int) -> list[tuple]:
             for k, rng in enumerate(np.random.default_rng([seed, stream, k]) for k in range(n))]
 
 
+def _felt_top(args) -> float | None:
+    """The height (m) the claw felt the target of placement ``args`` (key, trial) at when
+    reached; None: not reached."""
+    key, trial = args
+    placement = _POOL["prepared"].get(key, lambda: Placement(_POOL["objects"], trial,
+                                                             _POOL["cfg"]))
+    return None if placement.reach is None else float(placement.reach.top)
+
+
+def _felt_below(ex, names, n: int, seed: int, stream: int, below: float | None) -> list[tuple]:
+    """``n`` placements (as ``_placements``), or with ``below`` the first ``n`` of up to
+    LOW_DRAWS * n whose target the claw felt below ``below`` m; ValueError if too few are."""
+    if below is None:
+        return _placements(names, n, seed, stream)
+    drawn = _placements(names, LOW_DRAWS * n, seed, stream)
+    low = [p for p, top in zip(drawn, ex.map(_felt_top, drawn), strict=True)
+           if top is not None and top < below][:n]
+    if len(low) < n:
+        raise ValueError(f"only {len(low)} of {len(drawn)} placements felt below {below} m: "
+                         "fewer --trials or --confirm, or a higher --felt-below")
+    return low
+
+
 def perturb(grasp, rng: np.random.Generator, mode: Mode):
     """``grasp`` with Gaussian noise of REFINE_SCALE of each range, clipped to the box."""
     values = grasp.to_json()
@@ -122,25 +146,30 @@ def perturb(grasp, rng: np.random.Generator, mode: Mode):
 
 def tune_grasp(objects, mode: Mode | str = "clamped", candidates: int = 48, trials: int = 16,
                confirm: int = 48, seed: int = 0, rounds: int = 0, progress: bool = True,
-               options: RunOptions = IN_PROCESS) -> dict:
+               options: RunOptions = IN_PROCESS, felt_below: float | None = None) -> dict:
     """Random search for drawer mode ``mode``'s grasp (a Mode or its name) on the training split of
-    ObjectSet ``objects``: the chosen grasp, its confirmation score and every candidate's
-    score. Placements run on ``options.workers`` processes (Ray actors with
-    ``options.executor="ray"``), with the same result."""
+    ObjectSet ``objects`` (free, with ``felt_below``: on placements whose object the claw
+    felt below that height, m, alone, and the grasp chosen is the pair of the best and the
+    mode's chosen grasp above it: ByHeight): the chosen grasp, the best candidate, its
+    confirmation score and every candidate's score. Placements run on ``options.workers``
+    processes (Ray actors with ``options.executor="ray"``), with the same result."""
     mode = get_mode(mode)
     cfg = DrawerConfig(mode=mode)
     options.validate()
     if min(candidates, trials, confirm) < 1:
         raise ValueError("candidates, trials and confirm must be >= 1")
+    if felt_below is not None and (mode.clamped or not felt_below > 0):
+        raise ValueError("felt_below is a height > 0 m, and the free mode's (the clamped "
+                         "grasp runs from the dock)")
     pool = objects.split("train")
     rng = np.random.default_rng([seed, 1])
     grasps = [mode.sample(rng) for _ in range(candidates)]
-    search = _placements(pool.names, trials, seed, 0)
-    fresh = _placements(pool.names, confirm, seed, 1)
     total = (candidates + rounds * (candidates // 2)) * trials + min(TOP, candidates) * confirm
     with progress_bar(total, f"tune-grasp ({mode})", "grasp", enabled=progress) as bar, \
             processes.pool(options.workers, _init, (pool, cfg), options.executor,
                            options.address) as ex:
+        search, fresh = (_felt_below(ex, pool.names, n, seed, stream, felt_below)
+                         for n, stream in ((trials, 0), (confirm, 1)))
         first = _scores(ex, bar, grasps, search)
         for _ in range(rounds):
             parents = [grasps[i] for i in np.argsort(first)[::-1][:PARENTS]]
@@ -150,12 +179,14 @@ def tune_grasp(objects, mode: Mode | str = "clamped", candidates: int = 48, tria
         top = list(np.argsort(first)[::-1][:TOP])
         second = _scores(ex, bar, [grasps[i] for i in top], fresh)
     best = top[int(np.argmax(second))]
+    chosen = (grasps[best] if felt_below is None  # else the pair, the mode's grasp above
+              else ByHeight(grasps[best], tuned_grasp(mode), felt_below))
     # "kind": the older name of "mode", still written for readers of older grasp files
     return {"kind": mode.name, "mode": mode.name, "object_set": objects.name, "split": "train",
             "seed": seed, "objects": list(pool.names),
             "space": {k: list(v) for k, v in mode.space.items()},
-            "trials": trials, "confirm": confirm, "rounds": rounds,
-            "grasp": grasps[best].to_json(),
+            "trials": trials, "confirm": confirm, "rounds": rounds, "felt_below": felt_below,
+            "grasp": chosen.to_json(), "best": grasps[best].to_json(),
             "confirm_success": float(max(second)),
             "candidates": [{"grasp": g.to_json(), "success": float(s),
                             "confirm_success": (float(second[top.index(i)]) if i in top
