@@ -833,3 +833,37 @@ def test_a_clamped_miss_is_grasped_again_as_the_free_mode_grasps():
     agent = Feeling(hand_in(d, data), cfg, dataclasses.replace(policy, grasp=never))
     assert agent.retrieve(agent.visit(0)) == 3 and not d.retrieved(data, 0)
     assert felt == [0, 0]  # the two free attempts felt where the object lay
+
+
+def test_a_height_chosen_grasp_takes_the_low_one_for_what_is_felt_low(tmp_path):
+    """ByHeight runs its low grasp for an object felt below its height and the other above;
+    tune-grasp --felt-below tunes on placements felt that low alone, pairs its best with the
+    chosen grasp, and refuses a height no placement is felt below."""
+    import dataclasses
+    import json
+
+    from darkdrawer.cli import main
+    from darkdrawer.drawer.agent import Reach, free_attempt
+
+    tuned = drawer.tuned_grasp("free")
+    low = dataclasses.replace(tuned, height=0.2)
+    pair = drawer.ByHeight(low, tuned, 0.03)
+    at = np.zeros(2)
+    assert [free_attempt(pair, 1, Reach(at=at, top=top)) for top in (0.02, 0.03, 0.1)] == [
+        low, tuned, tuned]
+    assert free_attempt(drawer.Portfolio((low, tuned)), 2, Reach(at=at, top=0.02)) == tuned
+    path = tmp_path / "pair.json"
+    path.write_text(json.dumps({"mode": "free", "grasp": pair.to_json()}))
+    assert drawer.load_grasp(path) == (drawer.MODES["free"], pair)
+    with pytest.raises(ValueError, match="two free grasps and a height"):
+        drawer.ByHeight(low, tuned, 0.0)
+    out = tmp_path / "low.json"
+    assert main(["tune-grasp", "--mode", "free", "--felt-below", "1", "--candidates", "2",
+                 "--trials", "2", "--confirm", "1", "--workers", "1", "--out", str(out),
+                 "--json"]) == 0  # every object lies below 1 m
+    result = json.loads(out.read_text())
+    _, chosen = drawer.load_grasp(out)
+    assert chosen == drawer.ByHeight(drawer.FreeGrasp(**result["best"]), tuned, 1.0)
+    assert main(["tune-grasp", "--mode", "free", "--felt-below", "0.001", "--candidates", "1",
+                 "--trials", "1", "--confirm", "1", "--workers", "1"]) == 2
+    assert main(["tune-grasp", "--mode", "clamped", "--felt-below", "0.03"]) == 2

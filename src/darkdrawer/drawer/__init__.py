@@ -13,7 +13,7 @@ a LeRobot episode.
 from darkdrawer.drawer.agent import Agent, EpisodeOver, Found, Hand, HandModel
 from darkdrawer.drawer.baseline import PixelTemplateIdentifier
 from darkdrawer.drawer.env import DrawerRetrievalEnv
-from darkdrawer.drawer.grasping import FreeGrasp, Grasp, Portfolio
+from darkdrawer.drawer.grasping import ByHeight, FreeGrasp, Grasp, Portfolio
 from darkdrawer.drawer.identify import Identifier, check_images, check_touch, choose
 from darkdrawer.drawer.layout import (
     DRAWER_SLIDE_RANGE,
@@ -62,6 +62,7 @@ from darkdrawer.drawer.trial import (
 __all__ = [
     "CAUSES", "DRAWER_CAMERA", "DRAWER_SLIDE_RANGE", "HOLDING", "LOWERING", "MAX_OBJECTS",
     "MIN_OBJECTS", "MODES", "OFF", "OUT_HEIGHT", "RAISING", "RIM_HEIGHT", "SLIDES", "Agent",
+    "ByHeight",
     "Drawer", "DrawerConfig", "DrawerRetrievalEnv", "EpisodeOver", "Found", "FreeGrasp",
     "Grasp", "Hand", "HandModel", "Identifier", "Mode", "PixelTemplateIdentifier", "Policy",
     "Portfolio",

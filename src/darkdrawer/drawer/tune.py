@@ -128,13 +128,15 @@ def _felt_below(ex, names, n: int, seed: int, stream: int, below: float | None) 
     LOW_DRAWS * n whose target the claw felt below ``below`` m; ValueError if too few are."""
     if below is None:
         return _placements(names, n, seed, stream)
-    drawn = _placements(names, LOW_DRAWS * n, seed, stream)
-    low = [p for p, top in zip(drawn, ex.map(_felt_top, drawn), strict=True)
-           if top is not None and top < below][:n]
-    if len(low) < n:
-        raise ValueError(f"only {len(low)} of {len(drawn)} placements felt below {below} m: "
-                         "fewer --trials or --confirm, or a higher --felt-below")
-    return low
+    drawn, low = _placements(names, LOW_DRAWS * n, seed, stream), []
+    for start in range(0, len(drawn), n):  # n at a time, until n are low
+        chunk = drawn[start:start + n]
+        low += [p for p, top in zip(chunk, ex.map(_felt_top, chunk), strict=True)
+                if top is not None and top < below]
+        if len(low) >= n:
+            return low[:n]
+    raise ValueError(f"only {len(low)} of {len(drawn)} placements felt below {below} m: "
+                     "fewer --trials or --confirm, or a higher --felt-below")
 
 
 def perturb(grasp, rng: np.random.Generator, mode: Mode):
