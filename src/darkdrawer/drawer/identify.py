@@ -26,6 +26,12 @@ class Identifier(Protocol):
         """Embedding of B explorations' per-step touch: (B, T, 19) float32 N -> (B, D)."""
 
 
+def explorer_of(identifier):
+    """The learned exploration an identifier explores by (agent.Explorer; a set encoder of
+    ``explore-train`` carries one), or None: the routine."""
+    return getattr(identifier, "explorer", None)
+
+
 class InHandCheck:
     """The search's ``identifier`` with a ``checker`` trained on touch felt in hand (a store of
     the aim "hand"): the agent feels the nearest two compartments' objects in hand and the

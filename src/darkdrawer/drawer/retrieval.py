@@ -20,7 +20,7 @@ import numpy as np
 from darkdrawer.drawer.agent import Agent, EpisodeOver, Found, Hand
 from darkdrawer.drawer.baseline import PixelTemplateIdentifier
 from darkdrawer.drawer.env import DrawerRetrievalEnv
-from darkdrawer.drawer.identify import Identifier, InHandCheck
+from darkdrawer.drawer.identify import Identifier, InHandCheck, explorer_of
 from darkdrawer.drawer.layout import MAX_OBJECTS
 from darkdrawer.drawer.policy import Policy, policy_for
 from darkdrawer.drawer.recording import Recorded
@@ -78,7 +78,7 @@ class TouchQuery:
     def __init__(self, identifier: Identifier, touch: np.ndarray):
         self.identifier, self.touch = identifier, np.asarray(touch, np.float32)[None]
         self.checkpoint = getattr(identifier, "checkpoint", None)  # its metadata, if any
-        self.explorer = getattr(identifier, "explorer", None)  # a learned exploration's
+        self.explorer = explorer_of(identifier)
 
     def embed_query(self, images: np.ndarray) -> np.ndarray:
         """The target's other exploration, embedded: (B, 64, 64) -> (B, D)."""
@@ -162,7 +162,7 @@ def run_agent(env, obs: dict, identifier: Identifier, *, cfg: DrawerConfig | Non
     after every step, ``on_choice(pick, distances)`` once the choice is made."""
     cfg = cfg or env.unwrapped.cfg
     agent = Agent(Hand(env, obs, on_step), cfg, policy or policy_for(cfg.mode, identifier),
-                  getattr(identifier, "explorer", None))
+                  explorer_of(identifier))
     pick, distances = None, {}
     with contextlib.suppress(EpisodeOver):
         pick, distances = agent.decide(identifier)

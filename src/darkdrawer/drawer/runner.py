@@ -18,7 +18,7 @@ import numpy as np
 
 from darkdrawer import artefacts, cluster, lerobot, processes, stats
 from darkdrawer.drawer.baseline import PixelTemplateIdentifier
-from darkdrawer.drawer.identify import Identifier, InHandCheck, check_images
+from darkdrawer.drawer.identify import Identifier, InHandCheck, check_images, explorer_of
 from darkdrawer.drawer.layout import check_p
 from darkdrawer.drawer.policy import Policy, policy_for
 from darkdrawer.drawer.recording import Recording
@@ -69,7 +69,7 @@ def _problem(pool, identifier, trial: Trial, touch_seed: list[int] | None, polic
         return identifier
     obj = pool[trial.objects[trial.target]]
     return TouchQuery(identifier, other_exploration(obj, policy, np.random.default_rng(touch_seed),
-                                                    getattr(identifier, "explorer", None)))
+                                                    explorer_of(identifier)))
 
 
 def _worker_trial(args) -> tuple[dict, list | None]:
