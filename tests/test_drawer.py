@@ -555,7 +555,8 @@ def test_a_missed_grasp_is_counted_and_filmed(tmp_path):
                                 grip_mcp=0.0, grip_pip=0.0, grip_dip=0.0, dz=-0.02)
     result = drawer.retrieve(PAIR, TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None]), p=2,
                              trials=2, seed=0, progress=False,
-                             policy=drawer.policy_for("clamped", grasps={"clamped": never}),
+                             policy=drawer.policy_for("clamped", grasps={"clamped": never},
+                                                      attempts=1),
                              video_failures=str(tmp_path))
     causes = [d["cause"] for d in result["decisions"]]
     assert "missed" in causes and None not in causes
@@ -771,7 +772,7 @@ def test_a_free_portfolio_tries_its_grasps_in_turn(tmp_path):
     assert drawer.load_grasp(path) == (drawer.MODES["free"], portfolio)
     path.write_text(json.dumps({"mode": "clamped", "grasp": {
         **drawer.tuned_grasp("clamped").to_json(), "portfolio": []}}))
-    with pytest.raises(ValueError, match="the free mode's grasp"):
+    with pytest.raises(ValueError, match="a portfolio grasp is the free mode's"):
         drawer.load_grasp(path)
     with pytest.raises(ValueError, match="runs a Grasp"):
         drawer.policy_for("clamped", grasps={"clamped": portfolio})
@@ -805,12 +806,11 @@ def test_a_portfolio_adds_the_grasp_lifting_most_of_what_the_others_miss(tmp_pat
 
 def test_a_clamped_miss_is_grasped_again_as_the_free_mode_grasps():
     """Clamped, attempts after the first run the free mode's grasp where the claw feels the
-    object the clamp let go; one attempt (the default) has no fallback, and the free mode
-    refuses one."""
+    object the clamp let go; one attempt has no fallback, and the free mode refuses one."""
     import dataclasses
 
-    assert drawer.policy_for("clamped").fallback is None
-    assert drawer.policy_for("clamped", attempts=3).fallback == drawer.tuned_grasp("free")
+    assert drawer.policy_for("clamped", attempts=1).fallback is None
+    assert drawer.policy_for("clamped").fallback == drawer.tuned_grasp("free")
     free_never = dataclasses.replace(drawer.tuned_grasp("free"), fingers=0.0, grip_abd=0.0,
                                      grip_mcp=0.0, grip_pip=0.0, grip_dip=0.0, press=0.0)
     policy = drawer.policy_for("clamped", attempts=3, grasps={"free": free_never})

@@ -128,9 +128,9 @@ def _drawer_arguments(p: argparse.ArgumentParser, trials: str) -> None:
                    help="a grasp JSON of `tune-grasp --out`, for its mode (repeatable; "
                         "default: the modes' chosen grasps)")
     p.add_argument("--attempts", type=at_least(1), default=None,
-                   help="grasps tried while the hand comes up empty (default: the mode's, 1 "
-                        "clamped, 5 free); clamped, each after the first is the free mode's "
-                        "grasp where the claw feels the object the clamp let go")
+                   help="grasps tried while the hand comes up empty (default: the mode's, "
+                        "5); clamped, each after the first is the free mode's grasp where the "
+                        "claw feels the object the clamp let go")
     p.add_argument("--explorations", type=at_least(1), default=None,
                    help="explore the nearest two compartments up to this many times each "
                         "before choosing (default: the mode's, 1 clamped, 5 free)")

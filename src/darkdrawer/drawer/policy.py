@@ -42,8 +42,12 @@ TUNED = {
     },
 }
 # Grasps tried while the hand comes up empty. The free mode's 5: chosen on validation drawers,
-# `darkdrawer grasp-score --set procedural-val:100 --attempts N --trials 96 --workers 2`.
-ATTEMPTS = {"clamped": 1, "free": 5}
+# `darkdrawer grasp-score --set procedural-val:100 --attempts N --trials 96 --workers 2`. The
+# clamped mode's 5 (the ones after the first its fallback, the free grasp): chosen on
+# validation drawers, `darkdrawer retrieve --checkpoint joint-sequence --mode clamped --set
+# procedural-val:40 --split all --p 3 --trials 200 --workers 2 --attempts 5` (0.850 against
+# 0.745 for one attempt; docs/selection-log.md, "The clamped drawer's second attempts").
+ATTEMPTS = {"clamped": 5, "free": 5}
 # The sequential decision (Agent.decide): the nearest two compartments are explored again,
 # up to EXPLORATIONS explorations each, while the second's distance to the query is within
 # MARGIN (relative) of the first's. Both modes' chosen on validation drawers of
