@@ -5,12 +5,14 @@ what it is, how it was made and what it measured (darkdrawer.shipped).
         --trained-with "darkdrawer train ..." --generated-with "darkdrawer generate ..." \
         --evaluate EVAL.json --evaluated-with "darkdrawer evaluate ..." \
         --drawer RETRIEVE.json --drawer-with "darkdrawer retrieve ..." --band 0.02 [--best]
+    python scripts/ship_models.py NAME --drawer RETRIEVE.json --drawer-with "..." --drawer-only
 
 A float16 copy (scripts/half_checkpoint.py) ships as it is, its figures measured on it; the
 card says which (``parameters``). EVAL.json is `evaluate --out`'s, RETRIEVE.json `retrieve
 --json`'s (200 drawers at p = 3); the check figure (evaluation.retrieval.novel_map on
 shipped.check_store) is computed here, and ``--band`` is how far another processor may move
-it (measured under scripts/capped-kernels.sh).
+it (measured under scripts/capped-kernels.sh). ``--drawer-only`` replaces a shipped model's
+drawer figures alone, measured again after the agent changed (its networks unchanged).
 """
 
 import argparse
@@ -41,19 +43,41 @@ def check_value(checkpoint: Path, store: dict) -> float:
         return novel_map(darkdrawer.load_model(checkpoint), load_episodes(store))
 
 
+def drawer_figures(drawer: dict) -> dict:
+    """A card's drawer figures from `retrieve --json`'s result ``drawer``."""
+    return {"p": drawer["p"], "trials": drawer["trials"],
+            "overall_success": drawer["overall_success"],
+            "interval": drawer["intervals"]["overall_success"],
+            "identification_accuracy": drawer["identification_accuracy"],
+            "grasp_success_given_identified": drawer["grasp_success_given_identified"],
+            "failures": drawer["failures"]}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("name")
-    for option in ("--checkpoint", "--mode", "--store", "--trained-with", "--generated-with",
-                   "--evaluate", "--evaluated-with", "--drawer", "--drawer-with"):
-        p.add_argument(option, required=True)
-    p.add_argument("--band", type=float, required=True)
+    whole = ("--checkpoint", "--mode", "--store", "--trained-with", "--generated-with",
+             "--evaluate", "--evaluated-with", "--band")
+    for option in (*whole, "--drawer", "--drawer-with"):
+        p.add_argument(option, type=float if option == "--band" else str)
     p.add_argument("--best", action="store_true")
+    p.add_argument("--drawer-only", action="store_true")
     args = p.parse_args()
+    needed = ("--drawer", "--drawer-with") + (() if args.drawer_only else whole)
+    missing = [o for o in needed if getattr(args, o[2:].replace("-", "_")) is None]
+    if missing:
+        p.error(f"missing {', '.join(missing)}")
+    drawer = json.loads(Path(args.drawer).read_text())
+    if args.drawer_only:
+        path = shipped.MODELS_DIR / args.name / shipped.CARD_FILE
+        card = json.loads(path.read_text())
+        card["figures"].update(drawer=drawer_figures(drawer), drawer_measured_with=args.drawer_with)
+        path.write_text(dumps_json(card) + "\n")
+        print(f"{args.name}: drawer figures from {args.drawer}")
+        return
     model = darkdrawer.load_model(args.checkpoint)
     attrs = dict(open_store(args.store).attrs)
     results = json.loads(Path(args.evaluate).read_text())
-    drawer = json.loads(Path(args.drawer).read_text())
     check = shipped.check_store(args.mode, model.checkpoint.get("aim", "centre"))
     out = shipped.MODELS_DIR / args.name
     if out.exists():
@@ -76,13 +100,7 @@ def main() -> None:
         "figures": {
             "table3": {p: row["embedded"][0] for p, row in results["table3"].items()},
             "table3_measured_with": args.evaluated_with,
-            "drawer": {"p": drawer["p"], "trials": drawer["trials"],
-                       "overall_success": drawer["overall_success"],
-                       "interval": drawer["intervals"]["overall_success"],
-                       "identification_accuracy": drawer["identification_accuracy"],
-                       "grasp_success_given_identified":
-                           drawer["grasp_success_given_identified"],
-                       "failures": drawer["failures"]},
+            "drawer": drawer_figures(drawer),
             "drawer_measured_with": args.drawer_with,
             "check": {"value": check_value(out, check), "band": args.band,
                       "what": shipped.CHECK_FIGURE, "store": check},
