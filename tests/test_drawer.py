@@ -454,6 +454,14 @@ class StepOnly:
 
 # every lever of the free agent at once: the felt aim, explorations until sure, the touch grasp
 LEVERS = {"aim": "felt", "explorations": 3, "touch_grasp": True}
+_OPEN = {"fingers": 0.0, "grip_abd": 0.0, "grip_mcp": 0.0, "grip_pip": 0.0, "grip_dip": 0.0}
+_FREE = drawer.tuned_grasp("free")
+# a free portfolio whose first grasp never closes; a clamped grasp that never closes, its
+# attempts after the first the fallback's, a height-chosen pair
+GRASPS = {"aim": "felt", "grasp": drawer.Portfolio((drawer.FreeGrasp(**{**_FREE.to_json(),
+                                                                        **_OPEN}), _FREE))}
+CLAMPED_MISS = {"grasp": drawer.Grasp(**{**drawer.tuned_grasp("clamped").to_json(), **_OPEN}),
+                "fallback": drawer.ByHeight(_FREE, _FREE, 0.03)}
 
 
 class FeltExplorer:
@@ -479,15 +487,17 @@ class ExploringTemplates(TemplateIdentifier):
         self.explorer = FeltExplorer()
 
 
-@pytest.mark.parametrize(("mode", "levers"), [("clamped", {}), ("free", {}), ("free", LEVERS),
-                                               ("free", {"aim": "hand"}),
+@pytest.mark.parametrize(("mode", "levers"), [("clamped", {}), ("clamped", CLAMPED_MISS),
+                                               ("free", {}), ("free", LEVERS),
+                                               ("free", GRASPS), ("free", {"aim": "hand"}),
                                                ("free", {"aim": "felt", "steps": 100})],
-                         ids=["clamped", "free", "free-levers", "free-in-hand", "free-explorer"])
+                         ids=["clamped", "clamped-fallback", "free", "free-levers",
+                              "free-portfolio", "free-in-hand", "free-explorer"])
 def test_the_agent_reaches_the_simulation_only_through_the_env(mode, levers):
     """The whole agent (search, choice, grasps) driven through nothing but ``env.step`` and the
     first observation decides exactly as ``run_trial``: an agent that read the simulator (an
     object's position, the clamps) would fail here for want of a handle; so with every lever
-    of the free agent."""
+    of the free agent, and the grasps after a miss (a portfolio, the clamped fallback)."""
     cfg = drawer.DrawerConfig(mode=mode)
     policy = drawer.policy_for(mode, **levers)
     kind = ExploringTemplates if "steps" in levers else TemplateIdentifier
@@ -510,6 +520,8 @@ def test_the_agent_reaches_the_simulation_only_through_the_env(mode, levers):
     assert alone["chosen_compartment"] in trial.compartments and alone["felt_empty"] == [1, 2, 3]
     if "steps" in levers:  # the explorer explored, closing its loop on what it felt
         assert {"press", "grip"} <= set(ident.explorer.chosen)
+    if "grasp" in levers:  # the first grasp never closes: the attempts after it ran
+        assert agent.attempts > 1
 
 
 def test_a_steps_info_holds_no_ground_truth():
