@@ -95,7 +95,8 @@ def scene_mode(scene: str) -> Mode:
 
 
 def load_grasp(path: str | Path) -> tuple[Mode, Grasp | FreeGrasp | Portfolio | ByHeight]:
-    """A mode and its grasp (or portfolio) from a JSON file of ``tune-grasp --out``."""
+    """A mode and its grasp (a free one: or portfolio, or height-chosen pair) from a JSON file
+    of ``tune-grasp --out``."""
     raw = json.loads(Path(path).read_text())
     name = (raw.get("mode") or raw.get("kind")) if isinstance(raw, dict) else None
     numbers = raw.get("grasp", {}) if isinstance(raw, dict) else {}

@@ -98,8 +98,8 @@ class Policy:
             raise ValueError(f"margin is a relative distance >= 0 (0: never), got {self.margin}")
         if self.fallback is not None and not (self.mode.clamped and isinstance(
                 self.fallback, FreeGrasp | Portfolio | ByHeight)):
-            raise ValueError("fallback is the clamped mode's: a free grasp (or portfolio) "
-                             "for the attempts after its first")
+            raise ValueError("fallback is the clamped mode's: a free grasp (or a portfolio or "
+                             "height-chosen pair) for the attempts after its first")
         if self.touch_grasp and self.mode.clamped:
             raise ValueError("touch_grasp is the free mode's (the clamp hands the object over)")
         check_aim(self.aim, self.mode.clamped, "the clamped mode (its clamp holds the object at "
