@@ -36,8 +36,9 @@ free grasp placed by the hand's own kinematics at what was felt), lifts the obje
 holds it up. When nothing is felt in the hand at the end of the hold, it feels for the object
 again and grasps again, up to the policy's ``attempts`` in all, a portfolio's grasps in turn
 (clamped, the clamp hands the object over once: the attempts after the first are the policy's
-``fallback``, the free grasp where the claw feels the object the clamp let go); by touch (``touch_grasp``), it lifts only what the
-thumb and two fingers feel, lets go on a slip, and moves each attempt after what it felt.
+``fallback``, the free grasp where the claw feels the object the clamp let go); by touch
+(``touch_grasp``), it lifts only what the thumb and two fingers feel, lets go on a slip, and
+moves each attempt after what it felt.
 Every setting is the agent's Policy (policy.py).
 """
 
