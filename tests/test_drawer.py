@@ -760,6 +760,7 @@ def test_a_free_grasps_attempts_follow_its_regrasp_rule(tmp_path):
         dataclasses.replace(tuned, regrasp="wiggle")
 
 
+@pytest.mark.rounding
 def test_a_free_portfolio_tries_its_grasps_in_turn(tmp_path):
     """A portfolio runs its grasps one an attempt, in turn: one that never closes, then the
     chosen grasp, lifts the lying bottle at the second attempt; it travels as a grasp JSON, and
