@@ -797,6 +797,8 @@ def test_a_portfolio_adds_the_grasp_lifting_most_of_what_the_others_miss(tmp_pat
     """complement: each next grasp lifts the most placements the ones before it miss (ties: the
     most placements). tune-grasp --portfolio starts from the chosen grasp, and its coverage
     never falls; the clamped mode refuses it."""
+    import json
+
     from darkdrawer.cli import main
     from darkdrawer.drawer import tune
 
@@ -807,9 +809,7 @@ def test_a_portfolio_adds_the_grasp_lifting_most_of_what_the_others_miss(tmp_pat
     assert main(["tune-grasp", "--mode", "free", "--portfolio", "2", "--candidates", "2",
                  "--trials", "2", "--confirm", "1", "--workers", "1", "--out", str(out),
                  "--json"]) == 0
-    mode, portfolio = drawer.load_grasp(out)
-    import json
-
+    _, portfolio = drawer.load_grasp(out)
     result = json.loads(out.read_text())
     assert portfolio.grasps[0] == drawer.tuned_grasp("free") and len(portfolio.grasps) == 2
     assert result["coverage"] == sorted(result["coverage"]) and len(result["coverage"]) == 2
