@@ -868,6 +868,15 @@ def test_a_height_chosen_grasp_takes_the_low_one_for_what_is_felt_low(tmp_path):
     path = tmp_path / "pair.json"
     path.write_text(json.dumps({"mode": "free", "grasp": pair.to_json()}))
     assert drawer.load_grasp(path) == (drawer.MODES["free"], pair)
+    two = pair.to_json()
+    del two["by_height"]["low"], two["by_height"]["high"]["dx"]
+    path.write_text(json.dumps({"mode": "free", "grasp": two}))
+    with pytest.raises(ValueError, match="pair.json: not a grasp .*missing low"):
+        drawer.load_grasp(path)
+    two["by_height"]["low"] = two["by_height"]["high"]
+    path.write_text(json.dumps({"mode": "free", "grasp": two}))
+    with pytest.raises(ValueError, match=r"not a grasp of tune-grasp \(missing dx\)"):
+        drawer.load_grasp(path)
     with pytest.raises(ValueError, match="two free grasps and a height"):
         drawer.ByHeight(low, tuned, 0.0)
     out = tmp_path / "low.json"

@@ -43,7 +43,8 @@ class Mode:
 
     def make(self, values: dict) -> Grasp | FreeGrasp | Portfolio | ByHeight:
         """The mode's grasp with these numbers by name (a free grasp: and its ``regrasp``; a
-        free portfolio: each grasp's in ``portfolio``; a height-chosen one: ``by_height``)."""
+        free portfolio: each grasp's in ``portfolio``; a height-chosen one: ``by_height``);
+        ValueError naming what is missing."""
         for kind in ("portfolio", "by_height"):
             if kind in values and self.grasp_class is not FreeGrasp:
                 raise ValueError(f"a {kind.replace('_', ' ')} grasp is the free mode's, not the "
@@ -52,7 +53,13 @@ class Mode:
             return Portfolio(tuple(self.make(g) for g in values["portfolio"]))
         if "by_height" in values:
             two = values["by_height"]
+            missing = sorted({"low", "high", "below"} - set(two))
+            if missing:
+                raise ValueError(f"a height-chosen grasp missing {', '.join(missing)}")
             return ByHeight(self.make(two["low"]), self.make(two["high"]), float(two["below"]))
+        missing = sorted(set(self.space) - set(values))
+        if missing:
+            raise ValueError(f"missing {', '.join(missing)}")
         rule = {"regrasp": values["regrasp"]} if "regrasp" in values else {}
         return self.grasp_class(**{k: float(values[k]) for k in self.space}, **rule)
 
@@ -104,7 +111,7 @@ def load_grasp(path: str | Path) -> tuple[Mode, Grasp | FreeGrasp | Portfolio | 
         raise ValueError(f"{path}: not a grasp of tune-grasp (its mode {name!r} is not one of "
                          f"{', '.join(MODES)})")
     mode = MODES[name]
-    missing = sorted(set(mode.space) - set(numbers))
-    if missing:
-        raise ValueError(f"{path}: not a grasp of tune-grasp (missing {', '.join(missing)})")
-    return mode, mode.make(numbers)
+    try:
+        return mode, mode.make(numbers)
+    except ValueError as err:  # numbers missing, or another mode's kind of grasp
+        raise ValueError(f"{path}: not a grasp of tune-grasp ({err})") from None
