@@ -11,8 +11,10 @@ up to the grasp is the same for every candidate, so it runs once per placement a
 candidate starts from its snapshot (Drawer.snapshot: the same arrays as running the whole
 trial). The best TOP
 candidates are scored again on ``confirm`` fresh placements and the best of those is chosen,
-so that the chosen grasp's score is not the maximum of noisy estimates. The novel objects are
-never used.
+so that the chosen grasp's score is not the maximum of noisy estimates. With ``felt_below``
+the free search counts only placements whose object the claw felt that low (a ByHeight
+pair's low grasp); ``tune_portfolio`` adds, one at a time, the grasps that lift most of what
+those before them miss. The novel objects are never used.
 """
 
 from __future__ import annotations
@@ -79,6 +81,13 @@ class Placement:
 
 def _init(objects, cfg) -> None:
     _POOL.update(objects=objects, cfg=cfg, prepared=LruCache(PREPARED))
+
+
+def _workers(options: RunOptions, objects, cfg: DrawerConfig):
+    """The executor (a context manager) of ``options``' workers, each holding ObjectSet
+    ``objects`` and drawer config ``cfg`` for its placements."""
+    return processes.pool(options.workers, _init, (objects, cfg), options.executor,
+                          options.address)
 
 
 def _task(args) -> list[bool]:
@@ -168,8 +177,7 @@ def tune_grasp(objects, mode: Mode | str = "clamped", candidates: int = 48, tria
     grasps = [mode.sample(rng) for _ in range(candidates)]
     total = (candidates + rounds * (candidates // 2)) * trials + min(TOP, candidates) * confirm
     with progress_bar(total, f"tune-grasp ({mode})", "grasp", enabled=progress) as bar, \
-            processes.pool(options.workers, _init, (pool, cfg), options.executor,
-                           options.address) as ex:
+            _workers(options, pool, cfg) as ex:
         search, fresh = (_felt_below(ex, pool.names, n, seed, stream, felt_below)
                          for n, stream in ((trials, 0), (confirm, 1)))
         first = _scores(ex, bar, grasps, search)
@@ -212,8 +220,7 @@ def score_grasp(objects, grasp, mode: Mode | str, trials: int = 96, seed: int = 
     placements = _placements(objects.names, trials, seed, 2)
     attempts = {"first": 1, "within": attempts or policy_for(mode).attempts}
     with progress_bar(2 * trials, f"grasp-score ({mode})", "drawer", enabled=progress) as bar, \
-            processes.pool(options.workers, _init, (objects, cfg), options.executor,
-                           options.address) as ex:
+            _workers(options, objects, cfg) as ex:
         out = {name: _scores(ex, bar, [grasp], placements, n, touch_grasp)[0]
                for name, n in attempts.items()}
     return {"kind": mode.name, "object_set": objects.name, "objects": list(objects.names),
@@ -258,8 +265,7 @@ def tune_portfolio(objects, size: int = 5, candidates: int = 384, trials: int = 
                      for n, stream in zip((trials, confirm), PORTFOLIO_STREAMS, strict=True))
     total = len(grasps) * trials + 2 * confirm
     with progress_bar(total, "tune-grasp (free portfolio)", "grasp", enabled=progress) as bar, \
-            processes.pool(options.workers, _init, (pool, cfg), options.executor,
-                           options.address) as ex:
+            _workers(options, pool, cfg) as ex:
         flags = _flags(ex, bar, grasps, search)
         chosen = complement(flags, 0, size)
         portfolio = Portfolio(tuple(grasps[i] for i in chosen))
