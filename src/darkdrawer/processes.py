@@ -1,6 +1,7 @@
-"""Worker processes for Python-stepped simulation: spawned (never forked: torch and EGL
-contexts do not survive a fork), this process alone for one worker, or Ray actors on a
-cluster (darkdrawer.cluster)."""
+"""Worker processes for Python-stepped simulation: forked from a fork server (never from this
+process: torch and EGL contexts do not survive a fork) that has imported the heavy modules
+once, so that a pool starts in a fraction of a spawn's time; this process alone for one
+worker, or Ray actors on a cluster (darkdrawer.cluster)."""
 
 from __future__ import annotations
 
@@ -38,15 +39,27 @@ class InProcess:
         self.shutdown()
 
 
+# what the fork server imports before it forks a worker: no thread pool, GL context or model yet
+PRELOAD = ("darkdrawer", "torch", "mujoco", "darkdrawer.drawer")
+
+
+def _fork_server() -> multiprocessing.context.BaseContext:
+    """The forkserver context, its server preloading PRELOAD (when this process starts it)."""
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(list(PRELOAD))
+    return context
+
+
 def pool(workers: int | None, initializer: Callable | None = None, initargs: tuple = (),
          executor: str = "local", address: str | None = None):
-    """``workers`` spawned processes (each running ``initializer(*initargs)`` first), this
-    process alone when ``workers`` < 2, or with ``executor="ray"`` that many Ray actors (all
-    the cluster's CPUs when None) at ``address``; ``map`` keeps the order in every case."""
+    """``workers`` processes of the fork server (each running ``initializer(*initargs)``
+    first), this process alone when ``workers`` < 2, or with ``executor="ray"`` that many Ray
+    actors (all the cluster's CPUs when None) at ``address``; ``map`` keeps the order in every
+    case."""
     cluster.check_executor(executor)
     if executor == "ray":
         return cluster.RayPool(workers, initializer, initargs, address)
     if workers is None or workers < 2:
         return InProcess(initializer, initargs)
-    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+    return ProcessPoolExecutor(workers, mp_context=_fork_server(),
                                initializer=initializer, initargs=initargs)

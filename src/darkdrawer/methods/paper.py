@@ -155,8 +155,9 @@ def normalised_touch(f2: nn.Module, touch: np.ndarray) -> np.ndarray:
 
 def table2(data: EpisodeData, splits: dict[str, np.ndarray], cfg: TrainConfig,
            lengths: tuple[int, ...] = PAPER_LENGTHS, *, trained: dict[int, nn.Module] | None = None,
-           progress: bool = True) -> tuple[dict, dict]:
-    """One f2 per length L (clipped to T) -> test accuracies by str(L), and histories."""
+           progress: bool = True, workers: int | None = None) -> tuple[dict, dict]:
+    """One f2 per length L (clipped to T) -> test accuracies by str(L), and histories; the f2s
+    train in ``workers`` processes (None: one per core; 1: here)."""
     n_steps = int(data.touch.shape[1])
     models = dict(trained or {})
     todo = sorted({min(int(length), n_steps) for length in lengths} - set(models))
@@ -164,9 +165,9 @@ def table2(data: EpisodeData, splits: dict[str, np.ndarray], cfg: TrainConfig,
     tasks = [(_f2_inputs(data, splits["train"], splits["val"], steps), cfg, steps)
              for steps in todo]
     accuracy, histories, used = {}, {}, {}
-    with processes.pool(min(len(todo), processes.cores())) as workers, \
+    with processes.pool(min(len(todo), workers or processes.cores())) as pool, \
             progress_bar(len(todo), "table 2", "f2", enabled=progress and bool(todo)) as bar:
-        for steps, (model, hist) in zip(todo, workers.map(_f2_task, tasks), strict=True):
+        for steps, (model, hist) in zip(todo, pool.map(_f2_task, tasks), strict=True):
             models[steps], histories[f"f2_L{steps}"] = model, hist
             bar.update(1)
     for length in lengths:
@@ -255,8 +256,10 @@ class PaperMethod(Method):
                       ) -> tuple[dict[str, Any], dict[str, dict]]:
         """Table 2 (one f2 per exploration length) and f2's confusion matrix on the test poses."""
         n_steps = int(data.touch.shape[1])
+        # the quick profile's f2s train in a second or two: starting processes would cost more
         t2, histories = table2(data, splits, self.config(settings), protocol.lengths,
-                               trained={n_steps: model.f2}, progress=progress)
+                               trained={n_steps: model.f2}, progress=progress,
+                               workers=1 if settings.quick else None)
         classes = [data.object_names[i] for i in train_object_ids(data)]
         labels = class_labels(data, splits["test"])
         guesses = predict_classes(model.f2, data.mean_touch()[splits["test"]])

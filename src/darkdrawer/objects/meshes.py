@@ -151,7 +151,7 @@ def _coacd_job(mesh: tuple[np.ndarray, np.ndarray]) -> list[np.ndarray] | str:
 def decompose_meshes(named: list[tuple[str, trimesh.Trimesh]],
                      workers: int | None = None) -> list[list[np.ndarray] | str]:
     """coacd's parts ((N, 3) point sets) of each (name, mesh), or why it failed, in order; in
-    ``workers`` spawned processes (None: all cores; 1: this one), a progress step per mesh."""
+    ``workers`` worker processes (None: all cores; 1: this one), a progress step per mesh."""
     if not named:
         return []
     _coacd()  # the install hint now, not from a worker
