@@ -225,7 +225,7 @@ def test_free_drawer_scene_store_is_valid_faithful_and_worker_invariant(tmp_path
     assert (a["touch"].sum(axis=(1, 2)) > 0).sum() > 12
 
 
-@pytest.mark.parametrize("aim", ["felt", "hand"])
+@pytest.mark.parametrize("aim", ["felt", pytest.param("hand", marks=pytest.mark.heavy)])
 def test_an_aim_is_recorded_and_explored_with(tmp_path, aim):
     """A drawer-free store explored about where the claw felt each object (or in hand) records
     its aim, and so does a model trained on it, so that the drawer's agent aims as it did; its

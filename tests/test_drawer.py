@@ -487,12 +487,17 @@ class ExploringTemplates(TemplateIdentifier):
         self.explorer = FeltExplorer()
 
 
-@pytest.mark.parametrize(("mode", "levers"), [("clamped", {}), ("clamped", CLAMPED_MISS),
-                                               ("free", {}), ("free", LEVERS),
-                                               ("free", GRASPS), ("free", {"aim": "hand"}),
-                                               ("free", {"aim": "felt", "steps": 100})],
-                         ids=["clamped", "clamped-fallback", "free", "free-levers",
-                              "free-portfolio", "free-in-hand", "free-explorer"])
+# the levers no rule kept (a portfolio, the in-hand aim, a learned explorer) are heavy checks
+_HEAVY = pytest.mark.heavy
+
+
+@pytest.mark.parametrize(("mode", "levers"), [
+    pytest.param("clamped", {}, id="clamped"),
+    pytest.param("clamped", CLAMPED_MISS, id="clamped-fallback"),
+    pytest.param("free", {}, id="free"), pytest.param("free", LEVERS, id="free-levers"),
+    pytest.param("free", GRASPS, id="free-portfolio", marks=_HEAVY),
+    pytest.param("free", {"aim": "hand"}, id="free-in-hand", marks=_HEAVY),
+    pytest.param("free", {"aim": "felt", "steps": 100}, id="free-explorer", marks=_HEAVY)])
 def test_the_agent_reaches_the_simulation_only_through_the_env(mode, levers):
     """The whole agent (search, choice, grasps) driven through nothing but ``env.step`` and the
     first observation decides exactly as ``run_trial``: an agent that read the simulator (an
@@ -548,7 +553,7 @@ def test_a_steps_info_holds_no_ground_truth():
 
 def test_every_failure_has_its_cause():
     """The causes in their order, on hand-built decisions; a grasp that never closes is a
-    missed grasp, counted, and filmed by video_failures."""
+    missed grasp, counted (and filmed by video_failures)."""
     base = {"success": False, "identified": True, "chosen_compartment": 0, "end": None,
             "target_lifted": False}
     cases = [({"success": True}, None), ({"identified": False}, "wrong_compartment"),
@@ -559,25 +564,38 @@ def test_every_failure_has_its_cause():
     assert [drawer.failure_cause(base | c) for c, _ in cases] == [c for _, c in cases]
 
 
-@pytest.mark.rounding
-def test_a_missed_grasp_is_counted_and_filmed(tmp_path):
+def _never_grasping(tmp_path=None) -> dict:
+    """Two clamped drawers whose one grasp never closes (filmed into ``tmp_path`` if given)."""
     import dataclasses
 
     never = dataclasses.replace(drawer.tuned_grasp("clamped"), fingers=0.0, grip_abd=0.0,
                                 grip_mcp=0.0, grip_pip=0.0, grip_dip=0.0, dz=-0.02)
-    result = drawer.retrieve(PAIR, TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None]), p=2,
-                             trials=2, seed=0, progress=False,
-                             policy=drawer.policy_for("clamped", grasps={"clamped": never},
-                                                      attempts=1),
-                             video_failures=str(tmp_path))
+    return drawer.retrieve(PAIR, TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None]), p=2,
+                           trials=2, seed=0, progress=False,
+                           policy=drawer.policy_for("clamped", grasps={"clamped": never},
+                                                    attempts=1),
+                           video_failures=None if tmp_path is None else str(tmp_path))
+
+
+@pytest.mark.rounding
+def test_a_missed_grasp_is_counted():
+    result = _never_grasping()
     causes = [d["cause"] for d in result["decisions"]]
     assert "missed" in causes and None not in causes
     assert result["failures"] == {c: causes.count(c) for c in drawer.CAUSES}
+    lo, hi = result["intervals"]["overall_success"]
+    assert result["overall_success"] == 0.0 and lo == 0.0 and hi == pytest.approx(0.6576, abs=1e-4)
+
+
+@pytest.mark.heavy
+def test_the_first_failure_of_each_cause_is_filmed(tmp_path):
+    """video_failures films each cause's first failed trial again, deciding as it did."""
+    result = _never_grasping(tmp_path)
+    causes = [d["cause"] for d in result["decisions"]]
     first = causes.index("missed")
     assert result["failure_videos"]["missed"] == str(tmp_path / f"missed-trial{first}.mp4")
     assert (tmp_path / f"missed-trial{first}.mp4").stat().st_size > 1000
-    lo, hi = result["intervals"]["overall_success"]
-    assert result["overall_success"] == 0.0 and lo == 0.0 and hi == pytest.approx(0.6576, abs=1e-4)
+    assert set(result["failure_videos"]) == set(causes)
 
 
 class Recording(TemplateIdentifier):

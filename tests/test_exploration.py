@@ -207,6 +207,7 @@ def test_explore_train_and_eval_quick_end_to_end(tmp_path, capsys):
                  str(tmp_path / "e2")]) == 2  # a clamped run evaluated in the free scene
 
 
+@pytest.mark.heavy
 def test_a_learned_exploration_runs_in_the_free_drawer(tmp_path, capsys):
     """retrieve --explore: the agent explores each compartment by the run's policy, within its
     budget, and its set encoder identifies from the target's own touch; refused without

@@ -85,6 +85,7 @@ def test_a_recordings_features_are_the_envs_spaces(recorded):
     assert about["kind"] == "drawer" and len(about["episodes"][0]["objects"]) == 2
 
 
+@pytest.mark.heavy
 def test_a_recording_is_the_same_for_any_number_of_workers(tmp_path):
     """Two drawers recorded by two worker processes and in this one: the same frames."""
     from darkdrawer.options import RunOptions

@@ -211,6 +211,7 @@ def _same_parts(a: objects.ObjectModel, b: objects.ObjectModel) -> None:
         np.testing.assert_array_equal(p.faces, q.faces)
 
 
+@pytest.mark.heavy
 def test_parallel_decomposition_equals_serial(tmp_path, capsys):
     pytest.importorskip("coacd")
     root = _concave_meshes(tmp_path / "m")

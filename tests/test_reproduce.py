@@ -110,6 +110,7 @@ def test_train_refuses_a_damaged_store_unless_told_to_skip(tiny_store, tmp_path,
                      "--out", str(tmp_path / "c")]) == 0
 
 
+@pytest.mark.heavy
 def test_device_cpu_trains_todays_weights_and_cuda_without_cuda_is_clear(tiny_store, tmp_path,
                                                                            capsys):
     import torch
