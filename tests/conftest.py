@@ -1,6 +1,12 @@
+import os
 import signal
 import subprocess
 import time
+
+# Both cores run a test worker each, so a torch thread waiting for work sleeps rather than spins
+# (OpenMP's default spins; measured here: the suite's CPU time 5 min 19 s -> 4 min 27-38 s). Set
+# before torch loads; it changes when threads wait, never what they compute.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numpy as np
 import pytest
