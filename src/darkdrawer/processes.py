@@ -1,8 +1,7 @@
 """Worker processes for Python-stepped simulation: forked from a fork server (never from this
 process: torch and EGL contexts do not survive a fork) that has imported the heavy modules
-once, so that every pool after the first starts without importing them again (0.05 s against
-a spawn's 2.9 s for two workers here); this process alone for one worker, or Ray actors on a
-cluster (darkdrawer.cluster)."""
+once, so that every pool after the first starts without importing them again; this process
+alone for one worker, or Ray actors on a cluster (darkdrawer.cluster)."""
 
 from __future__ import annotations
 
