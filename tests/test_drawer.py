@@ -488,16 +488,14 @@ class ExploringTemplates(TemplateIdentifier):
 
 
 # the levers no rule kept (a portfolio, the in-hand aim, a learned explorer) are heavy checks
-_HEAVY = pytest.mark.heavy
-
-
 @pytest.mark.parametrize(("mode", "levers"), [
     pytest.param("clamped", {}, id="clamped"),
     pytest.param("clamped", CLAMPED_MISS, id="clamped-fallback"),
     pytest.param("free", {}, id="free"), pytest.param("free", LEVERS, id="free-levers"),
-    pytest.param("free", GRASPS, id="free-portfolio", marks=_HEAVY),
-    pytest.param("free", {"aim": "hand"}, id="free-in-hand", marks=_HEAVY),
-    pytest.param("free", {"aim": "felt", "steps": 100}, id="free-explorer", marks=_HEAVY)])
+    pytest.param("free", GRASPS, id="free-portfolio", marks=pytest.mark.heavy),
+    pytest.param("free", {"aim": "hand"}, id="free-in-hand", marks=pytest.mark.heavy),
+    pytest.param("free", {"aim": "felt", "steps": 100}, id="free-explorer",
+                 marks=pytest.mark.heavy)])
 def test_the_agent_reaches_the_simulation_only_through_the_env(mode, levers):
     """The whole agent (search, choice, grasps) driven through nothing but ``env.step`` and the
     first observation decides exactly as ``run_trial``: an agent that read the simulator (an
