@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import os
+import sys
 import time
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -43,6 +44,16 @@ def current_device() -> torch.device:
     return torch.device(_DEVICE.get())
 
 
+def _deterministic(mode: bool) -> None:
+    """torch.use_deterministic_algorithms(mode), without importing TorchInductor to set its
+    flag too where it is not loaded: 2 s of every training process (measured), and darkdrawer
+    compiles nothing, so only eager kernels read the flag."""
+    if "torch._inductor.config" in sys.modules:
+        torch.use_deterministic_algorithms(mode)
+    else:
+        torch._C._set_deterministic_algorithms(mode)
+
+
 @contextlib.contextmanager
 def torch_settings(threads: int, device: str | None = None) -> Iterator[None]:
     """Use ``threads`` torch threads, deterministic algorithms and, when given, ``device``
@@ -59,13 +70,13 @@ def torch_settings(threads: int, device: str | None = None) -> Iterator[None]:
         os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
         torch.backends.cudnn.benchmark = False
     torch.set_num_threads(threads)
-    torch.use_deterministic_algorithms(True)
+    _deterministic(True)
     torch.utils.deterministic.fill_uninitialized_memory = False
     try:
         yield
     finally:
         torch.set_num_threads(old_threads)
-        torch.use_deterministic_algorithms(old_det)
+        _deterministic(old_det)
         torch.utils.deterministic.fill_uninitialized_memory = old_fill
         if token is not None:
             _DEVICE.reset(token)
