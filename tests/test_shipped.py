@@ -57,10 +57,10 @@ def check_stores(tmp_path_factory):
 def test_a_shipped_model_loads_by_name_and_gives_its_recorded_figure(name, check_stores):
     """By name, verified, its method's networks (a change of architecture fails to load it);
     on the check store of its mode, its recorded figure within the card's band, the same
-    twice. Measured natively and under capped kernels: joint-sequence 0.8329 both,
-    joint-sequence-free-felt 0.62831 and 0.62829, paper (float16) 0.31082 both,
-    paper-free-felt (float16) 0.25479 and 0.25446; the band, 0.02, is 30 times the largest move
-    seen (0.0006, the centre-aimed free model's)."""
+    twice. Measured natively and under capped kernels on 2 episodes an object: joint-sequence
+    0.86677 both, joint-sequence-free-felt 0.65595 both, paper (float16) 0.36263 both,
+    paper-free-felt (float16) 0.27826 and 0.27809; the band, 0.02, is 30 times the largest move
+    seen on any check store (0.0006, on 4 episodes an object)."""
     card = shipped.cards()[name]
     model = darkdrawer.load_model(name)
     assert model.checkpoint["shipped"] == name and model.method.name == card["method"]

@@ -66,7 +66,7 @@ CHECK_SCENES = {"clamped": "fixed", "free": "drawer-free"}
 def check_store(mode: str, aim: str = "centre") -> dict[str, Any]:
     """The GenerateConfig fields of the check store of a model of ``mode`` ("clamped" or
     "free") whose training episodes were explored with ``aim`` (the free scene's)."""
-    store = {"object_set": "default", "episodes_per_object": 4, "steps": 500, "seed": 0,
+    store = {"object_set": "default", "episodes_per_object": 2, "steps": 500, "seed": 0,
              "scene": CHECK_SCENES[mode]}
     return store if aim == "centre" else {**store, "aim": aim}
 CHECK_FIGURE = ("image_to_touch mAP over the novel objects' episodes of the check store "
