@@ -67,9 +67,11 @@ def test_probe_json(capsys):
     again: deterministic); the accuracy is the mean of the objects' (equal counts of episodes)."""
     from darkdrawer.sim.probe import probe
 
-    result = _json(capsys, ["probe", "--episodes", "2", "--steps", "40", "--json"])
-    assert result == probe(load_object_set("default"), episodes=2, steps=40, progress=False)
-    assert len(result["per_object"]) == 25 and result["chance"] == 1 / 25
+    result = _json(capsys, ["probe", "--set", "solids:5", "--episodes", "2", "--steps", "40",
+                            "--json"])
+    assert result == probe(load_object_set("solids:5"), episodes=2, steps=40, progress=False)
+    assert list(result["per_object"]) == load_object_set("solids:5").names
+    assert result["chance"] == 1 / 5
     assert result["accuracy"] == pytest.approx(np.mean(list(result["per_object"].values())))
 
 
