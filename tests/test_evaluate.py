@@ -82,7 +82,7 @@ def run_dir(tmp_path_factory, data):
     out = tmp_path_factory.mktemp("paper")
     protocol = ProtocolConfig(n_trials=3, n_queries=200)
     return out, run_method(PAPER, data, out, RunSettings(threads=1, quick=True),
-                           protocol=protocol, progress=False)
+                           protocol=protocol, progress=False, figures=False)
 
 
 @pytest.mark.rounding
@@ -148,14 +148,13 @@ def test_run_paper_results_schema(run_dir):
     assert json.loads((out / "results.json").read_text()) == results
 
 
-def test_run_paper_writes_checkpoint_report_and_plots(run_dir, data):
+def test_run_paper_writes_checkpoint_and_report(run_dir, data):
+    """Its figures not asked for (test_reproduce.py draws them): none drawn, none linked."""
     out, results = run_dir
     model = load_model(out, method="paper", object_set_hash="set-a")  # the run folder will do
     assert model.checkpoint["f2_classes"] == [f"obj{i:02d}" for i in range(11)]
     report = (out / "report.md").read_text()
-    for name in FIGURES:
-        assert (out / name).stat().st_size > 1000, name
-        assert f"({name})" in report
+    assert not list(out.glob("*.png")) and not any(f"({name})" in report for name in FIGURES)
     assert "58.5 ± 0.7%" in report and "1/11 = 9.1%" in report
     assert "Image only: nearest training image" in report and "## Per object" in report
     assert "## Retrieval over the whole novel gallery" in report

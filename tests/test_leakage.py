@@ -52,7 +52,7 @@ def trained(tmp_path_factory, same_objects, write_store):
     root = tmp_path_factory.mktemp("leak")
     store = write_store(root / "full.zarr", same_objects(episodes=16))
     results = reproduce(root / "run", quick=True, options=ONE_THREAD, method="joint",
-                        data_path=store, progress=False)
+                        data_path=store, progress=False, figures=False)
     return store, root / "run", results
 
 
@@ -191,7 +191,7 @@ def test_selection_never_reads_the_test_pool(tmp_path, make_data, monkeypatch):
     method = select.with_grid(METHODS["joint"], ["temperature=0.1", "lr=1e-3,2e-3"])
     results = run.run_method(method, data, tmp_path / "run", QUICK, progress=False,
                              protocol=ProtocolConfig(n_trials=2, n_queries=200), novel=test,
-                             select_on=val)
+                             select_on=val, figures=False)
     calls = [e for e in events if e[0] != "read test pool"]
     assert calls == [("validation_score", "val0")] * 2 + [("tables", "obj00", "test")]
     first_read = next(i for i, e in enumerate(events) if e[0] == "read test pool")

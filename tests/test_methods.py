@@ -27,6 +27,7 @@ from darkdrawer.methods.registry import METHODS, load_model, parse_methods
 from darkdrawer.methods.training import checkpoint_meta
 
 EMBEDDING_METHODS = ("joint", "contrastive", "joint-sequence", "contrastive-sequence")
+EMBEDDING_FIGURES = {"training_curves.png", "embedded_pca.png", "query_examples.png"}
 ONE = RunSettings(threads=1)
 
 
@@ -261,12 +262,12 @@ def method_runs(tmp_path_factory, data, make_data):
     pool = make_data(n_objects=9, n_train=6, episodes=8, seed=3)  # 3 other novel objects
     quick = RunSettings(threads=1, quick=True)
     options = {"protocol": protocol, "train_set": "tiny", "progress": False}
-    runs = {
-        "paper": run_method(PAPER, data, out / "paper", quick, **options),
+    runs = {  # an embedding method's figures drawn once (test_reproduce.py draws the paper's)
+        "paper": run_method(PAPER, data, out / "paper", quick, figures=False, **options),
         "contrastive": run_method(METHODS["contrastive"], data, out / "contrastive", quick,
                                   **options),
         "pool": run_method(METHODS["joint"], data, out / "pool", quick, novel=pool,
-                           novel_set="other", **options),
+                           novel_set="other", figures=False, **options),
     }
     return out, runs
 
@@ -276,6 +277,8 @@ def test_results_gain_the_methods_schema(method_runs):
     for label, results in runs.items():
         assert json.loads((out / label / "results.json").read_text()) == results
         assert (out / label / "report.md").exists()
+        drawn = {p.name for p in (out / label).glob("*.png")}
+        assert drawn == (EMBEDDING_FIGURES if label == "contrastive" else set())
         (name, row), = results["methods"].items()
         assert name == results["method"]
         assert set(row["table1"]) == {"ground_truth_haptics", "predicted_haptics"}
@@ -334,13 +337,14 @@ def test_cli_train_evaluate_and_reproduce_by_method(tmp_path, capsys, make_data,
     capsys.readouterr()
     out = tmp_path / "runs"
     assert main(["reproduce", "--quick", "--data", str(store), "--method", "contrastive,joint",
-                 "--out", str(out)]) == 0
+                 "--out", str(out), "--no-figures"]) == 0
     assert "paper (published)" in capsys.readouterr().out
     summary = json.loads((out / "results.json").read_text())
     assert list(summary["methods"]) == ["contrastive", "joint"]
     assert summary["methods"]["joint"]["train_set"] == "tiny"
     assert (out / "joint" / "checkpoint" / "config.json").exists()
     assert (out / "contrastive" / "report.md").exists() and (out / "report.md").exists()
+    assert not list(out.glob("*/*.png"))  # --no-figures
 
 
 def test_reproduce_with_a_folder_as_the_novel_pool(tmp_path, monkeypatch, make_data,
@@ -357,7 +361,8 @@ def test_reproduce_with_a_folder_as_the_novel_pool(tmp_path, monkeypatch, make_d
     for i, size in enumerate((0.05, 0.07, 0.09)):
         trimesh.creation.box((size, 0.04, 0.05)).export(folder / f"block{i}.stl")
     results = reproduce(tmp_path / "run", quick=True, method="contrastive",
-                        data_path=store, novel_set=f"folder:{folder}", progress=False)
+                        data_path=store, novel_set=f"folder:{folder}", progress=False,
+                        figures=False)
     assert results["novel_pool"]["objects"] == ["block0", "block1", "block2"]
     assert results["novel_pool"]["name"] == f"folder:{folder}"
     assert list(results["table3"]) == ["2", "3"]  # p=5 needs five novel objects
@@ -371,7 +376,7 @@ def test_a_grid_from_the_command_line_is_what_the_selection_searches(tmp_path, d
     val = make_data(n_objects=6, n_train=0, episodes=8, seed=11,
                     object_names=tuple(f"val{i}" for i in range(6)), object_set_hash="val")
     method = with_grid(fast("joint", epochs=1), ["temperature=0.2", "shift_px=0,4"])
-    results = run_method(method, data, tmp_path / "run", ONE, progress=False,
+    results = run_method(method, data, tmp_path / "run", ONE, progress=False, figures=False,
                          protocol=ProtocolConfig(n_trials=2, n_queries=200), select_on=val)
     tried = [c["settings"] for c in results["selection"]["candidates"]]
     assert tried == [{"temperature": 0.2, "lr": lr, "shift_px": px}
@@ -391,7 +396,7 @@ def test_settings_are_chosen_on_validation_objects_then_tested_once(tmp_path, da
                     object_names=tuple(f"val{i}" for i in range(6)), object_set_hash="val")
     results = run_method(fast("joint", epochs=1), data, tmp_path / "run", ONE, progress=False,
                          protocol=ProtocolConfig(n_trials=2, n_queries=200), select_on=val,
-                         select_set="val-set")
+                         select_set="val-set", figures=False)
     selection = results["selection"]
     tried = [c["settings"] for c in selection["candidates"]]
     assert tried == [{"temperature": t, "lr": lr} for t in (0.1, 0.2) for lr in (1e-3, 2e-3)]

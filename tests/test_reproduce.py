@@ -49,6 +49,7 @@ def test_reproduce_quick_writes_results_report_and_plots(tiny_store, tmp_path, c
     assert results["dataset"]["novel_objects"] == default.split("novel").names
     assert results["novel_pool"]["objects"] == default.split("novel").names
     assert sorted(p.name for p in out.glob("*.png")) == sorted(FIGURES)
+    assert all((out / name).stat().st_size > 1000 for name in FIGURES)
     report = (out / "report.md").read_text()
     assert all(f"({name})" in report for name in FIGURES)
 

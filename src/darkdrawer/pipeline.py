@@ -132,7 +132,8 @@ def reproduce(out: Path, object_set: str | None = None, method: str = DEFAULT_ME
               data_path=None, seed: int = 0, quick: bool = False, progress: bool = True,
               novel_set: str | None = None, novel_data=None, select_on=None,
               decompose: str = "auto", grid: list[str] | None = None,
-              options: RunOptions = LOCAL, overwrite: bool = False) -> dict[str, Any]:
+              options: RunOptions = LOCAL, overwrite: bool = False,
+              figures: bool = True) -> dict[str, Any]:
     """Generate the dataset when missing, train ``method`` (a name, "a,b,c" or "all"), run its
     tables, write the report. Several methods: each in out/<name>/, the comparison in out/.
     ``select_on``: a store of validation objects on which each method's settings are chosen
@@ -142,7 +143,8 @@ def reproduce(out: Path, object_set: str | None = None, method: str = DEFAULT_ME
     False); ``seed`` seeds the dataset, the splits and the training, ``quick`` picks the small
     profile. ``grid``: axes ("name=v1,v2") searched with ``select_on`` in place of (or beside)
     each method's declared ones. ``out`` is checked before any work (artefacts.claim): a run
-    of other methods, profile or seed there is replaced only with ``overwrite``.
+    of other methods, profile or seed there is replaced only with ``overwrite``. ``figures``
+    False: the report without its PNG figures (drawing them takes 2-4 s a method).
 
     ``object_set`` (default "default") is what a missing store is generated from; a missing
     ``data_path`` is refused unless ``object_set`` is given (a mistyped path is not a wish to
@@ -168,7 +170,8 @@ def reproduce(out: Path, object_set: str | None = None, method: str = DEFAULT_ME
                                  decompose, options)
     train_set = store_object_set(store)
     run = {"protocol": ProtocolConfig(seed=settings.seed), "novel": pool,
-           "train_set": train_set, "novel_set": pool_name or train_set, "progress": progress}
+           "train_set": train_set, "novel_set": pool_name or train_set, "progress": progress,
+           "figures": figures}
     if select_on is not None:
         run.update(select_on=load_episodes(select_on, options.verify),
                    select_set=store_object_set(select_on))

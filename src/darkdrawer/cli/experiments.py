@@ -114,7 +114,7 @@ def cmd_reproduce(args) -> int:
                         seed=args.seed, quick=args.quick, novel_set=args.novel_set,
                         novel_data=args.novel_data, select_on=args.select_on,
                         decompose=args.decompose, grid=args.grid, options=_run_options(args),
-                        overwrite=args.overwrite)
+                        overwrite=args.overwrite, figures=not args.no_figures)
     print(format_tables(results))
     print(f"\nreport: {Path(args.out) / 'report.md'}")
     return 0
@@ -139,6 +139,9 @@ def _reproduce_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --select-on: search these values of a setting (e.g. "
                         "steps=420,840) instead of the method's declared ones (repeatable)")
     _novel_arguments(p)
+    p.add_argument("--no-figures", action="store_true",
+                   help="the tables and report without the PNG figures, for sweeps (drawing "
+                        "them takes 2-4 s a method)")
     _threads_argument(p)
     _workers_argument(p)
     _executor_arguments(p)

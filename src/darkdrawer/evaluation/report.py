@@ -225,11 +225,12 @@ def _training_rows(results: dict[str, Any]) -> list[list[str]]:
 
 def write_report(results: dict[str, Any], out_dir: str | os.PathLike,
                  histories: dict[str, dict] | None = None, *, embedding: Embedding | None = None,
-                 examples: QueryExamples | None = None) -> Path:
-    """Write out_dir/report.md and its PNG figures (those whose inputs are given); its path."""
+                 examples: QueryExamples | None = None, figures: bool = True) -> Path:
+    """Write out_dir/report.md and, unless ``figures`` is False, its PNG figures (those whose
+    inputs are given); its path."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    made = write_figures(results, out_dir, histories, embedding, examples)
+    made = write_figures(results, out_dir, histories, embedding, examples) if figures else []
 
     ds, cfg = results.get("dataset", {}), results.get("config", {})
     protocol = cfg.get("protocol", {})

@@ -95,10 +95,12 @@ def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
                settings: RunSettings | None = None, *, protocol: ProtocolConfig | None = None,
                novel: EpisodeData | None = None, train_set: str | None = None,
                novel_set: str | None = None, select_on: EpisodeData | None = None,
-               select_set: str | None = None, progress: bool = True) -> dict[str, Any]:
+               select_set: str | None = None, progress: bool = True,
+               figures: bool = True) -> dict[str, Any]:
     """Train ``method`` on the train objects of ``data``, run its tables (Table 3 on the novel
     objects of ``novel`` when given, else of ``data``), write checkpoint/, results.json and
-    report.md into ``out_dir``; the results (JSON types).
+    report.md (with its PNG figures unless ``figures`` is False) into ``out_dir``; the results
+    (JSON types).
 
     With ``select_on`` (a validation pool, named ``select_set``), the method's settings are
     first chosen on that pool's objects over its declared grid (evaluation.select); Table 3 on
@@ -131,7 +133,7 @@ def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
         results = tables(model, data, splits, pool, protocol, progress)
         extra, extra_histories = method.extra_results(model, data, splits, settings, protocol,
                                                       progress)
-        artifacts = report_artifacts(model, data, splits, pool, protocol.seed)
+        artifacts = report_artifacts(model, data, splits, pool, protocol.seed) if figures else {}
     timing["evaluate"] = time.perf_counter() - mark
     histories.update(extra_histories)
     ckpt = save_checkpoint(out_dir / "checkpoint", method.name, model.f1, model.f2,
@@ -152,7 +154,7 @@ def run_method(method: Method, data: EpisodeData, out_dir: str | os.PathLike,
     if selection is not None:
         results["selection"] = selection
     results = finish_results(results, timing, clock, out_dir)
-    write_report(results, out_dir, histories, **artifacts)
+    write_report(results, out_dir, histories, figures=figures, **artifacts)
     return results
 
 
