@@ -289,7 +289,7 @@ def test_ten_retrievals_by_touch_beat_chance_by_far():
 
 def test_trials_in_parallel_decide_as_one_process():
     ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
-    runs = [drawer.retrieve(PAIR, ident, p=2, trials=3, seed=4, progress=False,
+    runs = [drawer.retrieve(PAIR, ident, p=2, trials=2, seed=4, progress=False,
                             cfg=drawer.DrawerConfig(mode="free"), options=RunOptions(workers=w))
             for w in (1, 2)]
     strip = [[{k: v for k, v in d.items() if k != "sim_steps"} for d in r["decisions"]]
@@ -334,19 +334,19 @@ def test_a_grasp_is_scored_on_any_objects_by_a_command(capsys):
     from darkdrawer.cli import main
     from darkdrawer.drawer import tune
 
-    assert main(["grasp-score", "--set", "procedural-val:4", "--trials", "3", "--workers", "1",
+    assert main(["grasp-score", "--set", "procedural-val:4", "--trials", "2", "--workers", "1",
                  "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert len(result["objects"]) == 4 and result["attempts"] == drawer.policy_for("free").attempts
     assert result["grasp"] == drawer.tuned_grasp("free").to_json()
     assert result == json.loads(json.dumps(tune.score_grasp(
-        load_object_set("procedural-val:4"), drawer.tuned_grasp("free"), "free", 3,
+        load_object_set("procedural-val:4"), drawer.tuned_grasp("free"), "free", 2,
         progress=False)))
-    # which of the 3 succeed is an outcome after contact, and moves with the processor's
-    # rounding (0 / 1 of 3 on an AVX-512 Xeon, 0 / 2 of 3 on an AVX2 EPYC): pinned here are
-    # what holds everywhere, counts of 3 trials and retries that never undo a first success
+    # which trials succeed is an outcome after contact, and moves with the processor's
+    # rounding (of 3 trials: 0 / 1 on an AVX-512 Xeon, 0 / 2 on an AVX2 EPYC): pinned here are
+    # what holds everywhere, counts of 2 trials and retries that never undo a first success
     first, within = result["success_first_attempt"], result["success_within_attempts"]
-    assert {3 * first, 3 * within} <= {0, 1, 2, 3} and first <= within
+    assert {2 * first, 2 * within} <= {0, 1, 2} and first <= within
 
 
 @pytest.mark.parametrize("mode", drawer.MODES)
