@@ -131,14 +131,19 @@ def test_clamped_exploration_reproduces_the_dataset():
     assert all(d.in_drawer(data, i) and d.lowest_point(data, i) < 0.01 for i in range(6))
 
 
-@pytest.mark.rounding
-def test_scripted_retrieval_lifts_the_right_object(tmp_path):
+def _scripted_retrieval(**film) -> dict:
+    """One drawer of the pair, the star asked for by its picture (pixel templates)."""
     oracle = drawer.PixelTemplateIdentifier(PAIR, episodes=2, gallery=12)
     assert list(oracle.recognise(np.stack([
         drawer.query_image(o, scene.z_rotation(a)) for o, a in
         ((PAIR["can"], 0.3), (PAIR["star"], 1.1), (PAIR["star"], 4.0))]))) == [0, 1, 1]
-    result = drawer.retrieve(PAIR, oracle, p=2, split="novel", target="star", trials=1,
-                             seed=0, progress=False, video=tmp_path / "retrieval")
+    return drawer.retrieve(PAIR, oracle, p=2, split="novel", target="star", trials=1, seed=0,
+                           progress=False, **film)
+
+
+@pytest.mark.rounding
+def test_scripted_retrieval_lifts_the_right_object():
+    result = _scripted_retrieval()
     (decision,) = result["decisions"]
     # an outcome after contact, on a case far from any edge: it held on an AVX-512 Xeon, an AVX2
     # EPYC and the EPYC under capped kernels (scripts/capped-kernels.sh), as make test-rounding
@@ -147,6 +152,15 @@ def test_scripted_retrieval_lifts_the_right_object(tmp_path):
     assert decision["identified"] and decision["grasped"] and decision["success"]
     assert decision["empty_correct"] and len(decision["felt_empty"]) == 4
     assert result["identification_accuracy"] == 1.0 and result["overall_success"] == 1.0
+
+
+@pytest.mark.heavy
+def test_a_filmed_retrieval_is_the_same_trial_on_film(tmp_path):
+    """Filmed, the same trial (filming changes no decision): a frame at the start and every
+    VIDEO_STRIDE steps, the query inset in its corner, the distances' chart once decided."""
+    result = _scripted_retrieval(video=tmp_path / "retrieval")
+    (decision,) = result["decisions"]
+    assert result["decisions"] == _scripted_retrieval()["decisions"]
     assert result["video"].endswith((".mp4", ".gif"))
     import imageio.v2 as imageio
 

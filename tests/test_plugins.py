@@ -47,6 +47,7 @@ def _run(args: list[str], *path: Path) -> subprocess.CompletedProcess:
                           text=True, timeout=300)
 
 
+@pytest.mark.heavy  # a distribution pip-installed, then the CLI in a new interpreter
 def test_darkdrawer_methods_lists_the_installed_plugin_after_the_built_ins(site):
     done = _run(["-m", "darkdrawer.cli", "methods", "--json"], site)
     assert done.returncode == 0, done.stderr
@@ -139,6 +140,7 @@ def test_two_plugins_of_one_name_are_refused_naming_both(installed):
         "'first-one'")
 
 
+@pytest.mark.heavy  # the CLI in a new interpreter
 def test_the_cli_refuses_a_clashing_plugin_with_one_clear_error(tmp_path):
     _distribution(tmp_path, "clash-one", {"clash": "clash_one:METHOD"},
                   ANOTHER_PAPER.format(name="joint"))

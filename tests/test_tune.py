@@ -19,6 +19,9 @@ from darkdrawer.jsonio import dumps_json
 from darkdrawer.objects import load_object_set
 from darkdrawer.options import RunOptions
 
+# each a second run of the search on worker processes (the drawer's, the store's and Table 2's
+# worker tests stay in make test): make test-heavy, which .ci/run runs
+pytestmark = pytest.mark.heavy
 OBJECTS = load_object_set("default")
 TUNE = {"mode": "clamped", "candidates": 4, "trials": 3, "confirm": 2, "rounds": 1, "seed": 1,
         "progress": False}
@@ -63,7 +66,6 @@ def _cli(capsys, args: list[str]) -> dict:
     return json.loads(capsys.readouterr().out)
 
 
-@pytest.mark.heavy
 def test_both_commands_on_ray_decide_as_one_process(tuned, scored, capsys):
     """The commands with --executor ray (a local Ray of 2 CPUs): the same JSON, number for
     number, as the library on one process."""
