@@ -44,15 +44,24 @@ def check_backend(backend: str) -> None:
 
 
 @functools.cache
-def _modules():
+def _warp():
+    """Warp alone, configured (0.6 s here): enough to ask it for a device."""
     try:
         import warp  # noqa: PLC0415 - optional dependency
+    except ImportError:
+        raise BackendError(f"the warp backend needs MuJoCo Warp: {INSTALL}") from None
+    warp.config.log_level = warp.LOG_WARNING  # before Warp initialises: no banner and no line
+    # per kernel module on stdout
+    if CPU_FLAGS_VARIABLE in os.environ:  # e.g. "" (a generic x86-64) for another CPU's code
+        warp.config.cpu_compiler_flags = os.environ[CPU_FLAGS_VARIABLE]
+    return warp
 
-        warp.config.log_level = warp.LOG_WARNING  # before mujoco_warp initialises Warp: no
-        # banner and no line per kernel module on stdout
-        if CPU_FLAGS_VARIABLE in os.environ:  # e.g. "" (a generic x86-64) for another CPU's code
-            warp.config.cpu_compiler_flags = os.environ[CPU_FLAGS_VARIABLE]
-        import mujoco_warp  # noqa: PLC0415
+
+@functools.cache
+def _modules():
+    warp = _warp()
+    try:
+        import mujoco_warp  # noqa: PLC0415 - its kernels' modules: 3 s more here
     except ImportError:
         raise BackendError(f"the warp backend needs MuJoCo Warp: {INSTALL}") from None
     from darkdrawer.sim import _warp_kernels  # noqa: PLC0415 - needs warp
@@ -68,7 +77,7 @@ def require_warp() -> None:
 def warp_device(device: str = "auto") -> str:
     """The Warp device for ``device`` ("auto": cuda when Warp sees a GPU, else cpu)."""
     check_device(device)
-    wp = _modules()[0]
+    wp = _warp()
     if device == "cuda" and not wp.is_cuda_available():
         raise BackendError("device cuda asked for, but Warp sees no CUDA device here")
     return "cuda" if device == "cuda" or (device == "auto" and wp.is_cuda_available()) else "cpu"
