@@ -27,19 +27,19 @@ from darkdrawer.sim import routine
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
-    """One clamped drawer of p = 2 recorded by `record`'s code, and the run's result."""
+    """One clamped drawer of p = 2 recorded by `record`'s code, the run's result and the
+    recording's frames (read once: 13,000 of them)."""
     root = tmp_path_factory.mktemp("lerobot") / "drawer"
     objects = load_object_set("default")
     result = drawer.retrieve(objects, p=2, trials=1, seed=4, progress=False, record=str(root))
-    return root, result
+    return root, result, lerobot.read_frames(root)
 
 
 def test_a_recorded_episode_is_the_env_replayed(recorded):
     """The recorded actions, replayed in DrawerRetrieval-v0 from the same drawer, give every
     recorded observation (touch, joints) and reward; the last frame ends the episode (the env's
     end or the agent's stop) with the trial's success."""
-    root, result = recorded
-    frames = lerobot.read_frames(root)
+    _, result, frames = recorded
     pool = split_objects(load_object_set("default"), "novel", None)
     trial = sample_trial(pool.names, 2, np.random.default_rng([4, 0]), None)
     query = query_images(pool, [trial])[0]
@@ -47,12 +47,17 @@ def test_a_recorded_episode_is_the_env_replayed(recorded):
     obs, _ = env.reset(options={"trial": trial, "query": query})
     n = len(frames["action"])
     assert n == result["decisions"][0]["sim_steps"] > 1000
+    seen = {"touch": [], "qpos": [], "reward": [], "done": []}
     for t in range(n):
-        np.testing.assert_array_equal(frames["observation.touch"][t], obs["touch"])
-        np.testing.assert_array_equal(frames["observation.state"][t], obs["qpos"])
+        seen["touch"].append(obs["touch"])
+        seen["qpos"].append(obs["qpos"])
         obs, reward, terminated, truncated, _ = env.step(frames["action"][t])
-        assert frames["next.reward"][t, 0] == reward
-        assert frames["next.done"][t, 0] == (terminated or truncated or t == n - 1)
+        seen["reward"].append(reward)
+        seen["done"].append(terminated or truncated or t == n - 1)
+    np.testing.assert_array_equal(frames["observation.touch"], np.stack(seen["touch"]))
+    np.testing.assert_array_equal(frames["observation.state"], np.stack(seen["qpos"]))
+    np.testing.assert_array_equal(frames["next.reward"][:, 0], seen["reward"])
+    np.testing.assert_array_equal(frames["next.done"][:, 0], seen["done"])
     assert frames["next.success"][-1, 0] == env.outcome()["success"] \
         == result["decisions"][0]["success"]
     assert not frames["next.success"][:-1].any()
@@ -64,7 +69,7 @@ def test_a_recorded_episode_is_the_env_replayed(recorded):
 def test_a_recordings_features_are_the_envs_spaces(recorded):
     """info.json: v3.0, the env's control rate, and each feature's shape that of the env's space
     (the image as LeRobot's three channels), names in the env's order; one task; stats whole."""
-    root, _ = recorded
+    root, _, frames = recorded
     info = json.loads((root / "meta" / "info.json").read_text())
     env = drawer.DrawerRetrievalEnv(p=2)
     env.reset(seed=0)
@@ -77,7 +82,6 @@ def test_a_recordings_features_are_the_envs_spaces(recorded):
     assert features["observation.images.query"]["shape"] == [64, 64, 3]
     assert features["observation.state"]["names"][-3:] == ["slide_x", "slide_y", "slide_z"]
     stats = json.loads((root / "meta" / "stats.json").read_text())
-    frames = lerobot.read_frames(root)
     np.testing.assert_allclose(stats["observation.touch"]["mean"],
                                frames["observation.touch"].mean(axis=0), rtol=1e-5, atol=1e-7)
     assert stats["observation.touch"]["count"] == [len(frames["action"])]
