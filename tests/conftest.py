@@ -119,3 +119,16 @@ def kill_generation(cmd: list[str], store, units: int) -> None:
 def kill_generate():
     """Runs a generate command and kills it mid-run (``kill_generation``)."""
     return kill_generation
+
+
+# The files that take longest (measured: a third of the suite's time), first. Each worker takes
+# whole files in collection order, so the long ones first leave the short ones to even out
+# when the two workers finish.
+FIRST = ("test_drawer.py", "test_dataset.py", "test_methods.py", "test_reproduce.py",
+         "test_artefacts.py", "test_evaluate.py")
+
+
+def pytest_collection_modifyitems(items):
+    """Run the FIRST files first, each file's tests in their own order."""
+    first = {name: i for i, name in enumerate(FIRST)}
+    items.sort(key=lambda item: first.get(item.path.name, len(FIRST)))
