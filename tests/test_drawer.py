@@ -268,6 +268,7 @@ def test_bad_inputs_fail_clearly():
         drawer.retrieve(PAIR, ident, p=2, trials=0, progress=False)
     for bad, match in (({"margin": -0.1}, "margin is a relative distance"),
                        ({"explorations": 0}, "explorations must be"),
+                       ({"budget": -1}, "budget is control steps"),
                        ({"touch_grasp": True}, "touch_grasp is the free mode's"),
                        ({"aim": "felt"}, "aim must be 'centre' in the clamped mode")):
         with pytest.raises(ValueError, match=match):
@@ -466,8 +467,9 @@ class StepOnly:
         self.step = env.step
 
 
-# every lever of the free agent at once: the felt aim, explorations until sure, the touch grasp
-LEVERS = {"aim": "felt", "explorations": 3, "touch_grasp": True}
+# every lever of the free agent at once: the felt aim, explorations until sure within a budget
+# of steps, the touch grasp
+LEVERS = {"aim": "felt", "explorations": 3, "budget": 20_000, "touch_grasp": True}
 _OPEN = {"fingers": 0.0, "grip_abd": 0.0, "grip_mcp": 0.0, "grip_pip": 0.0, "grip_dip": 0.0}
 _FREE = drawer.tuned_grasp("free")
 # a free portfolio whose first grasp never closes; a clamped grasp that never closes, its
@@ -654,16 +656,20 @@ def test_an_ambiguous_choice_explores_the_nearest_two_again():
     """The sequential decision: with the second nearest within the margin, the two nearest
     are explored again, up to ``explorations`` each, and their distances change (the mean of
     their explorations); the third's is unchanged. With no margin, or one exploration, the
-    choice is the search's alone."""
+    choice is the search's alone; with a budget of steps, no round starts once it is spent."""
     cfg = drawer.DrawerConfig(mode="free")
     ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
     runs = {}
-    for explorations, margin in ((2, 0.0), (1, np.inf), (2, np.inf), (3, np.inf)):
+
+    def decide(explorations, margin, budget=None):
         d, data = drawer.trial_drawer(TRIO, TRIO_TRIAL, cfg)
         agent = drawer.Agent(hand_in(d, data), cfg, drawer.policy_for(
-            "free", explorations=explorations, margin=margin))
+            "free", explorations=explorations, margin=margin, budget=budget))
         pick, distances = agent.decide(ident)
-        runs[explorations, margin] = (distances, agent.hand.steps, sorted(agent.explorations))
+        return distances, agent.hand.steps, sorted(agent.explorations)
+
+    for explorations, margin in ((2, 0.0), (1, np.inf), (2, np.inf), (3, np.inf)):
+        runs[explorations, margin] = decide(explorations, margin)
     (once, steps_once, counts), (alone, steps_alone, _) = runs[2, 0.0], runs[1, np.inf]
     assert (alone, steps_alone, counts) == (once, steps_once, [1, 1, 1])
     nearest = sorted(once, key=once.get)
@@ -672,6 +678,9 @@ def test_an_ambiguous_choice_explores_the_nearest_two_again():
         assert [more[c] != once[c] for c in nearest] == [True, True, False]
         assert counts == [1, n, n]
         assert steps_more > steps_once + 2 * (n - 1) * routine.DEFAULT_STEPS
+    # spent by the search: the search's choice; one step left after it: one round more
+    assert decide(3, np.inf, budget=steps_once) == runs[1, np.inf]
+    assert decide(3, np.inf, budget=steps_once + 1) == runs[2, np.inf]
 
 
 class Emptying(drawer.Agent):

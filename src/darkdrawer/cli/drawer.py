@@ -87,8 +87,8 @@ def _drawer_setup(args, command: str):
     if mismatch:
         print(f"darkdrawer {command}: warning: {mismatch}", file=sys.stderr)
     policy = policy_for(cfg.mode, identifier, grasps=grasps, attempts=args.attempts,
-                        explorations=args.explorations,
-                        margin=args.margin, touch_grasp=args.touch_grasp or None)
+                        explorations=args.explorations, margin=args.margin,
+                        budget=args.budget, touch_grasp=args.touch_grasp or None)
     return options, objects, identifier, cfg, policy
 
 
@@ -138,6 +138,9 @@ def _drawer_arguments(p: argparse.ArgumentParser, trials: str) -> None:
                    help="... while the second's distance to the query is within MARGIN "
                         "(relative) of the first's (default: the mode's, 0.2 free; 0: never "
                         "again; inf: up to --explorations every time)")
+    p.add_argument("--budget", type=at_least(0), default=None, metavar="STEPS",
+                   help="... and while the trial has used fewer than STEPS control steps "
+                        "(default: any; the env ends a trial at 24,000)")
     p.add_argument("--touch-grasp", action="store_true",
                    help="free mode: close, lift and grasp again by touch (the closed loop)")
     p.add_argument("--check-in-hand", default=None, metavar="CHECKPOINT",

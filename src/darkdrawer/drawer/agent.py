@@ -476,10 +476,11 @@ class Agent:
     def decide(self, identifier) -> tuple[Found | None, dict[int, float]]:
         """Search every compartment, embed its touch and the query image observed, and choose
         the nearest: the chosen compartment's Found (None: all felt empty) and the distances by
-        compartment. Sequentially (the policy's ``explorations`` and ``margin``): while the
-        second nearest is within ``margin`` (relative) of the nearest and either has fewer
-        than ``explorations`` explorations, both are explored again (one felt empty on a visit is
-        explored no more); a compartment's embedding is the mean of its explorations'."""
+        compartment. Sequentially (the policy's ``explorations``, ``margin`` and ``budget``):
+        while the second nearest is within ``margin`` (relative) of the nearest, either has
+        fewer than ``explorations`` explorations and the trial has used fewer than ``budget``
+        control steps, both are explored again (one felt empty on a visit is explored no more);
+        a compartment's embedding is the mean of its explorations'."""
         found = self.search()
         explored = [f for f in found if f.touch is not None]
         if not explored:
@@ -496,7 +497,8 @@ class Agent:
                      if len(embeddings[j]) < self.policy.explorations and j not in settled]
             margin = self.policy.margin  # inf: never sure while explorations remain
             sure = np.isfinite(margin) and dist[pair[1]] - dist[pair[0]] >= margin * dist[pair[0]]
-            if not again or sure:
+            spent = self.policy.budget is not None and self.hand.steps >= self.policy.budget
+            if not again or sure or spent:
                 break
             for j in again:
                 touch = self.visit(explored[j].compartment).touch

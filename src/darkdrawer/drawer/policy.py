@@ -72,6 +72,7 @@ class Policy:
     attempts: int = 1  # grasps tried while the hand comes up empty
     explorations: int = 1  # the most explorations of one compartment before the choice
     margin: float = 0.0  # explore the nearest two again while the second is within it
+    budget: int | None = None  # ... and while the trial has used fewer control steps (None: any)
     touch_grasp: bool = False  # free mode: close, lift and regrasp by touch (Agent.touch_grasp)
     routine: str = routines.ROUTINE_NAME  # the routine the identifier's touch was explored with
     aim: str = "centre"  # where the free mode runs it (AIMS)
@@ -96,6 +97,8 @@ class Policy:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.margin >= 0:
             raise ValueError(f"margin is a relative distance >= 0 (0: never), got {self.margin}")
+        if self.budget is not None and self.budget < 0:
+            raise ValueError(f"budget is control steps >= 0 (None: any), got {self.budget}")
         if self.fallback is not None and not (self.mode.clamped and isinstance(
                 self.fallback, FreeGrasp | Portfolio | ByHeight)):
             raise ValueError("fallback is the clamped mode's: a free grasp (or a portfolio or "
