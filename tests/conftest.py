@@ -121,9 +121,9 @@ def kill_generate():
     return kill_generation
 
 
-# The files that take longest (measured: a third of the suite's time), first. Each worker takes
-# whole files in collection order, so the long ones first leave the short ones to even out
-# when the two workers finish.
+# The files that take longest (measured: more than half of the suite's time), first. Each
+# worker takes whole files in collection order, so the long ones first leave the short ones to
+# even out when the two workers finish.
 FIRST = ("test_drawer.py", "test_dataset.py", "test_methods.py", "test_reproduce.py",
          "test_artefacts.py", "test_evaluate.py")
 
