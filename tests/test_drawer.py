@@ -1,6 +1,7 @@
 """The drawer: reachable layout, dataset-faithful clamped exploration, a retrieval, bad inputs."""
 
 import contextlib
+import functools
 
 import mujoco
 import numpy as np
@@ -208,6 +209,14 @@ def _decision(names, compartments, poses, cfg, offsets=None, moved_from=None) ->
             "attempts": attempts, "lifted": lifted, "steps": agent.hand.steps}
 
 
+@functools.cache
+def _reversed_decision(mode: str) -> dict:
+    """``_decision`` in TRIO_TRIAL's drawer with every list reversed (two tests read it)."""
+    t = TRIO_TRIAL
+    return _decision(t.objects[REVERSED], t.compartments[REVERSED], t.poses[REVERSED],
+                     drawer.DrawerConfig(mode=mode), t.offsets[REVERSED])
+
+
 @pytest.mark.parametrize(("mode", "tolerance"), [("clamped", 0.03), ("free", 1e-3)])
 def test_the_decision_does_not_depend_on_how_the_simulator_lists_the_objects(mode, tolerance):
     """The same physical drawer with its objects' bodies, names, geoms and colours in reverse
@@ -217,8 +226,7 @@ def test_the_decision_does_not_depend_on_how_the_simulator_lists_the_objects(mod
     cfg = drawer.DrawerConfig(mode=mode)
     t = TRIO_TRIAL
     listed = _decision(t.objects, t.compartments, t.poses, cfg, t.offsets)
-    reverse = _decision(t.objects[REVERSED], t.compartments[REVERSED], t.poses[REVERSED], cfg,
-                        t.offsets[REVERSED])
+    reverse = _reversed_decision(mode)
     for key in ("chosen", "felt_empty", "attempts", "lifted"):
         assert listed[key] == reverse[key], key
     assert listed["felt_empty"] == [1, 2, 3] and len(listed["lifted"]) == 1
@@ -235,7 +243,7 @@ def test_the_free_decision_follows_where_the_objects_lie_not_the_simulators_list
     t = TRIO_TRIAL
     names, poses = t.objects[REVERSED], t.poses[REVERSED]
     empty = [c for c in range(drawer.MAX_OBJECTS) if c not in t.compartments]
-    there = _decision(names, t.compartments[REVERSED], poses, cfg, t.offsets[REVERSED])
+    there = _reversed_decision("free")
     moved = _decision(names, empty, poses, cfg, moved_from=there["drawer"])
     assert moved["drawer"].compartments == empty
     assert not np.array_equal(moved["drawer"].model.body_pos[moved["drawer"].bodies],
@@ -290,6 +298,7 @@ def test_choice_is_the_nearest_embedded_touch():
         drawer.choose(ident, np.zeros((64, 64), np.uint8), touch.mean(axis=1))
 
 
+@pytest.mark.heavy  # a rate over ten trials; make test keeps the one scripted retrieval above
 @pytest.mark.rounding
 def test_ten_retrievals_by_touch_beat_chance_by_far():
     """Ten drawers of two of three distinct objects: a random choice passes with p = 1 %."""
