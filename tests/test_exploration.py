@@ -157,20 +157,43 @@ def test_explorations_do_not_depend_on_the_workers():
     np.testing.assert_array_equal(one.tokens, two.tokens)
     np.testing.assert_array_equal(one.labels, two.labels)
     assert one.tokens.shape == (8, 2, evidence.TOKEN_DIM) and (one.lengths == 2).all()
+    pictures = [rollouts.images("clamped", "procedural:4", "train", 2, seed=1, workers=w,
+                                show_progress=False) for w in (1, 2)]
+    np.testing.assert_array_equal(*pictures)
+    assert pictures[0].shape == (8, 64, 64) and pictures[0].dtype == np.uint8
     with pytest.raises(ValueError, match="learned policy names its run"):
         rollouts.PolicySpec("learned")
 
 
-def test_touch_query_counts_nearest_templates():
+def test_a_query_counts_when_nearest_its_own_template():
     labels = np.repeat(np.arange(5), 3)
     exact = np.repeat(np.eye(5), 3, axis=0)
-    assert evaluate.touch_query(exact, labels, 3, 3, 50, 0).all()
+    assert evaluate.nearest_template(exact, exact, labels, 3, 3, 50, 0).all()
     swapped = exact.copy()
     swapped[1::3] = np.roll(np.eye(5), 1, axis=0)  # each query looks like another's template
     swapped[2::3] = swapped[1::3]
-    assert not evaluate.touch_query(swapped, labels, 3, 5, 50, 0).any()  # always a candidate
+    assert not evaluate.nearest_template(swapped, exact, labels, 3, 5, 50, 0).any()
+    # the image query: queries of their own (here the swapped ones), the same templates
+    assert not evaluate.nearest_template(swapped, swapped, labels, 3, 5, 50, 0).all()
     with pytest.raises(ValueError, match="needs at least"):
-        evaluate.touch_query(exact, labels, 3, 6, 5, 0)
+        evaluate.nearest_template(exact, exact, labels, 3, 6, 5, 0)
+
+
+@pytest.mark.parametrize("scene", envs.SCENES)
+def test_an_episodes_image_is_the_pose_its_exploration_starts_from(scene):
+    """rollouts.images renders each episode's object as the env's reset placed it: the same
+    pose whether or not the env renders (an exploration's env does not)."""
+    (name,) = load_object_set("procedural:1").split("train").names
+    seed = rollouts.episode_seed(2, name, 1)  # its second episode
+    pictures = rollouts.images(scene, "procedural:1", "train", 2, seed=2, workers=1,
+                               show_progress=False)
+    shown = envs.ExploreEnv("procedural:1", "train", scene=scene, actions="primitives",
+                            image=True).reset(seed=seed, options={"object": name})[1]
+    explored = envs.ExploreEnv("procedural:1", "train", scene=scene, actions="primitives",
+                               steps=75).reset(seed=seed, options={"object": name})[1]
+    np.testing.assert_array_equal(pictures[1], shown["image"])
+    np.testing.assert_array_equal(shown["pose"], explored["pose"])
+    assert not np.array_equal(pictures[0], pictures[1])  # another episode, another pose
 
 
 def test_explore_train_and_eval_quick_end_to_end(tmp_path, capsys):
@@ -178,8 +201,8 @@ def test_explore_train_and_eval_quick_end_to_end(tmp_path, capsys):
     Explore-v0, and an evaluation of it beside the routine and random primitives."""
     run = tmp_path / "run"
     assert main(["explore-train", "--quick", "--scene", "clamped", "--out", str(run)]) == 0
-    assert {"config.json", "evidence.pt", "ppo.zip", "train.json", "tb"} <= {
-        p.name for p in run.iterdir()}
+    assert {"config.json", "evidence.pt", "ppo.zip", "train.json", "tb", *training.ARTEFACTS} \
+        <= {p.name for p in run.iterdir()}
     first = json.loads((run / "train.json").read_text())
     assert first["timesteps"] >= learned.QUICK.timesteps
     assert main(["explore-train", "--quick", "--scene", "clamped", "--out", str(run)]) == 0
@@ -200,8 +223,10 @@ def test_explore_train_and_eval_quick_end_to_end(tmp_path, capsys):
                  "--out", str(out)]) == 0
     results = json.loads((out / "results.json").read_text())
     assert [r["policy"] for r in results["rows"]] == ["routine", "random", "learned:run"]
-    for r in results["rows"]:
-        assert 0 <= r["p2"]["interval"][0] <= r["p2"]["rate"] <= r["p2"]["interval"][1] <= 1
+    for r in results["rows"]:  # the touch query, and the image query on the same draws
+        for key in ("p2", "image:p2"):
+            assert 0 <= r[key]["interval"][0] <= r[key]["rate"] <= r[key]["interval"][1] <= 1
+    assert "image query, p = 2" in (out / "table.md").read_text()
     assert (out / "identification.png").stat().st_size > 0
     assert main(["explore-eval", "--quick", "--checkpoint", str(run), "--out",
                  str(tmp_path / "e2")]) == 2  # a clamped run evaluated in the free scene
@@ -210,19 +235,25 @@ def test_explore_train_and_eval_quick_end_to_end(tmp_path, capsys):
 @pytest.mark.heavy
 def test_a_learned_exploration_runs_in_the_free_drawer(tmp_path, capsys):
     """retrieve --explore: the agent explores each compartment by the run's policy, within its
-    budget, and its set encoder identifies from the target's own touch; refused without
-    --touch-query, in the clamped mode, and for a run that has not finished."""
+    budget, and identifies the query image by the run's image encoder (or, with
+    --touch-query, the target's own touch by its set encoder); refused in the clamped mode,
+    without an image encoder unless --touch-query, and for a run that has not finished."""
     run = tmp_path / "run"
     assert main(["explore-train", "--quick", "--out", str(run)]) == 0  # the free scene
-    base = ["retrieve", "--explore", str(run), "--trials", "1", "--workers", "1", "--json"]
-    assert main([*base, "--mode", "free"]) == 2
-    assert "--touch-query" in capsys.readouterr().err
+    base = ["retrieve", "--explore", str(run), "--trials", "1", "--workers", "1", "--json",
+            "--explorations", "1"]
     assert main([*base, "--mode", "clamped", "--touch-query"]) == 2
     capsys.readouterr()
-    assert main([*base, "--mode", "free", "--touch-query", "--explorations", "1"]) == 0
-    result = json.loads(capsys.readouterr().out)
-    assert result["identifier"]["kind"] == "learned-exploration"
-    assert result["policy"]["steps"] == learned.QUICK.budget and result["trials"] == 1
+    for query in ([], ["--touch-query"]):
+        assert main([*base, "--mode", "free", *query]) == 0
+        result = json.loads(capsys.readouterr().out)
+        assert result["identifier"]["kind"] == "learned-exploration"
+        assert result["policy"]["steps"] == learned.QUICK.budget and result["trials"] == 1
+    (run / "image.pt").unlink()
+    assert main([*base, "--mode", "free"]) == 2
+    assert "image.pt" in capsys.readouterr().err
+    assert main([*base, "--mode", "free", "--touch-query"]) == 0
+    capsys.readouterr()
     video = film(run, tmp_path / "side-by-side.mp4", obj="can", routine_steps=50)
     frames = imageio.mimread(video)
     # a frame each 4 steps of the longer side (the learned run's 75 steps; the routine's 50

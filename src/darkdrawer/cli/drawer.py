@@ -61,14 +61,15 @@ def _drawer_setup(args, command: str):
     objects = _object_set(args, options)
     name = args.checkpoint or shipped.best(args.mode)  # None: no shipped model for the mode
     if args.explore is not None:
-        if args.mode != "free" or not getattr(args, "touch_query", False) or args.checkpoint \
-                or args.check_in_hand:
+        if args.mode != "free" or args.checkpoint or args.check_in_hand:
             raise ValueError("--explore RUN explores the free drawer by a learned policy and "
-                             "identifies from touch: give --mode free --touch-query, and no "
+                             "identifies by its own encoders: give --mode free, and no "
                              "--checkpoint or --check-in-hand")
         from darkdrawer.exploration.identify import ExplorationIdentifier
 
         identifier = ExplorationIdentifier(args.explore)
+        if not getattr(args, "touch_query", False):
+            identifier.require_image()
     else:
         identifier = (None if name in (None, shipped.BASELINE)
                       else load_model(name, verify=options.verify))
@@ -147,8 +148,9 @@ def _drawer_arguments(p: argparse.ArgumentParser, trials: str) -> None:
                    help="free mode: feel the nearest two in hand and let this model (trained "
                         "on a store of `generate --aim hand`) choose between them")
     p.add_argument("--explore", default=None, metavar="RUN",
-                   help="free mode, with --touch-query: explore by a learned policy "
-                        "(`explore-train --out RUN`) and identify by its set encoder")
+                   help="free mode: explore by a learned policy (`explore-train --out RUN`) "
+                        "and identify by its encoders (the query image by its image encoder; "
+                        "with --touch-query, the target's touch by its set encoder)")
     _workers_argument(p)
     _executor_arguments(p)
     _device_argument(p, "where a checkpoint's networks run")

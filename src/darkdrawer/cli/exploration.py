@@ -59,8 +59,8 @@ def _explore_train_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_explore_eval(args) -> int:
-    """`darkdrawer explore-eval`: touch-query identification of the routine, random
-    primitives and a learned run, at matched budgets; exit status."""
+    """`darkdrawer explore-eval`: touch-query and image-query identification of the routine,
+    random primitives and a learned run, at matched budgets; exit status."""
     from darkdrawer.exploration import evaluate, learned, rollouts
     from darkdrawer.sim import primitives
 
@@ -69,7 +69,8 @@ def cmd_explore_eval(args) -> int:
                                    ("drawers", args.drawers)) if v is not None}
     if args.objects == "test" or not args.quick:
         overrides["eval_set"], overrides["eval_split"] = evaluate.POOLS[args.objects]
-    cfg = replace(cfg, scene=args.scene, seed=args.seed, **overrides)
+    cfg = replace(cfg, scene=args.scene, seed=args.seed, image_query=args.image_query,
+                  **overrides)
     runs = [rollouts.PolicySpec("learned", run) for run in args.checkpoint]
     lengths = dict.fromkeys([primitives.PRIMITIVE_STEPS, *(
         learned.LearnedPolicy.config(run).primitive_steps for run in args.checkpoint)])
@@ -101,6 +102,8 @@ def _explore_eval_arguments(p: argparse.ArgumentParser) -> None:
                    help="control steps an exploration (default 150 500)")
     p.add_argument("--drawers", type=at_least(1), default=None,
                    help="draws of p candidates a cell (default 200)")
+    p.add_argument("--no-image-query", dest="image_query", action="store_false",
+                   help="the touch query alone (no image encoder trained, no images rendered)")
     p.add_argument("--video", default=None, metavar="OBJECT",
                    help="also film OBJECT of the pool explored by the routine and the first "
                         "--checkpoint side by side (out/video.mp4)")

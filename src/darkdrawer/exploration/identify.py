@@ -1,10 +1,10 @@
 """A learned exploration in the free drawer: its policy explores each compartment (the agent's
 ``explorer``), and the set encoder trained on its explorations of the training shapes
-identifies (``retrieve --explore RUN --touch-query``).
+identifies: from the query image by the run's image encoder (``retrieve --explore RUN``), or
+from the target's own touch (``--touch-query``, the ceiling).
 
 The policy is deterministic, so an exploration's touch (T, 19) alone gives back its primitives:
 replaying the policy on it, each next primitive is the one chosen after the touch before it.
-The encoder has no image branch: it identifies from touch, the touch-query ceiling.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from darkdrawer.exploration import evidence
+from darkdrawer.exploration import evidence, image
 from darkdrawer.exploration.learned import LearnedPolicy
 from darkdrawer.sim import primitives, routine
 
@@ -34,6 +34,9 @@ class ExplorationIdentifier:
                                     "it again on the same folder to finish)")
         state = torch.load(path, weights_only=True)
         self.net = evidence.EvidenceNet.load(state)
+        encoder = run / "image.pt"
+        self.image = (image.load(torch.load(encoder, weights_only=True)) if encoder.is_file()
+                      else None)
         self.explorer, self.run = self, run
         from darkdrawer.objects import load_object_set  # noqa: PLC0415
         trained = load_object_set(self.policy.cfg.object_set).split("train")
@@ -66,10 +69,16 @@ class ExplorationIdentifier:
             padded[i, :len(t)] = t
         return evidence.embed(self.net, padded, np.array([len(t) for t in tokens]))
 
+    def require_image(self) -> None:
+        """Refuse a run without an image encoder, before any trial asks it for one."""
+        if self.image is None:
+            raise ValueError(f"{self.run}: no image encoder (image.pt): run its explore-train "
+                             "again on the same folder to add it, or use --touch-query")
+
     def embed_query(self, images: np.ndarray) -> np.ndarray:
-        """Refused: the set encoder reads touch alone (retrieve --touch-query)."""
-        raise ValueError("a learned exploration identifies from touch alone: run the drawer "
-                         "with --touch-query")
+        """Embeddings (B, dim) of B query images (B, 64, 64) uint8, in the set encoder's space."""
+        self.require_image()
+        return image.embed(self.image, images)
 
     def record(self) -> dict:
         """What a result names as its identifier."""

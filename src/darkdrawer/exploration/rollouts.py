@@ -140,11 +140,11 @@ class Explorations:
 _WORKER: dict = {}
 
 
-def _init(scene: str, object_set: str, split: str, spec: PolicySpec, budget: int) -> None:
+def _init(scene: str, object_set: str, split: str, spec: PolicySpec | None, budget: int) -> None:
     from darkdrawer.envs import ExploreEnv  # noqa: PLC0415 - gymnasium, in the worker
     _WORKER.update(env=ExploreEnv(object_set, split, scene=scene, actions="primitives",
-                                  steps=budget),
-                   policy=make_policy(spec, budget), budget=budget)
+                                  steps=budget, image=spec is None),
+                   policy=None if spec is None else make_policy(spec, budget), budget=budget)
 
 
 def _task(task: tuple[str, int]) -> list[np.ndarray]:
@@ -152,11 +152,16 @@ def _task(task: tuple[str, int]) -> list[np.ndarray]:
     return run_episode(_WORKER["env"], _WORKER["policy"], _WORKER["budget"], seed, obj)
 
 
-def explore(scene: str, object_set: str, split: str, spec: PolicySpec, budget: int,
-            episodes: int, seed: int = 0, workers: int | None = None,
-            show_progress: bool = True) -> Explorations:
-    """``episodes`` explorations of each object of ``object_set``'s ``split`` in ``scene``
-    by ``spec``'s policy, ``budget`` control steps each."""
+def _image(task: tuple[str, int]) -> np.ndarray:
+    obj, seed = task
+    return _WORKER["env"].reset(seed=seed, options={"object": obj})[1]["image"]
+
+
+def _each_episode(fn, scene: str, object_set: str, split: str, spec: PolicySpec | None,
+                  budget: int, episodes: int, seed: int, workers, desc: str,
+                  show_progress) -> tuple[tuple[str, ...], list]:
+    """``fn`` of each (object, episode seed) of ``object_set``'s ``split``, in worker
+    processes: the objects' names and the outputs, object by object, episode by episode."""
     from darkdrawer.objects import load_object_set  # noqa: PLC0415
     names = tuple(load_object_set(object_set).split(split).names)
     if not names or episodes < 1 or budget < 1:
@@ -166,11 +171,21 @@ def explore(scene: str, object_set: str, split: str, spec: PolicySpec, budget: i
     workers = min(processes.cores(), len(tasks)) if workers is None else workers
     out = []
     with processes.pool(workers, _init, (scene, object_set, split, spec, budget)) as pool, \
-            progress(len(tasks), f"explore {spec.name()} ({scene}, {budget} steps)",
-                     unit="episode", enabled=show_progress) as bar:
-        for tokens in pool.map(_task, tasks, chunksize=4):
-            out.append(tokens)
+            progress(len(tasks), desc, unit="episode", enabled=show_progress) as bar:
+        for result in pool.map(fn, tasks, chunksize=4):
+            out.append(result)
             bar.update(1)
+    return names, out
+
+
+def explore(scene: str, object_set: str, split: str, spec: PolicySpec, budget: int,
+            episodes: int, seed: int = 0, workers: int | None = None,
+            show_progress: bool = True) -> Explorations:
+    """``episodes`` explorations of each object of ``object_set``'s ``split`` in ``scene``
+    by ``spec``'s policy, ``budget`` control steps each."""
+    names, out = _each_episode(_task, scene, object_set, split, spec, budget, episodes, seed,
+                               workers, f"explore {spec.name()} ({scene}, {budget} steps)",
+                               show_progress)
     n = max(1, max(len(t) for t in out))
     padded = np.zeros((len(out), n, evidence.TOKEN_DIM), np.float32)
     for i, t in enumerate(out):
@@ -180,3 +195,13 @@ def explore(scene: str, object_set: str, split: str, spec: PolicySpec, budget: i
     meta = {"scene": scene, "object_set": object_set, "split": split, "policy": spec.name(),
             "budget": budget, "episodes": episodes, "seed": seed}
     return Explorations(padded, np.array([len(t) for t in out]), labels, names, meta)
+
+
+def images(scene: str, object_set: str, split: str, episodes: int, seed: int = 0,
+           workers: int | None = None, show_progress: bool = True) -> np.ndarray:
+    """The image (64, 64) uint8 of the pose each episode of ``explore`` (the same scene, objects,
+    episodes and seed, any policy) starts from, in its order: (E, 64, 64). Nothing is explored:
+    each episode's reset alone places the object."""
+    _, out = _each_episode(_image, scene, object_set, split, None, 1, episodes, seed, workers,
+                           f"images ({scene})", show_progress)
+    return np.stack(out)

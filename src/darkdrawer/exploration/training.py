@@ -6,7 +6,8 @@ random-primitive episodes of the training shapes that the reward's classifier le
 ``evidence.pt`` (that classifier, evidence.EvidenceNet), ``ppo.zip`` (the policy, saved every
 ``save_every`` steps: an interrupted run resumes from it), ``tb/`` (TensorBoard logs),
 ``policy-explorations.npz`` and ``identifier.pt`` (the policy's own explorations of the
-training shapes and the set encoder they trained, which identifies in the drawer) and
+training shapes and the set encoder they trained, which identifies in the drawer),
+``image.pt`` (the image encoder onto that set encoder's space, the drawer's image query) and
 ``train.json`` (steps, time, steps/s of each session). The policy observes the classifier's
 embedding of the tokens felt so far; the reward reads only the touch the env returns and the
 episode's label.
@@ -27,14 +28,16 @@ import torch
 from gymnasium import spaces
 
 from darkdrawer.artefacts import Kind, claim, read_json
-from darkdrawer.exploration import evidence, rollouts
+from darkdrawer.exploration import evidence, image, rollouts
 from darkdrawer.exploration.learned import ExploreTrainConfig, belief, ppo_class
 from darkdrawer.progress import progress
 from darkdrawer.sim import primitives
 
 RUN = Kind("learned-exploration run", True, lambda p: (p / "config.json").is_file())
 ARTEFACTS = ("reward-explorations.npz", "evidence.pt", "ppo.zip", "policy-explorations.npz",
-             "identifier.pt")  # a run's files, in the order train writes them
+             "identifier.pt", "image.pt")  # a run's files, in the order train writes them
+
+
 class IdentificationReward:
     """Per primitive: the gain in log p(true label | tokens felt) under the classifier."""
 
@@ -104,8 +107,8 @@ def train(out: str | Path, cfg: ExploreTrainConfig = ExploreTrainConfig(),
           overwrite: bool = False, workers: int | None = None,
           show_progress: bool = True) -> dict:
     """Train (or resume) a learned exploration in ``out``, then the identifier of its own
-    explorations of the training shapes (``identifier.pt``, for the drawer): train.json's
-    figures (one entry a session)."""
+    explorations of the training shapes (``identifier.pt``) and its image query
+    (``image.pt``), for the drawer: train.json's figures (one entry a session)."""
     out = claim(out, RUN, overwrite, same=_same_run(cfg))
     out.mkdir(parents=True, exist_ok=True)
     if overwrite:
@@ -120,6 +123,7 @@ def train(out: str | Path, cfg: ExploreTrainConfig = ExploreTrainConfig(),
     done, timesteps = _ppo(out, cfg, net, show_progress)
     ppo_seconds = time.perf_counter() - ppo_start
     _identifier(out, cfg, workers, show_progress)
+    _image_query(out, cfg, workers, show_progress)
     if timesteps > done:  # PPO's rates over its own time; the session's time over everything
         figures["sessions"].append({
             "from": done, "to": timesteps, "seconds": round(time.perf_counter() - start, 1),
@@ -186,6 +190,21 @@ def _identifier(out: Path, cfg: ExploreTrainConfig, workers, show_progress) -> N
         data.save(data_path)
     net = evidence.fit(data.tokens, data.lengths, data.labels, len(data.names), cfg.evidence)
     torch.save({**net.state(), "objects": list(data.names)}, path)
+
+
+def _image_query(out: Path, cfg: ExploreTrainConfig, workers, show_progress) -> None:
+    """The image encoder onto the identifier's embeddings of the policy's explorations, from
+    the images of the poses they started from, written as ``image.pt``."""
+    path = out / "image.pt"
+    if path.is_file():
+        return
+    data = rollouts.Explorations.load(out / "policy-explorations.npz")
+    net = evidence.EvidenceNet.load(torch.load(out / "identifier.pt", weights_only=True))
+    images = rollouts.images(cfg.scene, cfg.object_set, "train", cfg.reward_episodes, cfg.seed,
+                             workers, show_progress)
+    settings = image.ImageQueryConfig(seed=cfg.seed)
+    encoder = image.fit(images, evidence.embed(net, data.tokens, data.lengths), settings)
+    torch.save(image.state(encoder, settings), path)
 
 
 def _reward_net(out: Path, cfg: ExploreTrainConfig, workers, show_progress):
