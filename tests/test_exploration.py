@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 from darkdrawer import envs
 from darkdrawer.cli import main
 from darkdrawer.drawer import episodes
-from darkdrawer.exploration import evaluate, evidence, learned, rollouts, training
+from darkdrawer.exploration import evaluate, evidence, image, learned, rollouts, training
 from darkdrawer.exploration.film import film
 from darkdrawer.exploration.identify import ExplorationIdentifier
 from darkdrawer.objects import load_object_set
@@ -177,6 +177,16 @@ def test_a_query_counts_when_nearest_its_own_template():
     assert not evaluate.nearest_template(swapped, swapped, labels, 3, 5, 50, 0).all()
     with pytest.raises(ValueError, match="needs at least"):
         evaluate.nearest_template(exact, exact, labels, 3, 6, 5, 0)
+
+
+def test_a_bad_encoder_setting_is_refused_naming_it():
+    for bad, named in ((lambda: evidence.EvidenceConfig(dim=0), "EvidenceConfig.dim"),
+                       (lambda: image.ImageQueryConfig(epochs=0), "ImageQueryConfig.epochs"),
+                       (lambda: image.ImageQueryConfig(lr=0.0), "ImageQueryConfig.lr")):
+        with pytest.raises(ValueError, match=named):
+            bad()
+    with pytest.raises(ValueError, match=r"images \(E, 64, 64\) uint8"):
+        image.fit(np.zeros((2, 64, 64), np.float32), np.zeros((2, 8)))
 
 
 @pytest.mark.parametrize("scene", envs.SCENES)

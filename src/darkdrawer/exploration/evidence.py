@@ -37,6 +37,16 @@ def token(primitive: primitives.Primitive, touch: np.ndarray) -> np.ndarray:
     return np.concatenate([kind, shift, felt]).astype(np.float32)
 
 
+def check_training(cfg, sizes: tuple[str, ...]) -> None:
+    """Refuse a training config whose ``sizes`` fields are below 1 or whose ``lr`` is not > 0."""
+    for name in sizes:
+        if getattr(cfg, name) < 1:
+            raise ValueError(f"{type(cfg).__name__}.{name} must be >= 1, got "
+                             f"{getattr(cfg, name)}")
+    if cfg.lr <= 0:
+        raise ValueError(f"{type(cfg).__name__}.lr must be > 0, got {cfg.lr}")
+
+
 @dataclass(frozen=True)
 class EvidenceConfig:
     """The set encoder's shape and training (saved with it)."""
@@ -50,11 +60,7 @@ class EvidenceConfig:
     seed: int = 0
 
     def __post_init__(self):
-        for name in ("width", "dim", "epochs", "batch"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"EvidenceConfig.{name} must be >= 1, got {getattr(self, name)}")
-        if self.lr <= 0:
-            raise ValueError(f"EvidenceConfig.lr must be > 0, got {self.lr}")
+        check_training(self, ("width", "dim", "epochs", "batch"))
 
 
 class EvidenceNet(nn.Module):

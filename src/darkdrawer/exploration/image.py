@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from darkdrawer.exploration.evidence import check_training
 from darkdrawer.methods.encoders import ImageEncoder, ImageEncoderConfig
 
 
@@ -30,12 +31,7 @@ class ImageQueryConfig:
     seed: int = 0
 
     def __post_init__(self):
-        for name in ("epochs", "batch"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"ImageQueryConfig.{name} must be >= 1, got "
-                                 f"{getattr(self, name)}")
-        if self.lr <= 0:
-            raise ValueError(f"ImageQueryConfig.lr must be > 0, got {self.lr}")
+        check_training(self, ("epochs", "batch"))
 
 
 def fit(images: np.ndarray, targets: np.ndarray,
