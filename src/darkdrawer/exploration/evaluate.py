@@ -82,12 +82,16 @@ def nearest_template(queries: np.ndarray, templates: np.ndarray, labels: np.ndar
     return out
 
 
+def _kept(out: Path, key: str) -> Path:
+    """Where ``key``'s arrays are kept in ``out/explorations``."""
+    return out / "explorations" / (key.replace(":", "_").replace("/", "_") + ".npz")
+
+
 def _explorations(out: Path, scene: str, object_set: str, split: str,
                   spec: rollouts.PolicySpec, budget: int, episodes: int, seed: int,
                   workers, show_progress) -> rollouts.Explorations:
     """``rollouts.explore``, kept in ``out/explorations`` and read back when asked again."""
-    key = f"{spec.name()}-{scene}-{object_set}-{split}-{budget}-{episodes}-{seed}"
-    path = out / "explorations" / (key.replace(":", "_").replace("/", "_") + ".npz")
+    path = _kept(out, f"{spec.name()}-{scene}-{object_set}-{split}-{budget}-{episodes}-{seed}")
     if path.is_file():
         return rollouts.Explorations.load(path)
     data = rollouts.explore(scene, object_set, split, spec, budget, episodes, seed, workers,
@@ -100,8 +104,7 @@ def _explorations(out: Path, scene: str, object_set: str, split: str,
 def _images(out: Path, scene: str, object_set: str, split: str, episodes: int, seed: int,
             workers, show_progress) -> np.ndarray:
     """``rollouts.images``, kept in ``out/explorations`` beside the explorations."""
-    key = f"images-{scene}-{object_set}-{split}-{episodes}-{seed}"
-    path = out / "explorations" / (key.replace(":", "_").replace("/", "_") + ".npz")
+    path = _kept(out, f"images-{scene}-{object_set}-{split}-{episodes}-{seed}")
     if path.is_file():
         with np.load(path) as z:
             return z["images"]
@@ -126,6 +129,11 @@ def evaluate(out: str | Path, policies: list[rollouts.PolicySpec],
                                  f"the {cfg.scene} one")
     eval_set, eval_split = cfg.eval_set, cfg.eval_split
     rows = []
+    if cfg.image_query:  # the same poses for every policy and budget
+        train_images = _images(out, cfg.scene, cfg.train_set, "train", cfg.train_episodes,
+                               cfg.seed, workers, show_progress)
+        pool_images = _images(out, cfg.scene, eval_set, eval_split, cfg.eval_episodes,
+                              cfg.seed + 1, workers, show_progress)
     for spec in policies:
         for budget in cfg.budgets:
             train = _explorations(out, cfg.scene, cfg.train_set, "train", spec, budget,
@@ -137,13 +145,9 @@ def evaluate(out: str | Path, policies: list[rollouts.PolicySpec],
             emb = evidence.embed(net, pool.tokens, pool.lengths)
             queries = {"": emb}
             if cfg.image_query:
-                encoder = image.fit(
-                    _images(out, cfg.scene, cfg.train_set, "train", cfg.train_episodes,
-                            cfg.seed, workers, show_progress),
-                    evidence.embed(net, train.tokens, train.lengths), cfg.image)
-                queries["image:"] = image.embed(encoder, _images(
-                    out, cfg.scene, eval_set, eval_split, cfg.eval_episodes, cfg.seed + 1,
-                    workers, show_progress))
+                encoder = image.fit(train_images,
+                                    evidence.embed(net, train.tokens, train.lengths), cfg.image)
+                queries["image:"] = image.embed(encoder, pool_images)
             row = {"policy": spec.name(), "budget": budget,
                    "primitives": float(pool.lengths.mean())}
             for prefix, query in queries.items():
