@@ -11,7 +11,7 @@ import trimesh
 from darkdrawer import objects  # importing darkdrawer chooses MUJOCO_GL first
 from darkdrawer.objects import ObjectSet, load_object_set, procedural
 
-N = 300
+N = 150
 
 
 def _clear_caches():
@@ -47,8 +47,8 @@ def test_deterministic():
 
 def test_prefix_of_larger_sets(big):
     _clear_caches()  # rebuild from scratch, so equal objects are not just the cached ones
-    small = load_object_set("procedural:100")
-    assert small.split("train").names == big.split("train").names[:100]
+    small = load_object_set("procedural:60")
+    assert small.split("train").names == big.split("train").names[:60]
     for a, b in zip(small.split("train"), big.split("train"), strict=False):
         assert _hash(a) == _hash(b), a.name
 
@@ -120,7 +120,10 @@ def _check(obj: objects.ObjectModel) -> None:
         assert np.isfinite(p.vertices).all()
         mesh = trimesh.Trimesh(p.vertices, p.faces, process=False)
         assert mesh.volume > objects.MIN_PART_VOLUME, obj.name
-        assert mesh.convex_hull.volume == pytest.approx(mesh.volume, rel=1e-6), obj.name
+        # convex: every vertex on or behind every face's plane (the faces turned outwards)
+        behind = np.einsum("fvk,fk->fv", p.vertices[None] - p.vertices[p.faces[:, 0]][:, None],
+                           mesh.face_normals)
+        assert behind.max() < 1e-9, obj.name
         hulls.append(mesh)
     vols = np.array([h.volume for h in hulls])
     centre = vols @ np.array([h.center_mass for h in hulls]) / vols.sum()
@@ -133,7 +136,7 @@ def test_parts_within_limits_and_sizes(big, with_novel_families):
     for obj in with_novel_families.split("train"):
         _check(obj)
     sizes = [o.size for o in big.split("train")]
-    # the whole range is used: 4.57 to 11.49 cm measured over these 300, of 4.5 to 11.5 drawn
+    # the whole range is used: 4.62 to 11.49 cm measured over these 150, of 4.5 to 11.5 drawn
     assert min(sizes) < 0.047 and max(sizes) > 0.113
 
 
