@@ -224,7 +224,7 @@ def unprivileged() -> list[str]:
 
 def test_a_read_only_output_is_refused_before_any_work(tmp_path, store, checkpoint):
     """Every --out into a folder that cannot be written: refused at once, naming it, by every
-    command (in one process, before any simulation or training)."""
+    command (in one process, before any of them has loaded torch for its work)."""
     locked = tmp_path / "locked"
     locked.mkdir()
     locked.chmod(0o555)
@@ -233,13 +233,14 @@ def test_a_read_only_output_is_refused_before_any_work(tmp_path, store, checkpoi
               "for name, argv in json.loads(sys.argv[1]).items():\n"
               "    try:\n        out[name] = main(argv)\n"
               "    except SystemExit as err:\n        out[name] = err.code\n"
-              "print(json.dumps(out))\n")
+              "print(json.dumps([out, 'torch' in sys.modules]))\n")
     try:
         done = subprocess.run([*unprivileged(), sys.executable, "-c", script, json.dumps(argvs)],
                               capture_output=True, text=True, timeout=120, cwd=tmp_path)
     finally:
         locked.chmod(0o755)
-    assert json.loads(done.stdout.splitlines()[-1]) == dict.fromkeys(COMMANDS, 2), done.stderr
+    assert json.loads(done.stdout.splitlines()[-1]) == [dict.fromkeys(COMMANDS, 2), False], \
+        done.stderr
     assert done.stderr.count(f"cannot write into {locked}") == len(COMMANDS), done.stderr
     assert list(locked.iterdir()) == []
 

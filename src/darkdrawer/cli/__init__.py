@@ -9,9 +9,12 @@ import argparse
 import sys
 import warnings
 from collections.abc import Container
+from pathlib import Path
 
 import darkdrawer  # noqa: F401  (chooses the GL backend before mujoco is imported)
+from darkdrawer import artefacts
 from darkdrawer.cli import bench, data, drawer, experiments, exploration
+from darkdrawer.dataset.location import normalize
 
 # in the order `darkdrawer --help` lists them
 GROUPS = (data, bench, experiments, drawer, exploration)
@@ -28,8 +31,17 @@ def build_parser(only: Container[str] | None = None) -> argparse.ArgumentParser:
             p = sub.add_parser(command.name, help=command.help)
             if only is None or command.name in only:
                 command.arguments(p)
-            p.set_defaults(func=command.run)
+            p.set_defaults(func=command.run, outputs=command.outputs)
     return parser
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse (OutputError) a local output path of the command that cannot be written, before
+    the command loads what its work needs (a URL's checks are its store's own)."""
+    for name in args.outputs:
+        where = getattr(args, name)
+        if where is not None and isinstance(where := normalize(where), Path):
+            artefacts.writable(where)
 
 
 def _one_line_warning(message, category, *_args, **_kwargs) -> str:
@@ -43,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser(only=command).parse_args(argv)
     warnings.formatwarning = _one_line_warning
     try:
+        _check_outputs(args)
         return args.func(args)
     except BrokenPipeError:  # output piped into e.g. `head`
         return 0

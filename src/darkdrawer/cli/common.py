@@ -24,12 +24,14 @@ WIDTH = 100  # columns that a table whose last column wraps fits in
 
 @dataclass(frozen=True)
 class Command:
-    """One command: its name and one-line help, what adds its options, and what runs it."""
+    """One command: its name and one-line help, what adds its options, what runs it, and the
+    options that name paths it writes (checked writable before it loads its work)."""
 
     name: str
     help: str
     arguments: Callable[[argparse.ArgumentParser], None]
     run: Callable[[argparse.Namespace], int]
+    outputs: tuple[str, ...] = ()
 
 
 def _set_name(args) -> str:

@@ -370,11 +370,11 @@ def _grasp_score_arguments(p: argparse.ArgumentParser) -> None:
 
 COMMANDS = (
     Command("retrieve", "retrieve an object from the dark drawer by touch", _retrieve_arguments,
-            cmd_retrieve),
+            cmd_retrieve, ("video", "video_failures", "video_success")),
     Command("record", "the agent's drawer episodes as a LeRobot dataset", _record_arguments,
-            cmd_record),
+            cmd_record, ("out",)),
     Command("tune-grasp", "choose a grasp on training objects", _tune_grasp_arguments,
-            cmd_tune_grasp),
+            cmd_tune_grasp, ("out",)),
     Command("grasp-score", "a grasp's success on drawers of any set's objects",
             _grasp_score_arguments, cmd_grasp_score),
 )

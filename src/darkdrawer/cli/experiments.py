@@ -211,9 +211,9 @@ COMMANDS = (
     Command("models", "the trained models shipped with the package", _models_arguments,
             cmd_models),
     Command("reproduce", "the paper's three experiments, end to end", _reproduce_arguments,
-            cmd_reproduce),
+            cmd_reproduce, ("out",)),
     Command("train", "train a method's networks on a dataset store", _train_arguments,
-            cmd_train),
+            cmd_train, ("out",)),
     Command("evaluate", "Tables 1 and 3 of a checkpoint on a dataset store",
-            _evaluate_arguments, cmd_evaluate),
+            _evaluate_arguments, cmd_evaluate, ("out",)),
 )

@@ -115,7 +115,7 @@ def _explore_eval_arguments(p: argparse.ArgumentParser) -> None:
 
 COMMANDS = (
     Command("explore-train", "train a learned exploration policy (PPO over primitives)",
-            _explore_train_arguments, cmd_explore_train),
+            _explore_train_arguments, cmd_explore_train, ("out",)),
     Command("explore-eval", "identification by the routine, random and learned explorations",
-            _explore_eval_arguments, cmd_explore_eval),
+            _explore_eval_arguments, cmd_explore_eval, ("out",)),
 )
