@@ -90,6 +90,21 @@ def write_episodes(path, data: EpisodeData):
 
 
 @pytest.fixture(scope="session")
+def short_paper():
+    """The paper's method, its f1 trained for 2 epochs (the quick profile's 8 take seconds on
+    synthetic stores): for runs whose tests read their files and schema, not f1's skill."""
+    import dataclasses
+
+    from darkdrawer.methods.paper import PaperMethod
+
+    class ShortPaper(PaperMethod):
+        def config(self, settings):
+            return dataclasses.replace(super().config(settings), f1_epochs=2)
+
+    return ShortPaper()
+
+
+@pytest.fixture(scope="session")
 def make_data():
     """The synthetic dataset maker (``synthetic_episodes``)."""
     return synthetic_episodes

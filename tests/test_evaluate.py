@@ -12,7 +12,6 @@ from darkdrawer.evaluation.figures import FIGURES
 from darkdrawer.evaluation.report import format_tables
 from darkdrawer.evaluation.run import run_method
 from darkdrawer.evaluation.tables import knn_predict
-from darkdrawer.methods.paper import METHOD as PAPER
 from darkdrawer.methods.protocol import ProtocolConfig, RunSettings, novel_episodes, paper_splits
 from darkdrawer.methods.registry import load_model
 
@@ -78,10 +77,10 @@ def test_table3_draws_distinct_objects_templates_and_unseen_queries():
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory, data):
+def run_dir(tmp_path_factory, data, short_paper):
     out = tmp_path_factory.mktemp("paper")
     protocol = ProtocolConfig(n_trials=3, n_queries=200)
-    return out, run_method(PAPER, data, out, RunSettings(threads=1, quick=True),
+    return out, run_method(short_paper, data, out, RunSettings(threads=1, quick=True),
                            protocol=protocol, progress=False, figures=False)
 
 

@@ -256,14 +256,14 @@ def test_architecture_and_touch_transform_are_settings_a_checkpoint_keeps(tmp_pa
 
 
 @pytest.fixture(scope="module")
-def method_runs(tmp_path_factory, data, make_data):
+def method_runs(tmp_path_factory, data, make_data, short_paper):
     out = tmp_path_factory.mktemp("methods")
     protocol = ProtocolConfig(n_trials=2, n_queries=200)
     pool = make_data(n_objects=9, n_train=6, episodes=8, seed=3)  # 3 other novel objects
     quick = RunSettings(threads=1, quick=True)
     options = {"protocol": protocol, "train_set": "tiny", "progress": False}
     runs = {  # an embedding method's figures drawn once (test_reproduce.py draws the paper's)
-        "paper": run_method(PAPER, data, out / "paper", quick, figures=False, **options),
+        "paper": run_method(short_paper, data, out / "paper", quick, figures=False, **options),
         "contrastive": run_method(METHODS["contrastive"], data, out / "contrastive", quick,
                                   **options),
         "pool": run_method(METHODS["joint"], data, out / "pool", quick, novel=pool,
