@@ -1,7 +1,6 @@
 """Dataset generation: deterministic, worker-invariant, resumable after kill -9, never NaN."""
 
 import shutil
-import subprocess
 import sys
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -117,7 +116,9 @@ def test_killed_run_resumes_to_the_same_store(reference, tmp_path, kill_generate
         "same `darkdrawer generate` command to resume)")
     with pytest.raises(StoreError, match="not finished"):
         load_episodes(path)
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    from darkdrawer.cli import main
+
+    assert main(cmd[3:]) == 0  # the same command again (in this process: no interpreter start)
     a, b = _arrays(reference), _arrays(path)
     for name in dataset.ARRAYS:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)

@@ -162,6 +162,18 @@ def test_run_paper_writes_checkpoint_and_report(run_dir, data):
     assert "touch -> image" in text
 
 
+def test_a_novel_pool_too_small_for_table3_is_refused_before_any_work(run_dir, data, make_data):
+    """Novel objects of 3 episodes each (Table 3 keeps 3 as templates, none is left to ask
+    with): refused, naming what it needs, before a network embeds anything."""
+    from darkdrawer.evaluation import run
+
+    small = make_data(n_objects=25, n_train=11, episodes=3, steps=20)
+    with pytest.raises(ValueError, match="Table 3 needs at least 2 novel objects with more "
+                                         "than 3 episodes; the pool has 0"):
+        run.tables(load_model(run_dir[0] / "checkpoint"), data, paper_splits(data, seed=0),
+                   small, ProtocolConfig())
+
+
 def test_table3_per_trial_draws(run_dir, data):
     out, _ = run_dir
     model = load_model(out / "checkpoint")

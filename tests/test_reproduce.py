@@ -17,7 +17,7 @@ from darkdrawer.methods.protocol import store_fingerprint
 from darkdrawer.objects import load_object_set
 from darkdrawer.pipeline import evaluate
 
-TINY = GenerateConfig(episodes_per_object=6, steps=100, seed=1, unit_size=6)
+TINY = GenerateConfig(episodes_per_object=4, steps=100, seed=1, unit_size=4)
 
 
 @pytest.fixture(scope="module")
@@ -41,10 +41,10 @@ def test_reproduce_quick_writes_results_report_and_plots(tiny_store, tmp_path, c
             assert row[space] == pytest.approx([np.mean(row["trials"][space]),
                                                 np.std(row["trials"][space])])
         assert row["chance"] == pytest.approx(1 / int(p))
-    # retrieval over the 14 novel objects x 6 episodes, both ways, beside Table 3
-    assert results["retrieval"]["gallery"] == {"items": 84, "objects": 14}
+    # retrieval over the 14 novel objects x 4 episodes, both ways, beside Table 3
+    assert results["retrieval"]["gallery"] == {"items": 56, "objects": 14}
     assert set(results["retrieval"]) >= {"image_to_touch", "touch_to_image"}
-    assert results["retrieval"]["touch_to_image"]["chance"]["recall@1"] == pytest.approx(6 / 84)
+    assert results["retrieval"]["touch_to_image"]["chance"]["recall@1"] == pytest.approx(4 / 56)
     default = load_object_set("default")
     assert results["dataset"]["novel_objects"] == default.split("novel").names
     assert results["novel_pool"]["objects"] == default.split("novel").names
@@ -85,8 +85,8 @@ def test_train_then_evaluate_and_a_mismatched_checkpoint_is_refused(tiny_store, 
 def test_a_url_store_round_trips_through_generate_inspect_and_train(tiny_store, tmp_path,
                                                                      capsys):
     url = "memory://reproduce/tiny.zarr"
-    assert main(["generate", "--episodes-per-object", "6", "--steps", "100", "--seed", "1",
-                 "--unit-size", "6", "--out", url]) == 0
+    assert main(["generate", "--episodes-per-object", "4", "--steps", "100", "--seed", "1",
+                 "--unit-size", "4", "--out", url]) == 0
     remote, local = load_episodes(url), load_episodes(tiny_store)  # TINY's config, by URL
     np.testing.assert_array_equal(remote.touch, local.touch)
     np.testing.assert_array_equal(remote.seed, local.seed)

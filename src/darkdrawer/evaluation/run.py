@@ -56,6 +56,7 @@ def tables(model: Model, data: EpisodeData, splits: dict[str, np.ndarray], pool:
     "retrieval": image -> touch and touch -> image over the whole novel gallery in Table 3's
     embedded space (evaluation.retrieval).
     """
+    ps = pool_ps(pool, protocol)  # a pool too small for Table 3 refused before any work
     classes = [data.object_names[i] for i in train_object_ids(data)]
     labels = class_labels(data, splits["test"])
     guesses = model.classify(data, splits)
@@ -69,7 +70,7 @@ def tables(model: Model, data: EpisodeData, splits: dict[str, np.ndarray], pool:
     touch_emb, image_emb = spaces["embedded"]
     draws = {}
     for draw in dict.fromkeys((protocol.draw, "query", "trial")):
-        draws[draw] = table3(spaces, counts, ps=pool_ps(pool, protocol),
+        draws[draw] = table3(spaces, counts, ps=ps,
                              n_trials=protocol.n_trials, n_queries=protocol.n_queries,
                              n_templates=protocol.n_templates, k=protocol.k, seed=protocol.seed,
                              draw=draw, progress=progress and draw == protocol.draw)
