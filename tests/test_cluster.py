@@ -24,16 +24,20 @@ from darkdrawer.dataset.store import StoreError
 from darkdrawer.dataset.validate import inspect_store
 from darkdrawer.options import RunOptions
 
-ray = pytest.importorskip("ray", reason='the Ray tests need the extra: pip install '
-                                        '"darkdrawer[ray]"')
-
 CFG = GenerateConfig(episodes_per_object=4, steps=240, seed=5, unit_size=4)  # 25 units
 RAY = RunOptions(executor="ray")  # on the module's local Ray
 pytestmark = pytest.mark.heavy  # a Ray cluster starts for them: `make test-heavy` runs them
 
 
 @pytest.fixture(scope="module")
-def cluster():
+def ray():
+    """Ray, imported when a test runs (not when `make test` collects these heavy checks)."""
+    return pytest.importorskip("ray", reason='the Ray tests need the extra: pip install '
+                                             '"darkdrawer[ray]"')
+
+
+@pytest.fixture(scope="module")
+def cluster(ray):
     """A local Ray of 2 CPUs for this module; its address for drivers in other processes."""
     ray.init(num_cpus=2, logging_level="warning")
     yield ray.get_runtime_context().gcs_address
@@ -165,7 +169,7 @@ def _scaler():
     return scale
 
 
-def test_a_task_is_rerun_up_to_the_cap_then_refused(cluster, tmp_path):
+def test_a_task_is_rerun_up_to_the_cap_then_refused(ray, cluster, tmp_path):
     """A worker killed once is retried to the right result; one killed on every run is run
     1 + TASK_RETRIES times and then refused (Ray's WorkerCrashedError), not retried for ever."""
     once = _dying(tmp_path, 1)
@@ -188,7 +192,7 @@ def test_a_task_that_raises_is_not_retried_and_keeps_its_type(cluster, tmp_path)
     assert _runs(tmp_path / "bad") == 1
 
 
-def test_a_pool_actor_killed_mid_map_restarts_with_its_initializer(cluster, tmp_path):
+def test_a_pool_actor_killed_mid_map_restarts_with_its_initializer(ray, cluster, tmp_path):
     """RayPool: a killed actor restarts (its initializer runs again: the result is scaled) and
     the map keeps its order; an item that kills every actor is refused after the cap."""
     with executors.RayPool(2, _scaler(), (3,)) as pool:

@@ -9,15 +9,18 @@ from darkdrawer.objects import load_object_set
 from darkdrawer.objects.types import MAX_PARTS
 from darkdrawer.sim import scene
 
-SHAPES = load_object_set("shapes:24")
-SOLIDS = load_object_set("solids:24")
-BLOBS = load_object_set("blobs:24")
-FAMILIES = pytest.mark.parametrize("shapes", [SHAPES, SOLIDS, BLOBS],
-                                   ids=["shapes", "solids", "blobs"])
+SETS = {"shapes": "shapes:24", "solids": "solids:24", "blobs": "blobs:24"}
+FAMILIES = pytest.mark.parametrize("family", list(SETS))
+
+
+def drawn(family: str):
+    """The family's set of 24, drawn when a test first asks (the generators cache it)."""
+    return load_object_set(SETS[family])
 
 
 @FAMILIES
-def test_every_generator_draws_valid_convex_parts_of_the_set_sizes(shapes):
+def test_every_generator_draws_valid_convex_parts_of_the_set_sizes(family):
+    shapes = drawn(family)
     family = gen.FAMILIES[shapes.name.partition(":")[0]]
     assert {o.family for o in shapes.objects} == {f"{family.prefix}_{name}"
                                                    for name in family.generators}
@@ -32,7 +35,7 @@ def test_every_generator_draws_valid_convex_parts_of_the_set_sizes(shapes):
 
 def test_a_unions_parts_hang_together():
     """Each part of a union touches or overlaps another: their bounding boxes meet."""
-    for obj in (o for o in SHAPES.objects if o.family == "shape_union"):
+    for obj in (o for o in drawn("shapes").objects if o.family == "shape_union"):
         boxes = [(p.vertices.min(0), p.vertices.max(0)) for p in obj.parts]
         for i, (lo, hi) in enumerate(boxes):
             assert any(np.all(lo <= top + 1e-6) and np.all(low <= hi + 1e-6)
@@ -40,7 +43,8 @@ def test_a_unions_parts_hang_together():
 
 
 @FAMILIES
-def test_shapes_are_seeded_and_sets_are_prefixes(shapes):
+def test_shapes_are_seeded_and_sets_are_prefixes(family):
+    shapes = drawn(family)
     family = shapes.name.partition(":")[0]
     again = gen.shapes_set.__wrapped__(24, family)  # built anew, not from the cache
     assert [o.content_hash for o in again.objects] == [o.content_hash for o in shapes.objects]
@@ -54,7 +58,7 @@ def test_shapes_are_seeded_and_sets_are_prefixes(shapes):
 def test_the_families_draw_different_shapes_and_the_registry_knows_each():
     from darkdrawer.objects import registry
 
-    hashes = [{o.content_hash for o in f.objects} for f in (SHAPES, SOLIDS, BLOBS)]
+    hashes = [{o.content_hash for o in f.objects} for f in map(drawn, SETS)]
     assert sum(map(len, hashes)) == len(set().union(*hashes))
     assert tuple(gen.FAMILIES) == registry.SHAPE_FAMILIES
 
@@ -66,7 +70,7 @@ def test_a_clusters_lumps_grow_into_each_other_and_bumps_stand_out():
     from scipy.spatial import Delaunay
 
     rng, filled = np.random.default_rng(0), []
-    for obj in (o for o in BLOBS.objects if o.family == "blob_cluster"):
+    for obj in (o for o in drawn("blobs").objects if o.family == "blob_cluster"):
         cells = [Delaunay(p.vertices) for p in obj.parts]
         assert len(obj.parts) >= 2
         for i, part in enumerate(obj.parts):
@@ -90,7 +94,7 @@ def test_solids_are_cut_exactly_into_their_parts_and_holes_are_holes():
     from scipy.spatial import Delaunay
 
     rng = np.random.default_rng(0)
-    for obj in SOLIDS.objects:
+    for obj in drawn("solids").objects:
         cells = [Delaunay(p.vertices) for p in obj.parts]
         for i, part in enumerate(obj.parts):
             centre = part.vertices.mean(axis=0)
@@ -106,12 +110,13 @@ def test_solids_are_cut_exactly_into_their_parts_and_holes_are_holes():
 
 def test_no_shape_is_a_test_objects():
     novel = {o.content_hash for o in load_object_set("default").objects}
-    assert not novel & {o.content_hash for o in SHAPES.objects + SOLIDS.objects + BLOBS.objects}
+    assert not novel & {o.content_hash for o in sum((drawn(f).objects for f in SETS), ())}
 
 
 def test_a_shape_is_explored_like_any_object():
-    model = scene.build_model(SHAPES.objects[0])
-    assert model.ngeom > len(SHAPES.objects[0].parts)
+    first = drawn("shapes").objects[0]
+    model = scene.build_model(first)
+    assert model.ngeom > len(first.parts)
 
 
 def test_bad_shape_set_names_fail_clearly():
@@ -124,11 +129,12 @@ def test_bad_shape_set_names_fail_clearly():
 def test_sets_join_with_a_plus():
     from darkdrawer.objects import registry
 
+    shapes = drawn("shapes")
     joined = load_object_set("procedural:4+shapes:4")
     proc = load_object_set("procedural:4")
-    assert joined.names == proc.names + SHAPES.names[:4]  # procedural's novel objects included
+    assert joined.names == proc.names + shapes.names[:4]  # procedural's novel objects included
     assert load_object_set("default+default").names == load_object_set("default").names
-    other = SHAPES.objects[1].__class__(**{**SHAPES.objects[1].__dict__,
-                                           "name": SHAPES.objects[0].name})
+    other = shapes.objects[1].__class__(**{**shapes.objects[1].__dict__,
+                                           "name": shapes.objects[0].name})
     with pytest.raises(ValueError, match="two objects named"):
-        registry.union_of([SHAPES, SHAPES.__class__("x", (other,))], "x")
+        registry.union_of([shapes, shapes.__class__("x", (other,))], "x")
