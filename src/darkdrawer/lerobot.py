@@ -302,12 +302,17 @@ def read_frames(root) -> dict[str, np.ndarray]:
     table = pa.concat_tables([pq.read_table(f) for f in files])
     out = {}
     for k, f in info["features"].items():
-        column = table.column(k).to_pylist()
-        if f["dtype"] == "image":
-            out[k] = np.stack([np.asarray(Image.open(io.BytesIO(c["bytes"])))[..., 0]
-                               for c in column])
+        column = table.column(k).combine_chunks()
+        if f["dtype"] == "image":  # each distinct picture decoded once (a query's every frame)
+            decoded: dict[bytes, np.ndarray] = {}
+            for png in column.field("bytes").to_pylist():
+                if png not in decoded:
+                    decoded[png] = np.asarray(Image.open(io.BytesIO(png)))[..., 0]
+            out[k] = np.stack([decoded[png] for png in column.field("bytes").to_pylist()])
         else:
-            out[k] = np.asarray(column, dtype=f["dtype"]).reshape(len(column), *f["shape"])
+            values = column.flatten() if pa.types.is_fixed_size_list(column.type) else column
+            out[k] = values.to_numpy(zero_copy_only=False).astype(f["dtype"]).reshape(
+                len(column), *f["shape"])
     return out
 
 
