@@ -95,8 +95,10 @@ def _drawer_setup(args, command: str):
 
 def cmd_record(args) -> int:
     """`darkdrawer record`: the agent's drawer episodes as a LeRobot dataset; exit status."""
+    from darkdrawer import lerobot
     from darkdrawer.drawer import retrieve
 
+    lerobot.check_output(args.out, args.overwrite)  # before a model is loaded
     options, objects, identifier, cfg, policy = _drawer_setup(args, "record")
     result = retrieve(objects, identifier, p=args.p, split=args.split, target=args.target,
                       trials=args.episodes, seed=args.seed, progress=not args.json, cfg=cfg,
