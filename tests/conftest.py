@@ -1,7 +1,10 @@
+from __future__ import annotations
+
 import os
 import signal
 import subprocess
 import time
+from typing import TYPE_CHECKING
 
 # Both cores run a test worker each, so a torch thread waiting for work sleeps rather than spins
 # (OpenMP's default spins; measured here: the suite's CPU time 5 min 19 s -> 4 min 27-38 s). Set
@@ -10,13 +13,14 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numpy as np
 import pytest
-import zarr
 
 import darkdrawer  # noqa: F401  (must precede any mujoco import)
-from darkdrawer.dataset import integrity, store
-from darkdrawer.dataset.generation import episode_seed
-from darkdrawer.dataset.store import EpisodeData
-from darkdrawer.sim import hand
+
+if TYPE_CHECKING:
+    from darkdrawer.dataset.store import EpisodeData
+
+# the pipeline's modules are imported where used, by the workers: the process that only hands
+# them tests starts them that much sooner
 
 
 def synthetic_episodes(n_objects: int = 12, n_train: int = 6, episodes: int = 16,
@@ -32,6 +36,10 @@ def synthetic_episodes(n_objects: int = 12, n_train: int = 6, episodes: int = 16
     what draws it (seed, object count, index), not its name. ``fields`` override any
     EpisodeData field (hashes, names).
     """
+    from darkdrawer.dataset.generation import episode_seed
+    from darkdrawer.dataset.store import EpisodeData
+    from darkdrawer.sim import hand
+
     rng = np.random.default_rng(seed)
     protos = rng.gamma(2.0, 1.0, (n_objects, 19))
     axes = rng.uniform(8, 28, (n_objects, 2))
@@ -64,6 +72,10 @@ UNIT = 16  # episodes per chunk of a written synthetic store
 
 def write_episodes(path, data: EpisodeData):
     """A complete dataset store at ``path`` holding ``data`` (the schema load_episodes reads)."""
+    import zarr
+
+    from darkdrawer.dataset import integrity, store
+
     root = zarr.open_group(str(path), mode="w", zarr_format=3)
     arrays = {"touch": data.touch, "image": data.image, "object": data.object.astype(np.int32),
               "pose": data.pose, "seed": data.seed}
