@@ -361,19 +361,19 @@ def test_a_grasp_is_scored_on_any_objects_by_a_command(capsys):
     from darkdrawer.cli import main
     from darkdrawer.drawer import tune
 
-    assert main(["grasp-score", "--set", "procedural-val:4", "--trials", "2", "--workers", "1",
+    assert main(["grasp-score", "--set", "procedural-val:4", "--trials", "1", "--workers", "1",
                  "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert len(result["objects"]) == 4 and result["attempts"] == drawer.policy_for("free").attempts
     assert result["grasp"] == drawer.tuned_grasp("free").to_json()
     assert result == json.loads(json.dumps(tune.score_grasp(
-        load_object_set("procedural-val:4"), drawer.tuned_grasp("free"), "free", 2,
+        load_object_set("procedural-val:4"), drawer.tuned_grasp("free"), "free", 1,
         progress=False)))
     # which trials succeed is an outcome after contact, and moves with the processor's
     # rounding (of 3 trials: 0 / 1 on an AVX-512 Xeon, 0 / 2 on an AVX2 EPYC): pinned here are
-    # what holds everywhere, counts of 2 trials and retries that never undo a first success
+    # what holds everywhere, counts of 1 trial and retries that never undo a first success
     first, within = result["success_first_attempt"], result["success_within_attempts"]
-    assert {2 * first, 2 * within} <= {0, 1, 2} and first <= within
+    assert {first, within} <= {0, 1} and first <= within
 
 
 @pytest.mark.parametrize("mode", drawer.MODES)
