@@ -664,21 +664,27 @@ def test_the_touch_query_ceiling_asks_with_the_targets_own_touch(mode):
                         progress=False)
 
 
+@functools.cache
+def _free_decision(explorations: int, margin: float, budget: int | None = None) -> tuple:
+    """The free agent's decision in TRIO_TRIAL's drawer (a fixed template): the chosen
+    compartment, the distances, the steps it took and each compartment's explorations."""
+    cfg = drawer.DrawerConfig(mode="free")
+    d, data = drawer.trial_drawer(TRIO, TRIO_TRIAL, cfg)
+    agent = drawer.Agent(hand_in(d, data), cfg, drawer.policy_for(
+        "free", explorations=explorations, margin=margin, budget=budget))
+    pick, distances = agent.decide(TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None]))
+    return pick.compartment, distances, agent.hand.steps, sorted(agent.explorations)
+
+
 def test_an_ambiguous_choice_explores_the_nearest_two_again():
     """The sequential decision: with the second nearest within the margin, the two nearest
     are explored again, up to ``explorations`` each, and their distances change (the mean of
     their explorations); the third's is unchanged. With no margin, or one exploration, the
     choice is the search's alone; with a budget of steps, no round starts once it is spent."""
-    cfg = drawer.DrawerConfig(mode="free")
-    ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
     runs = {}
 
     def decide(explorations, margin, budget=None):
-        d, data = drawer.trial_drawer(TRIO, TRIO_TRIAL, cfg)
-        agent = drawer.Agent(hand_in(d, data), cfg, drawer.policy_for(
-            "free", explorations=explorations, margin=margin, budget=budget))
-        pick, distances = agent.decide(ident)
-        return distances, agent.hand.steps, sorted(agent.explorations)
+        return _free_decision(explorations, margin, budget)[1:]
 
     for explorations, margin in ((2, 0.0), (1, np.inf), (2, np.inf), (3, np.inf)):
         runs[explorations, margin] = decide(explorations, margin)
@@ -765,15 +771,13 @@ def test_the_in_hand_check_chooses_between_the_nearest_two_felt_in_hand():
 
     cfg = drawer.DrawerConfig(mode="free")
     ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
-    d, data = drawer.trial_drawer(TRIO, TRIO_TRIAL, cfg)
-    plain = drawer.Agent(hand_in(d, data), cfg, drawer.policy_for("free", explorations=1))
-    first, distances = plain.decide(ident)
+    first, distances, _, _ = _free_decision(1, np.inf)  # one exploration each: no margin
     second = sorted(distances, key=distances.get)[1]
     d, data = drawer.trial_drawer(TRIO, TRIO_TRIAL, cfg)
     agent = drawer.Agent(hand_in(d, data), cfg, drawer.policy_for("free", explorations=1))
     checker = HandTemplates(np.zeros((1, 19)))
     pick, again = agent.decide(InHandCheck(ident, checker))
-    assert again == distances and set(agent.checked) == {first.compartment, second}
+    assert again == distances and set(agent.checked) == {first, second}
     assert pick.compartment == min(agent.checked, key=agent.checked.get)
     with pytest.raises(ValueError, match="felt in hand"):
         InHandCheck(ident, TemplateIdentifier(np.zeros((1, 19))))
