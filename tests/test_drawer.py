@@ -186,10 +186,12 @@ TRIO_TRIAL = drawer.sample_trial(TRIO.names, 3, np.random.default_rng(3))  # com
 REVERSED = slice(None, None, -1)
 
 
-def _decision(names, compartments, poses, cfg, offsets=None, moved_from=None) -> dict:
+def _decision(names, compartments, poses, cfg, offsets=None, moved_from=None,
+              grasp: bool = True) -> dict:
     """What the agent does in a drawer of TRIO's ``names`` listed in ``compartments``: search,
-    choose (a fixed template), grasp. ``moved_from`` (a Drawer): before settling, every object
-    is put where that drawer's object of the same name starts (qpos), whatever the lists say."""
+    choose (a fixed template), grasp (unless not ``grasp``). ``moved_from`` (a Drawer): before
+    settling, every object is put where that drawer's object of the same name starts (qpos),
+    whatever the lists say."""
     d = drawer.Drawer([TRIO[n] for n in names], list(compartments), poses, cfg, offsets)
     data = mujoco.MjData(d.model)
     qpos = None
@@ -204,7 +206,7 @@ def _decision(names, compartments, poses, cfg, offsets=None, moved_from=None) ->
     agent = drawer.Agent(hand_in(d, data), cfg)
     pick, distances = agent.decide(TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None]))
     found = agent.found
-    attempts = agent.retrieve(pick)
+    attempts = agent.retrieve(pick) if grasp else None
     lifted = [d.objects[j].name for j in range(3) if d.retrieved(data, j)]
     return {"drawer": d, "chosen": pick.compartment, "distances": distances,
             "felt_empty": sorted(f.compartment for f in found if f.touch is None),
@@ -256,7 +258,7 @@ def test_the_free_decision_follows_where_the_objects_lie_not_the_simulators_list
     assert moved["touch"].keys() == there["touch"].keys() == set(t.compartments)
     for c, touch in there["touch"].items():
         np.testing.assert_array_equal(moved["touch"][c], touch)
-    unmoved = _decision(names, empty, poses, cfg)
+    unmoved = _decision(names, empty, poses, cfg, grasp=False)
     assert unmoved["felt_empty"] == sorted(t.compartments) and unmoved["chosen"] in empty
 
 
