@@ -19,8 +19,8 @@ import darkdrawer  # noqa: F401  (must precede any mujoco import)
 if TYPE_CHECKING:
     from darkdrawer.dataset.store import EpisodeData
 
-# the pipeline's modules are imported where used, by the workers: the process that only hands
-# them tests starts them that much sooner
+# the pipeline's modules are imported inside the helpers: xdist's controller, which only hands
+# out the tests, then starts its workers a second sooner
 
 
 def synthetic_episodes(n_objects: int = 12, n_train: int = 6, episodes: int = 16,
