@@ -304,11 +304,11 @@ def read_frames(root) -> dict[str, np.ndarray]:
     for k, f in info["features"].items():
         column = table.column(k).combine_chunks()
         if f["dtype"] == "image":  # each distinct picture decoded once (a query's every frame)
-            decoded: dict[bytes, np.ndarray] = {}
-            for png in column.field("bytes").to_pylist():
+            pngs, decoded = column.field("bytes").to_pylist(), {}
+            for png in pngs:
                 if png not in decoded:
                     decoded[png] = np.asarray(Image.open(io.BytesIO(png)))[..., 0]
-            out[k] = np.stack([decoded[png] for png in column.field("bytes").to_pylist()])
+            out[k] = np.stack([decoded[png] for png in pngs])
         else:
             values = column.flatten() if pa.types.is_fixed_size_list(column.type) else column
             out[k] = values.to_numpy(zero_copy_only=False).astype(f["dtype"]).reshape(
