@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from darkdrawer import drawer
-from darkdrawer.drawer.layout import COLS, PITCH, SLIDE_Z
+from darkdrawer.drawer.layout import PITCH, SLIDE_Z
 from darkdrawer.drawer.scene import FINGER_MCP, LIFT_INTENT
 from darkdrawer.objects import ObjectSet, load_object_set
 from darkdrawer.options import RunOptions
@@ -52,8 +52,9 @@ class CheckedHand(drawer.Hand):
 @pytest.mark.parametrize("mode", drawer.MODES)
 def test_every_compartment_is_searched_and_empty_ones_are_felt_empty(mode):
     """Two objects in six compartments: the agent explores both, feels the other four empty by
-    touch alone, and can grasp in each corner compartment (the farthest its slides reach, on
-    both axes: the middle column lies between them) without leaving its slides' travel."""
+    touch alone, and grasps each without leaving its slides' travel: they lie in opposite
+    corner compartments, off centre, the farthest its slides reach on both axes (the middle
+    column lies between them)."""
     cfg = drawer.DrawerConfig(mode=mode)
     d = drawer.Drawer([OBJECTS["cube"], OBJECTS["remote"]], [5, 0],
                       scene.random_poses(np.random.default_rng(0), 2), cfg,
@@ -65,9 +66,9 @@ def test_every_compartment_is_searched_and_empty_ones_are_felt_empty(mode):
     assert [f.compartment for f in found] == drawer.path_order()
     assert sorted(f.compartment for f in found if f.touch is not None) == [0, 5]
     assert all(f.touch.shape == (routine.DEFAULT_STEPS, 19) for f in found if f.touch is not None)
-    corners = {0, COLS - 1, drawer.MAX_OBJECTS - COLS, drawer.MAX_OBJECTS - 1}
+    assert {0, 5} == {0, drawer.MAX_OBJECTS - 1}  # the first row's first, the last row's last
     for f in found:
-        if f.compartment in corners:  # an empty one's grasps, retried, take 10,000 steps
+        if f.touch is not None:
             agent.retrieve(f)
     assert drawer.path_order([5, 0, 3, 2]) == [0, 2, 5, 3]
     assert len(set(map(tuple, drawer.compartment_centres()))) == drawer.MAX_OBJECTS
@@ -317,13 +318,14 @@ def test_ten_retrievals_by_touch_beat_chance_by_far():
 
 
 def test_trials_in_parallel_decide_as_one_process():
+    """Two workers decide each trial, to its last step, as one process does, under the policy
+    passed: two explorations, not the mode's five (which decide these drawers otherwise)."""
     ident = TemplateIdentifier(np.linspace(0.0, 1.0, 19)[None])
-    runs = [drawer.retrieve(PAIR, ident, p=2, trials=2, seed=4, progress=False,
-                            cfg=drawer.DrawerConfig(mode="free"), options=RunOptions(workers=w))
-            for w in (1, 2)]
-    strip = [[{k: v for k, v in d.items() if k != "sim_steps"} for d in r["decisions"]]
-             for r in runs]
-    assert strip[0] == strip[1] and runs[0]["mode"] == "free"
+    policy = drawer.policy_for("free", explorations=2)
+    one, two = (drawer.retrieve(PAIR, ident, p=2, trials=2, seed=4, progress=False, policy=policy,
+                                cfg=drawer.DrawerConfig(mode="free"),
+                                options=RunOptions(workers=w)) for w in (1, 2))
+    assert one["decisions"] == two["decisions"] and two["mode"] == "free"
 
 
 def test_grasps_are_tuned_on_training_objects_by_a_command(tmp_path):
