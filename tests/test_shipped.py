@@ -52,22 +52,29 @@ def check_stores(tmp_path_factory):
             for k, (key, cfg) in enumerate(stores.items())}
 
 
-@pytest.mark.rounding
 @pytest.mark.parametrize("name", NAMES)
-def test_a_shipped_model_loads_by_name_and_gives_its_recorded_figure(name, check_stores):
-    """By name, verified, its method's networks (a change of architecture fails to load it);
-    on the check store of its mode, its recorded figure within the card's band, the same
-    twice. Measured natively and under capped kernels on 2 episodes an object: joint-sequence
-    0.86677 both, joint-sequence-free-felt 0.65595 both, paper (float16) 0.36263 both,
-    paper-free-felt (float16) 0.27826 and 0.27809; the band, 0.02, is 30 times the largest move
-    seen on any check store (0.0006, on 4 episodes an object)."""
+def test_a_shipped_model_loads_by_name_as_its_methods_networks(name):
+    """By name, verified (its digests), as its method's networks: a change of architecture
+    fails to load it; its check store is its mode's and aim's."""
     card = shipped.cards()[name]
     model = darkdrawer.load_model(name)
     assert model.checkpoint["shipped"] == name and model.method.name == card["method"]
     assert model.record()["shipped"] == name
-    check = card["figures"]["check"]
     aim = model.checkpoint.get("aim", "centre")  # older checkpoints: the centre's, unrecorded
-    assert check["store"] == shipped.check_store(card["mode"], aim)
+    assert card["figures"]["check"]["store"] == shipped.check_store(card["mode"], aim)
+
+
+@pytest.mark.heavy  # two stores generated and four models run on them: make test loads each
+@pytest.mark.rounding
+@pytest.mark.parametrize("name", NAMES)
+def test_a_shipped_model_gives_its_recorded_figure(name, check_stores):
+    """On the check store of its mode, its recorded figure within the card's band, the same
+    twice. Measured natively and under capped kernels on 2 episodes an object: joint-sequence
+    0.86677 both, joint-sequence-free-felt 0.65595 both, paper (float16) 0.36263 both,
+    paper-free-felt (float16) 0.27826 and 0.27809; the band, 0.02, is 30 times the largest move
+    seen on any check store (0.0006, on 4 episodes an object)."""
+    check = shipped.cards()[name]["figures"]["check"]
+    model = darkdrawer.load_model(name)
     store = check_stores[_key(check["store"])]
     figure = novel_map(model, store)
     assert abs(figure - check["value"]) <= check["band"], (figure, check)
