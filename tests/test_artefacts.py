@@ -204,7 +204,7 @@ def test_a_query_that_is_not_an_image_is_one_line(tmp_path, capsys):
 def test_record_overwrites_its_own_dataset_only_when_told(tmp_path, capsys):
     """record --overwrite, as documented: a LeRobot dataset there is replaced when asked."""
     out = str(tmp_path / "rec")
-    argv = ["record", "--p", "2", "--episodes", "1", "--out", out, "--json"]
+    argv = ["record", "--p", "2", "--episodes", "1", "--attempts", "1", "--out", out, "--json"]
     assert status(argv) == 0
     assert status(argv) == 2
     assert "pass --overwrite" in capsys.readouterr().err
@@ -281,6 +281,6 @@ def test_a_drawer_result_names_the_identifier_that_produced_it(checkpoint, capsy
     for argv, expected in ((["--checkpoint", str(checkpoint)], identity(checkpoint, "contrastive")),
                            (["--checkpoint", "pixel-template"],
                             {"kind": "baseline", "name": "pixel-template"})):
-        assert status(["retrieve", "--p", "2", "--trials", "1", "--workers", "1", "--json",
-                       *argv]) == 0
+        assert status(["retrieve", "--p", "2", "--trials", "1", "--attempts", "1", "--workers",
+                       "1", "--json", *argv]) == 0
         assert json.loads(capsys.readouterr().out)["identifier"] == expected

@@ -238,7 +238,7 @@ def test_an_aim_is_recorded_and_explored_with(tmp_path, aim):
     from darkdrawer.drawer.episodes import draw_placement, free_episode
     from darkdrawer.methods.training import checkpoint_meta
 
-    cfg = GenerateConfig(object_set="procedural:3", episodes_per_object=1, steps=60, seed=2,
+    cfg = GenerateConfig(object_set="shapes:3", episodes_per_object=1, steps=60, seed=2,
                          unit_size=2, scene="drawer-free")
     centre, aimed = (generate(c, tmp_path / f"{c.aim}.zarr", RunOptions(workers=1),
                               show_progress=False) for c in (cfg, replace(cfg, aim=aim)))
@@ -247,10 +247,11 @@ def test_an_aim_is_recorded_and_explored_with(tmp_path, aim):
     a, b = load_episodes(centre), load_episodes(aimed)
     assert (a.aim, b.aim) == ("centre", aim)
     assert np.array_equal(a.seed, b.seed) and not np.array_equal(a.touch, b.touch)
-    obj = load_object_set("procedural:3").objects[1]
+    obj = load_object_set("shapes:3").objects[1]
     touch = free_episode(obj, *draw_placement(np.random.default_rng(b.seed[1])), steps=60,
                          aim=aim)[0]
-    np.testing.assert_array_equal(b.touch[1], touch)  # object 1's episode
+    np.testing.assert_array_equal(b.touch[1], touch)  # object 1's episode, touched
+    assert touch.sum() > 0
     model = SimpleNamespace(checkpoint=checkpoint_meta(b))
     assert (model.checkpoint["aim"], policy_for("free", model).aim) == (aim, aim)
 

@@ -27,11 +27,12 @@ from darkdrawer.sim import routine
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
-    """One clamped drawer of p = 2 recorded by `record`'s code, the run's result and the
-    recording's frames (read once: 13,000 of them)."""
+    """One clamped drawer of p = 2 recorded by `record`'s code (one grasp), the run's result
+    and the recording's frames (read once)."""
     root = tmp_path_factory.mktemp("lerobot") / "drawer"
     objects = load_object_set("default")
-    result = drawer.retrieve(objects, p=2, trials=1, seed=4, progress=False, record=str(root))
+    result = drawer.retrieve(objects, p=2, trials=1, seed=4, progress=False, record=str(root),
+                             policy=drawer.policy_for("clamped", attempts=1))
     return root, result, lerobot.read_frames(root)
 
 
