@@ -18,11 +18,13 @@ import json
 import numpy as np
 import zarr
 from zarr.core.buffer import default_buffer_prototype
+from zarr.core.common import concurrent_map
 from zarr.core.sync import sync
 
 CHECKSUM = "checksum"  # the array of digests, one row per unit, one column per data array
 NO_CHECKSUMS = "no chunk checksums recorded: its chunks cannot be verified"
 ATTRIBUTES_DIGEST = "attributes_digest"  # the attribute holding the digest of all the others
+VERIFY_BATCH = 64  # units whose chunks verify reads at once, digests, then lets go
 
 
 def chunk_key(arr: zarr.Array, unit: int) -> str:
@@ -30,10 +32,21 @@ def chunk_key(arr: zarr.Array, unit: int) -> str:
     return arr.metadata.encode_chunk_key((unit,) + (0,) * (arr.ndim - 1))
 
 
+def read_chunks(arr: zarr.Array, units) -> list[bytes | None]:
+    """The stored (encoded) bytes of ``arr``'s chunks of ``units``, read concurrently (zarr's
+    ``async.concurrency`` at a time, one round trip for them all); None where one is missing."""
+    async def get(unit: int) -> bytes | None:
+        raw = await (arr.store_path / chunk_key(arr, unit)).get(
+            prototype=default_buffer_prototype())
+        return None if raw is None else raw.to_bytes()
+
+    return sync(concurrent_map([(int(u),) for u in units], get,
+                               zarr.config.get("async.concurrency")))
+
+
 def read_chunk(arr: zarr.Array, unit: int) -> bytes | None:
     """The stored (encoded) bytes of ``arr``'s chunk of ``unit``; None when it is missing."""
-    raw = sync((arr.store_path / chunk_key(arr, unit)).get(prototype=default_buffer_prototype()))
-    return None if raw is None else raw.to_bytes()
+    return read_chunks(arr, [unit])[0]
 
 
 def digest(raw: bytes) -> np.uint64:
@@ -118,18 +131,24 @@ def verify(root: zarr.Group) -> tuple[list[tuple[int, str]], str | None]:
     sums, columns = table[:], table.attrs["columns"]
     arrays = {name: root[name] for name in columns if name in root}  # opened once each; a
     # whole array gone is inspect's finding, not a chunk's
-    done = root["done"][:] if "done" in root else np.zeros(0, bool)
+    done = np.flatnonzero(root["done"][:]) if "done" in root else np.zeros(0, int)
     problems = []
-    for unit in map(int, np.flatnonzero(done)):
-        if read_chunk(table, unit) is None:
-            key = chunk_key(table, unit)
-            problems.append((unit, f"{CHECKSUM}/{key}: the checksums of unit {unit} are missing"))
-            continue
-        for i, name in enumerate(columns):
-            if name not in arrays:
+    for first in range(0, len(done), VERIFY_BATCH):
+        units = done[first:first + VERIFY_BATCH]
+        recorded = read_chunks(table, units)
+        stored = {name: read_chunks(arr, units) for name, arr in arrays.items()}
+        for k, unit in enumerate(map(int, units)):
+            if recorded[k] is None:
+                key = chunk_key(table, unit)
+                problems.append((unit, f"{CHECKSUM}/{key}: the checksums of unit {unit} are "
+                                 "missing"))
                 continue
-            raw = read_chunk(arrays[name], unit)
-            if raw is None or digest(raw) != sums[unit, i]:
-                what = "missing" if raw is None else "altered (its checksum differs)"
-                problems.append((unit, f"{name}/{chunk_key(arrays[name], unit)}: chunk {what}"))
+            for i, name in enumerate(columns):
+                if name not in stored:
+                    continue
+                raw = stored[name][k]
+                if raw is None or digest(raw) != sums[unit, i]:
+                    what = "missing" if raw is None else "altered (its checksum differs)"
+                    problems.append((unit, f"{name}/{chunk_key(arrays[name], unit)}: chunk "
+                                     f"{what}"))
     return problems, None

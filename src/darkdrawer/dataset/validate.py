@@ -18,13 +18,23 @@ GRID_EXAMPLES = 6  # example images per object in the grid
 
 
 def _read_chunks(arr, problems: list[str], name: str):
-    """Yield (start, block) over ``arr``'s chunks, recording unreadable ones in ``problems``."""
+    """Yield (start, block) over ``arr``'s chunks, read integrity.VERIFY_BATCH at a time (a
+    batch that fails, chunk by chunk), recording unreadable ones in ``problems``."""
     step = arr.chunks[0]
-    for start in range(0, arr.shape[0], step):
+    for run in range(0, arr.shape[0], step * integrity.VERIFY_BATCH):
+        stop = min(run + step * integrity.VERIFY_BATCH, arr.shape[0])
         try:
-            yield start, arr[start:start + step]
-        except Exception as err:  # noqa: BLE001 - a damaged chunk is a finding, not a crash
-            problems.append(f"{name}[{start}:{start + step}]: unreadable chunk ({err})")
+            batch = arr[run:stop]
+        except Exception:  # noqa: BLE001 - a damaged chunk in it: found below, one by one
+            batch = None
+        for start in range(run, stop, step):
+            if batch is not None:
+                yield start, batch[start - run:start - run + step]
+                continue
+            try:
+                yield start, arr[start:start + step]
+            except Exception as err:  # noqa: BLE001 - a damaged chunk is a finding, not a crash
+                problems.append(f"{name}[{start}:{start + step}]: unreadable chunk ({err})")
 
 
 def inspect_store(path) -> dict:
