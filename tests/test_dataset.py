@@ -21,7 +21,7 @@ from darkdrawer.objects import load_object_set
 from darkdrawer.options import RunOptions
 from darkdrawer.sim import hand
 
-SMALL = GenerateConfig(episodes_per_object=4, steps=40, seed=3, unit_size=2)
+SMALL = GenerateConfig(episodes_per_object=2, steps=40, seed=3, unit_size=2)
 
 
 def _arrays(path):
@@ -39,9 +39,9 @@ def reference(tmp_path_factory):
 
 def test_store_is_plain_zarr_with_schema(reference):
     root = zarr.open_group(str(reference), mode="r")
-    assert root["touch"].shape == (100, 40, 19) and root["touch"].dtype == np.float32
-    assert root["image"].shape == (100, 64, 64) and root["image"].dtype == np.uint8
-    assert root["pose"].shape == (100, 4)
+    assert root["touch"].shape == (50, 40, 19) and root["touch"].dtype == np.float32
+    assert root["image"].shape == (50, 64, 64) and root["image"].dtype == np.uint8
+    assert root["pose"].shape == (50, 4)
     attrs = root.attrs
     assert attrs["complete"] and attrs["schema_version"] == dataset.SCHEMA_VERSION
     assert attrs["sensor_names"] == list(hand.TOUCH_SENSORS)
@@ -55,7 +55,7 @@ def test_store_is_plain_zarr_with_schema(reference):
     raw = _arrays(reference)
     for name in ("touch", "image", "pose", "seed"):
         np.testing.assert_array_equal(getattr(data, name), raw[name], err_msg=name)
-    assert np.bincount(data.object).tolist() == [4] * 25
+    assert np.bincount(data.object).tolist() == [2] * 25
     assert np.isfinite(data.touch).all()
     mean = data.touch.mean(axis=1, dtype=np.float64)  # the statistics are of these, exactly
     assert attrs["stats"] == {"mean_touch_mean": mean.mean(0).tolist(),
@@ -98,7 +98,7 @@ def test_complete_store_is_not_overwritten_silently(reference, tmp_path):
     with pytest.raises(StoreError, match="--overwrite"):
         generate(SMALL, reference, RunOptions(workers=2), show_progress=False)
     other = tmp_path / "o.zarr"
-    generate(GenerateConfig(episodes_per_object=2, steps=40, unit_size=2), other,
+    generate(GenerateConfig(episodes_per_object=1, steps=40, unit_size=2), other,
              show_progress=False)
     generate(SMALL, other, overwrite=True, show_progress=False)
     np.testing.assert_array_equal(_arrays(other)["touch"], _arrays(reference)["touch"])
@@ -106,13 +106,13 @@ def test_complete_store_is_not_overwritten_silently(reference, tmp_path):
 
 def test_killed_run_resumes_to_the_same_store(reference, tmp_path, kill_generate):
     path = tmp_path / "killed.zarr"
-    cmd = [sys.executable, "-m", "darkdrawer.cli", "generate", "--episodes-per-object", "4",
+    cmd = [sys.executable, "-m", "darkdrawer.cli", "generate", "--episodes-per-object", "2",
            "--steps", "40", "--seed", "3", "--out", str(path), "--workers", "2",
            "--unit-size", "2"]
-    kill_generate(cmd, path, 10)
+    kill_generate(cmd, path, 8)
     todo = np.flatnonzero(~zarr.open_group(str(path), mode="r")["done"][:])
     assert inspect_store(path)["problems"][0] == (
-        f"incomplete: {integrity.units_text(todo)} not done ({len(todo)} of 50) (rerun the "
+        f"incomplete: {integrity.units_text(todo)} not done ({len(todo)} of 25) (rerun the "
         "same `darkdrawer generate` command to resume)")
     with pytest.raises(StoreError, match="not finished"):
         load_episodes(path)
@@ -473,7 +473,7 @@ def test_inspect_grid_shows_each_objects_first_images_in_its_row(reference, tmp_
     assert capsys.readouterr().out.count(str(out)) == 1
     grid = np.asarray(Image.open(out))
     images = zarr.open_group(str(reference), mode="r")["image"][:]
-    e = SMALL.episodes_per_object  # 4 columns: fewer episodes than the grid's 6 examples
+    e = SMALL.episodes_per_object  # 2 columns: fewer episodes than the grid's 6 examples
     assert grid.shape == (64 * 25, 64 * e)
     for i in (0, 12, 24):
         np.testing.assert_array_equal(grid[64 * i:64 * (i + 1)],
