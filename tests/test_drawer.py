@@ -56,7 +56,8 @@ def test_every_compartment_is_searched_and_empty_ones_are_felt_empty(mode):
     corner compartments, off centre, the farthest its slides reach on both axes (the middle
     column lies between them)."""
     cfg = drawer.DrawerConfig(mode=mode)
-    d = drawer.Drawer([OBJECTS["cube"], OBJECTS["remote"]], [5, 0],
+    corners = [drawer.MAX_OBJECTS - 1, 0]  # the last row's last compartment, the first row's first
+    d = drawer.Drawer([OBJECTS["cube"], OBJECTS["remote"]], corners,
                       scene.random_poses(np.random.default_rng(0), 2), cfg,
                       offsets=np.array([[0.02, -0.02], [-0.025, 0.015]]))
     data = mujoco.MjData(d.model)
@@ -64,9 +65,8 @@ def test_every_compartment_is_searched_and_empty_ones_are_felt_empty(mode):
     agent = drawer.Agent(hand_in(d, data, cls=CheckedHand), cfg)
     found = agent.search()
     assert [f.compartment for f in found] == drawer.path_order()
-    assert sorted(f.compartment for f in found if f.touch is not None) == [0, 5]
+    assert sorted(f.compartment for f in found if f.touch is not None) == sorted(corners)
     assert all(f.touch.shape == (routine.DEFAULT_STEPS, 19) for f in found if f.touch is not None)
-    assert {0, 5} == {0, drawer.MAX_OBJECTS - 1}  # the first row's first, the last row's last
     for f in found:
         if f.touch is not None:
             agent.retrieve(f)
