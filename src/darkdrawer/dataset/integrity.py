@@ -24,7 +24,7 @@ from zarr.core.sync import sync
 CHECKSUM = "checksum"  # the array of digests, one row per unit, one column per data array
 NO_CHECKSUMS = "no chunk checksums recorded: its chunks cannot be verified"
 ATTRIBUTES_DIGEST = "attributes_digest"  # the attribute holding the digest of all the others
-VERIFY_BATCH = 64  # units whose chunks verify reads at once, digests, then lets go
+VERIFY_BATCH = 64  # units whose chunks verify (and inspect) read at once, then let go
 
 
 def chunk_key(arr: zarr.Array, unit: int) -> str:
